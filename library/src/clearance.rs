@@ -1,0 +1,331 @@
+//! Sampled clearance checks of a plan: vehicles against bars, rope already laid, the ground
+//! and each other.
+//!
+//! The clearance `d` of a knot is the design target (the cross arcs keep exactly `d` from the
+//! bar surface); a vehicle closer than [`CLEARANCE_FRACTION`]·d to a bar surface or to laid rope
+//! is a violation. Near a knot, the rope ends at that knot are the vehicle's own work and are
+//! not counted as obstacles within [`KNOT_ZONE`] clearances of it.
+
+use std::collections::HashMap;
+
+use nalgebra::{Point3, Vector3};
+
+use crate::design::Design;
+use crate::feasibility::{Code, Violation};
+use crate::knots::DEFAULT_CLEARANCE_M;
+use crate::plan::{KnotPlan, LinkPlan, VehiclePlan};
+
+/// Fraction of the clearance d below which a vehicle is too close to a bar or rope.
+pub const CLEARANCE_FRACTION: f64 = 0.5;
+/// Radius around a knot, in knot clearances `c = d + bar radius`, where the rope ends at that
+/// knot are not obstacles.
+pub const KNOT_ZONE: f64 = 3.0;
+/// Sampling period of the checks (s).
+pub const SAMPLE_DT: f64 = 0.05;
+
+/// A straight obstacle piece: a bar axis or a piece of laid rope.
+#[derive(Debug, Clone, Copy)]
+struct Capsule {
+    a: Point3<f64>,
+    b: Point3<f64>,
+    radius: f64,
+    /// Index of the bar or link.
+    owner: usize,
+}
+
+impl Capsule {
+    /// Distance from `p` to the capsule's surface (m; negative inside).
+    fn distance(&self, p: &Point3<f64>) -> f64 {
+        let ab = self.b - self.a;
+        let len2 = ab.norm_squared();
+        let s = if len2 > 0.0 {
+            ((p - self.a).dot(&ab) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (p - (self.a + ab * s)).norm() - self.radius
+    }
+}
+
+/// A uniform hash grid of capsules for near-neighbour queries.
+struct Grid {
+    cell: f64,
+    cells: HashMap<[i64; 3], Vec<u32>>,
+    items: Vec<Capsule>,
+}
+
+impl Grid {
+    fn new(cell: f64) -> Grid {
+        Grid {
+            cell,
+            cells: HashMap::new(),
+            items: Vec::new(),
+        }
+    }
+
+    fn key(&self, p: &Vector3<f64>) -> [i64; 3] {
+        [p.x, p.y, p.z].map(|x| (x / self.cell).floor() as i64)
+    }
+
+    /// Adds a capsule, registered in every cell within `reach` of it.
+    fn insert(&mut self, c: Capsule, reach: f64) {
+        let id = self.items.len() as u32;
+        let grow = Vector3::repeat(c.radius + reach);
+        let lo = self.key(&(c.a.coords.inf(&c.b.coords) - grow));
+        let hi = self.key(&(c.a.coords.sup(&c.b.coords) + grow));
+        let cells = (hi[0] - lo[0] + 1) * (hi[1] - lo[1] + 1) * (hi[2] - lo[2] + 1);
+        if cells > 1_000_000 {
+            return; // a capsule spanning kilometres: beyond any design this tool serves
+        }
+        for x in lo[0]..=hi[0] {
+            for y in lo[1]..=hi[1] {
+                for z in lo[2]..=hi[2] {
+                    self.cells.entry([x, y, z]).or_default().push(id);
+                }
+            }
+        }
+        self.items.push(c);
+    }
+
+    fn near(&self, p: &Point3<f64>) -> impl Iterator<Item = &Capsule> {
+        self.cells
+            .get(&self.key(&p.coords))
+            .into_iter()
+            .flatten()
+            .filter_map(|&i| self.items.get(i as usize))
+    }
+}
+
+/// The bars of a design, for fast clearance queries while routing.
+pub struct BarObstacles {
+    grid: Grid,
+}
+
+impl BarObstacles {
+    /// Indexes the bars of `design` for queries up to `reach` metres from their surfaces.
+    pub fn new(design: &Design, reach: f64) -> BarObstacles {
+        let mut grid = Grid::new((4.0 * reach).max(0.5));
+        for (i, b) in design.bars.iter().enumerate() {
+            grid.insert(
+                Capsule {
+                    a: b.start(),
+                    b: b.end(),
+                    radius: b.radius_m,
+                    owner: i,
+                },
+                reach,
+            );
+        }
+        BarObstacles { grid }
+    }
+
+    /// Distance from `p` to the nearest bar surface within the indexed reach (m), or infinity
+    /// if no bar is that near. Cost: O(bars in the point's grid cell).
+    pub fn clearance(&self, p: &Point3<f64>) -> f64 {
+        self.grid
+            .near(p)
+            .map(|c| c.distance(p))
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// The worst (closest) approach per vehicle and obstacle, reported once.
+#[derive(Default)]
+struct Worst {
+    found: HashMap<(usize, Code, usize), (f64, f64, f64)>,
+}
+
+impl Worst {
+    fn record(
+        &mut self,
+        vehicle: usize,
+        code: Code,
+        owner: usize,
+        distance: f64,
+        required: f64,
+        t: f64,
+    ) {
+        let e = self
+            .found
+            .entry((vehicle, code, owner))
+            .or_insert((distance, required, t));
+        if distance < e.0 {
+            *e = (distance, required, t);
+        }
+    }
+}
+
+/// Runs every sampled clearance check and returns the violations (one per vehicle and obstacle,
+/// at the closest approach). Cost: O(samples × nearby obstacles) with a hash grid.
+pub fn check(
+    design: &Design,
+    knots: &[KnotPlan],
+    links: &[LinkPlan],
+    vehicles: &[VehiclePlan],
+) -> Vec<Violation> {
+    let max_d = knots
+        .iter()
+        .map(|k| k.clearance_m)
+        .fold(DEFAULT_CLEARANCE_M, f64::max);
+    let reach = max_d * CLEARANCE_FRACTION;
+    let cell = (4.0 * max_d).max(0.5);
+    let mut bars = Grid::new(cell);
+    for (i, b) in design.bars.iter().enumerate() {
+        bars.insert(
+            Capsule {
+                a: b.start(),
+                b: b.end(),
+                radius: b.radius_m,
+                owner: i,
+            },
+            reach,
+        );
+    }
+    let mut ropes = Grid::new(cell);
+    for (i, l) in links.iter().enumerate() {
+        let Some(c) = &l.catenary else { continue };
+        for w in c.points.windows(2) {
+            if let [a, b] = w {
+                ropes.insert(
+                    Capsule {
+                        a: Point3::from(*a),
+                        b: Point3::from(*b),
+                        radius: 0.0,
+                        owner: i,
+                    },
+                    reach,
+                );
+            }
+        }
+    }
+    let knot_ids: HashMap<&str, usize> = knots
+        .iter()
+        .enumerate()
+        .map(|(i, k)| (k.id.as_str(), i))
+        .collect();
+    let zone = |k: usize| -> Option<(Point3<f64>, f64)> {
+        let plan = knots.get(k)?;
+        let origin = plan.plane?.origin;
+        let c = plan
+            .points
+            .map_or(plan.clearance_m, |p| (Point3::from(p.S) - origin).norm());
+        Some((origin, KNOT_ZONE * c))
+    };
+    let mut worst = Worst::default();
+    for (vi, v) in vehicles.iter().enumerate() {
+        for t in v.trajectory.sample_times(1.0 / SAMPLE_DT) {
+            let Some(seg_i) = v.trajectory.segment_index(t) else {
+                continue;
+            };
+            let Some(seg) = v.trajectory.segments.get(seg_i) else {
+                continue;
+            };
+            let p = Point3::from(seg.state_local(t - seg.t_start).pos);
+            let d = seg
+                .knot
+                .and_then(|k| knots.get(k))
+                .map_or(DEFAULT_CLEARANCE_M, |k| k.clearance_m);
+            let required = d * CLEARANCE_FRACTION;
+            if p.z < -1e-6 {
+                worst.record(vi, Code::GroundClearance, 0, p.z, 0.0, t);
+            }
+            for c in bars.near(&p) {
+                let dist = c.distance(&p);
+                if dist < required {
+                    worst.record(vi, Code::BarClearance, c.owner, dist, required, t);
+                }
+            }
+            for c in ropes.near(&p) {
+                let Some(link) = links.get(c.owner) else {
+                    continue;
+                };
+                if !link.t_done.is_some_and(|done| done <= t) {
+                    continue;
+                }
+                let dist = c.distance(&p);
+                if dist >= required {
+                    continue;
+                }
+                let own_work = [&link.from, &link.to].into_iter().any(|id| {
+                    knot_ids
+                        .get(id.as_str())
+                        .and_then(|&k| zone(k))
+                        .is_some_and(|(o, r)| {
+                            (p - o).norm() < r && (nalgebra::center(&c.a, &c.b) - o).norm() < r
+                        })
+                });
+                if !own_work {
+                    worst.record(vi, Code::RopeClearance, c.owner, dist, required, t);
+                }
+            }
+        }
+    }
+    let mut out: Vec<Violation> = worst
+        .found
+        .into_iter()
+        .map(|((vi, code, owner), (dist, required, t))| {
+            let vid = vehicles.get(vi).map_or("", |v| v.id.as_str());
+            let v = match code {
+                Code::GroundClearance => Violation::new(code, format!("vehicle {vid} goes {:.3} m below the ground at t = {t:.2} s", -dist)),
+                Code::BarClearance => {
+                    let bar = design.bars.get(owner).map_or("", |b| b.id.as_str());
+                    Violation::new(code, format!("vehicle {vid} passes {dist:.3} m from bar {bar} at t = {t:.2} s; at least {required:.3} m is needed"))
+                }
+                _ => {
+                    let link = links.get(owner).map_or("", |l| l.id.as_str());
+                    Violation::new(code, format!("vehicle {vid} passes {dist:.3} m from the laid rope of link {link} at t = {t:.2} s; at least {required:.3} m is needed"))
+                        .with_link(link)
+                }
+            };
+            v.with_vehicle(vid).at(t)
+        })
+        .collect();
+    out.extend(separation(vehicles, design));
+    out.sort_by(|a, b| {
+        a.vehicle
+            .cmp(&b.vehicle)
+            .then(a.t.partial_cmp(&b.t).unwrap_or(std::cmp::Ordering::Equal))
+    });
+    out
+}
+
+/// Pairs of vehicles closer than the larger of their separations, at the closest approach.
+fn separation(vehicles: &[VehiclePlan], design: &Design) -> Vec<Violation> {
+    let sep = |id: &str| {
+        design
+            .vehicles
+            .iter()
+            .find(|v| v.id == id)
+            .map_or(0.0, |v| v.separation_m)
+    };
+    let mut out = Vec::new();
+    for (i, a) in vehicles.iter().enumerate() {
+        for b in vehicles.iter().skip(i + 1) {
+            let need = sep(&a.id).max(sep(&b.id));
+            let end = a.duration.max(b.duration);
+            let n = (end / SAMPLE_DT).ceil() as usize;
+            let mut closest: Option<(f64, f64)> = None;
+            for s in 0..=n {
+                let t = s as f64 * SAMPLE_DT;
+                let (Some(pa), Some(pb)) = (a.trajectory.state(t), b.trajectory.state(t)) else {
+                    continue;
+                };
+                let dist = (pa.pos - pb.pos).norm();
+                if dist < need && closest.is_none_or(|(d, _)| dist < d) {
+                    closest = Some((dist, t));
+                }
+            }
+            if let Some((dist, t)) = closest {
+                out.push(
+                    Violation::new(
+                        Code::VehicleSeparation,
+                        format!("vehicles {} and {} come within {dist:.3} m of each other at t = {t:.2} s; they need {need:.3} m", a.id, b.id),
+                    )
+                    .with_vehicle(&a.id)
+                    .at(t),
+                );
+            }
+        }
+    }
+    out
+}

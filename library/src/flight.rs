@@ -1,0 +1,323 @@
+//! Building a vehicle's trajectory piece by piece: minimum-jerk primitives timed until they
+//! are proven feasible, cross arcs checked against the vehicle's limits.
+
+use nalgebra::{Point3, Vector3};
+
+use crate::clearance::BarObstacles;
+use crate::cross::CrossArc;
+use crate::design::Vehicle;
+use crate::feasibility::{Code, Violation};
+use crate::primitive::{Goal, InputFeasibility, InputLimits, Primitive, State};
+use crate::trajectory::{Role, RopeForce, SegmentKind, Shape, Trajectory};
+
+/// Gravity in the world frame (m/s²).
+pub const GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
+/// Smallest section of the recursive input-feasibility test (s).
+const MIN_TIME_SECTION: f64 = 0.02;
+/// Duration growth factor between attempts when a primitive is not proven feasible.
+const STRETCH: f64 = 1.25;
+/// Attempts before a primitive is reported as not provably feasible.
+const ATTEMPTS: usize = 20;
+/// Sampling period of route clearance checks (s).
+const ROUTE_DT: f64 = 0.05;
+/// Heights of the stop points tried above start and goal when the direct way is blocked (m).
+const ROUTE_LIFTS: [f64; 4] = [1.0, 2.0, 4.0, 8.0];
+/// Samples per arc for the limit checks.
+const ARC_SAMPLES: usize = 32;
+
+/// A vehicle's limits in the units the primitive tests use.
+#[derive(Debug, Clone, Copy)]
+pub struct Limits {
+    /// Mass (kg).
+    pub mass: f64,
+    /// Collective thrust bounds (N).
+    pub thrust_min_n: f64,
+    /// Collective thrust bounds (N).
+    pub thrust_max_n: f64,
+    /// Body-rate bound (rad/s).
+    pub body_rate: f64,
+    /// Speed bound (m/s).
+    pub speed: f64,
+}
+
+impl Limits {
+    /// The limits of a design vehicle.
+    pub fn of(v: &Vehicle) -> Limits {
+        Limits {
+            mass: v.mass_kg,
+            thrust_min_n: v.thrust_min_n,
+            thrust_max_n: v.thrust_max_n,
+            body_rate: v.body_rate_max,
+            speed: v.speed_max,
+        }
+    }
+
+    /// Mass-normalised input limits with `rope_force` (N) pulling on the vehicle: the thrust
+    /// window shrinks by the rope force on both sides (conservative for any rope direction).
+    fn input(&self, rope_force: f64) -> InputLimits {
+        InputLimits {
+            thrust_min: (self.thrust_min_n + rope_force) / self.mass,
+            thrust_max: (self.thrust_max_n - rope_force) / self.mass,
+            body_rate_max: self.body_rate,
+            min_time_section: MIN_TIME_SECTION,
+        }
+    }
+}
+
+/// Builds one vehicle's trajectory and collects the limit violations of its pieces.
+pub struct FlightBuilder<'a> {
+    /// The trajectory so far.
+    pub trajectory: Trajectory,
+    /// Violations found while building.
+    pub violations: Vec<Violation>,
+    vehicle: &'a str,
+    limits: Limits,
+    start: State,
+}
+
+impl<'a> FlightBuilder<'a> {
+    /// Starts at rest at `home`.
+    pub fn new(vehicle: &'a Vehicle) -> FlightBuilder<'a> {
+        FlightBuilder {
+            trajectory: Trajectory::default(),
+            violations: Vec::new(),
+            vehicle: &vehicle.id,
+            limits: Limits::of(vehicle),
+            start: at_rest(Vector3::from(vehicle.home)),
+        }
+    }
+
+    /// The state where the next piece starts.
+    pub fn current(&self) -> State {
+        self.trajectory.end_state().unwrap_or(self.start)
+    }
+
+    /// Flies from the current state to `goal` avoiding bars: directly if the primitive keeps
+    /// `clearance` (m) from every bar surface and stays above the ground, otherwise through the
+    /// first collision-free route of stop points above the start and the goal (rest-to-rest
+    /// primitives fly straight lines). If no route is clear the direct piece is flown and the
+    /// clearance check reports it.
+    pub fn route_to(&mut self, goal: &State, bars: &BarObstacles, clearance: f64, role: Role) {
+        let start = self.current();
+        let clear = |p: &Primitive| {
+            let n = (p.duration() / ROUTE_DT).ceil().max(1.0) as usize;
+            (0..=n).all(|i| {
+                let x = p.position(p.duration() * i as f64 / n as f64);
+                x.z >= -1e-9 && bars.clearance(&Point3::from(x)) >= clearance
+            })
+        };
+        let direct = self.timed(&start, goal, 0.0, role.rope_force);
+        if direct.as_ref().is_some_and(|(p, _)| clear(p)) {
+            self.push_timed(direct, role);
+            return;
+        }
+        for lift in ROUTE_LIFTS {
+            let up = Vector3::z() * lift;
+            let stops = [at_rest(start.pos + up), at_rest(goal.pos + up)];
+            let mut from = start;
+            let mut pieces = Vec::new();
+            for to in stops.iter().chain(std::iter::once(goal)) {
+                match self.timed(&from, to, 0.0, role.rope_force) {
+                    Some(piece) if clear(&piece.0) => pieces.push(piece),
+                    _ => break,
+                }
+                from = *to;
+            }
+            if pieces.len() == stops.len() + 1 {
+                for piece in pieces {
+                    self.push_timed(Some(piece), role);
+                }
+                return;
+            }
+        }
+        self.push_timed(direct, role);
+    }
+
+    /// Flies a minimum-jerk primitive from the current state to `goal`, at least `min_duration`
+    /// long, stretched until it is proven within the vehicle's thrust, body-rate and speed
+    /// limits (or reported).
+    pub fn fly_to(&mut self, goal: &State, min_duration: f64, role: Role) {
+        let start = self.current();
+        let piece = self.timed(&start, goal, min_duration, role.rope_force);
+        self.push_timed(piece, role);
+    }
+
+    /// The primitive from `start` to `goal`, at least `min_duration` long, stretched until it
+    /// is proven feasible; with the limit it still breaks if none could be proven.
+    fn timed(
+        &self,
+        start: &State,
+        goal: &State,
+        min_duration: f64,
+        rope_force: RopeForce,
+    ) -> Option<(Primitive, Option<(InputFeasibility, f64)>)> {
+        let force = rope_force.at(&goal.pos).max(rope_force.at(&start.pos));
+        let input = self.limits.input(force);
+        let mut duration = initial_duration(start, goal, &self.limits).max(min_duration);
+        let goal_spec = Goal::state(goal);
+        let mut last = None;
+        for _ in 0..ATTEMPTS {
+            let Ok(p) = Primitive::generate(start, &goal_spec, duration) else {
+                break;
+            };
+            let verdict = p.check_input_feasibility(&input, &GRAVITY);
+            let speed = p.max_speed();
+            if verdict == InputFeasibility::Feasible && speed <= self.limits.speed {
+                last = Some((p, None));
+                break;
+            }
+            last = Some((p, Some((verdict, speed))));
+            duration *= STRETCH;
+        }
+        last
+    }
+
+    /// Appends a timed primitive, reporting the limit it breaks if it was not proven feasible.
+    fn push_timed(
+        &mut self,
+        piece: Option<(Primitive, Option<(InputFeasibility, f64)>)>,
+        role: Role,
+    ) {
+        let Some((p, problem)) = piece else {
+            self.violations.push(
+                Violation::new(
+                    Code::VehicleUnproven,
+                    "no trajectory piece could be generated between these states",
+                )
+                .with_vehicle(self.vehicle)
+                .at(self.trajectory.duration()),
+            );
+            return;
+        };
+        if let Some((verdict, speed)) = problem {
+            let t = self.trajectory.duration();
+            let (code, what) = match verdict {
+                InputFeasibility::InfeasibleThrustHigh => (
+                    Code::VehicleThrustHigh,
+                    "needs more thrust than the vehicle has".to_owned(),
+                ),
+                InputFeasibility::InfeasibleThrustLow => (
+                    Code::VehicleThrustLow,
+                    "needs less thrust than the vehicle's minimum".to_owned(),
+                ),
+                InputFeasibility::InfeasibleBodyRate => (
+                    Code::VehicleBodyRate,
+                    "needs a faster body rate than the vehicle's limit".to_owned(),
+                ),
+                _ if speed > self.limits.speed => (
+                    Code::VehicleSpeed,
+                    format!(
+                        "reaches {speed:.2} m/s, above the vehicle's {:.2} m/s",
+                        self.limits.speed
+                    ),
+                ),
+                _ => (
+                    Code::VehicleUnproven,
+                    "could not be proven within the vehicle's thrust and body-rate limits"
+                        .to_owned(),
+                ),
+            };
+            self.violations.push(
+                Violation::new(
+                    code,
+                    format!(
+                        "{:?} piece at t = {t:.2} s {what}, even stretched to {:.1} s",
+                        role.kind,
+                        p.duration()
+                    ),
+                )
+                .with_vehicle(self.vehicle)
+                .at(t),
+            );
+        }
+        let d = p.duration();
+        self.trajectory.push(d, Shape::Polynomial(p), role);
+    }
+
+    /// Flies `duration` seconds of a cross arc, checking its thrust, body rate and speed.
+    pub fn fly_arc(&mut self, arc: CrossArc, duration: f64, role: Role) {
+        let rope_force = role.rope_force;
+        let t0 = self.trajectory.duration();
+        let speed = arc.radius * arc.omega;
+        let mut worst: Option<(Code, String, f64)> = None;
+        if speed > self.limits.speed {
+            worst = Some((
+                Code::VehicleSpeed,
+                format!(
+                    "flies at {speed:.2} m/s, above the vehicle's {:.2} m/s",
+                    self.limits.speed
+                ),
+                0.0,
+            ));
+        }
+        for i in 0..=ARC_SAMPLES {
+            if worst.is_some() {
+                break;
+            }
+            let t = duration * i as f64 / ARC_SAMPLES as f64;
+            let s = arc.state(t);
+            let input = self.limits.input(rope_force.at(&s.pos));
+            let f = s.acc - GRAVITY;
+            let thrust = f.norm();
+            let rate = f.cross(&arc.jerk(t)).norm() / (thrust * thrust).max(1e-12);
+            worst = if thrust > input.thrust_max {
+                Some((
+                    Code::VehicleThrustHigh,
+                    format!(
+                        "needs {thrust:.2} m/s² of thrust, above {:.2}",
+                        input.thrust_max
+                    ),
+                    t,
+                ))
+            } else if thrust < input.thrust_min {
+                Some((
+                    Code::VehicleThrustLow,
+                    format!(
+                        "needs {thrust:.2} m/s² of thrust, below {:.2}",
+                        input.thrust_min
+                    ),
+                    t,
+                ))
+            } else if rate > input.body_rate_max {
+                Some((
+                    Code::VehicleBodyRate,
+                    format!(
+                        "needs a body rate of {rate:.2} rad/s, above {:.2}",
+                        input.body_rate_max
+                    ),
+                    t,
+                ))
+            } else {
+                None
+            };
+        }
+        if let Some((code, what, t)) = worst {
+            self.violations.push(
+                Violation::new(code, format!("cross arc at t = {:.2} s {what}", t0 + t))
+                    .with_vehicle(self.vehicle)
+                    .at(t0 + t),
+            );
+        }
+        self.trajectory
+            .push(duration, Shape::Arc(arc), role.as_kind(SegmentKind::Cross));
+    }
+}
+
+/// A first guess of a primitive's duration from its distance and the vehicle's speed and
+/// acceleration margins (s); the feasibility loop stretches it as needed.
+fn initial_duration(start: &State, goal: &State, limits: &Limits) -> f64 {
+    let distance = (goal.pos - start.pos).norm();
+    let accel = ((limits.thrust_max_n / limits.mass) - GRAVITY.norm()).max(0.5) * 0.5;
+    let by_speed = 1.875 * distance / (0.8 * limits.speed);
+    let by_accel = (5.8 * distance / accel).sqrt();
+    by_speed.max(by_accel).max(0.2)
+}
+
+/// The state of a vehicle hovering at `pos`.
+pub fn at_rest(pos: Vector3<f64>) -> State {
+    State {
+        pos,
+        vel: Vector3::zeros(),
+        acc: Vector3::zeros(),
+    }
+}

@@ -1,0 +1,766 @@
+//! From a design to a plan: every knot laid out and realised, every link's catenary, every
+//! vehicle's timed trajectory, and the feasibility verdicts.
+
+use std::collections::HashMap;
+use std::f64::consts::PI;
+
+use nalgebra::{Point3, Vector3};
+use schemars::JsonSchema;
+use serde::Serialize;
+
+use crate::catenary;
+use crate::clearance::{self, BarObstacles};
+use crate::cross::CrossArc;
+use crate::design::{Design, DesignErrors, Knot};
+use crate::feasibility::{Code, Feasibility, Violation};
+use crate::flight::{FlightBuilder, at_rest};
+use crate::knots;
+use crate::pdata::{CrossMove, PData};
+use crate::plane::KnotPlane;
+use crate::policy::{self, Layout, RealizeError};
+use crate::topology::pdata_from_path;
+use crate::trajectory::{Role, RopeForce, SegmentKind, Trajectory};
+
+/// Angle trimmed from each end of a cross arc (rad): the arcs are entered and left through
+/// minimum-jerk joins (§III-B) so the path stays continuous up to acceleration.
+pub const ARC_TRIM: f64 = 0.3;
+/// Time to come to rest after a knot's last arc, and to reach the first arc from rest (s):
+/// the long moves between knots are then rest-to-rest, straight and monotone in duration.
+const SETTLE_TIME: f64 = 0.6;
+/// How far the vehicle leaves a finished knot in its plane, in distances of the last point
+/// from the knot.
+const EXIT_CLEARANCES: f64 = 1.5;
+/// Height above home the vehicle returns to before landing (m).
+const LANDING_HEIGHT_M: f64 = 1.0;
+/// Points per link catenary in the plan.
+pub const CATENARY_POINTS: usize = 33;
+/// Samples per cross arc and per join in the knot topology proof.
+const PROOF_SAMPLES: usize = 24;
+
+/// The plan of a design: what to fly, what the ropes will look like, and whether it works.
+#[derive(Debug, Clone, Serialize)]
+pub struct Plan {
+    /// The design's name.
+    pub name: String,
+    /// Every knot of the design, in design order.
+    pub knots: Vec<KnotPlan>,
+    /// Every link, rope by rope in laying order.
+    pub links: Vec<LinkPlan>,
+    /// Every vehicle's timed trajectory.
+    pub vehicles: Vec<VehiclePlan>,
+    /// The verdicts.
+    pub feasibility: Feasibility,
+}
+
+/// A knot's topology, plane, points and visiting order.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct KnotPlan {
+    /// Knot id.
+    pub id: String,
+    /// Knot type.
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// The bar it is tied on.
+    pub bar: String,
+    /// The rope that ties it, if any.
+    pub rope: Option<String>,
+    /// The vehicle that ties it, if any.
+    pub vehicle: Option<String>,
+    /// P-data (absent for an anchor).
+    pub pdata: Option<PData>,
+    /// Cross moves in order.
+    pub cross_moves: Vec<CrossMove>,
+    /// The knot plane (absent when undefined).
+    pub plane: Option<KnotPlane>,
+    /// The reference points N, SW, SE and S at clearance d from bar and rope (m).
+    pub points: Option<KnotPoints>,
+    /// Regions visited in order (`"S"`, `"N"`, …): the first is the arrival point.
+    pub visits: Vec<&'static str>,
+    /// The visited points (m): visit `i + 1` ends cross move `i`.
+    pub visit_points: Vec<[f64; 3]>,
+    /// Clearance d (m).
+    pub clearance_m: f64,
+    /// Arc speed (m/s).
+    pub arc_speed: f64,
+    /// Trajectory parameters [α0 (m), α1 (N), α2 (N)] in use.
+    pub alpha: [f64; 3],
+    /// When the vehicle starts and ends its cross arcs (s), if it ties the knot.
+    pub window: Option<[f64; 2]>,
+}
+
+/// The reference points of a knot plane (Fig. 3), in metres.
+#[derive(Debug, Clone, Copy, Serialize, JsonSchema)]
+#[allow(non_snake_case)]
+pub struct KnotPoints {
+    /// Above the bar, on the approach line.
+    pub N: [f64; 3],
+    /// Below the bar, left of the standing part.
+    pub SW: [f64; 3],
+    /// Below the bar, right of the standing part.
+    pub SE: [f64; 3],
+    /// The arrival point on the standing part.
+    pub S: [f64; 3],
+}
+
+/// A link's rope: its ends, its length and its predicted catenary.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct LinkPlan {
+    /// `"<from>-><to>"`.
+    pub id: String,
+    /// The rope it belongs to.
+    pub rope: String,
+    /// The vehicle laying it.
+    pub vehicle: String,
+    /// Start knot id.
+    pub from: String,
+    /// End knot id.
+    pub to: String,
+    /// Rope length (m).
+    pub length: f64,
+    /// Straight distance between the knots (m).
+    pub chord: f64,
+    /// The predicted shape and tensions (absent when the rope cannot span the chord).
+    pub catenary: Option<CatenaryPlan>,
+    /// When the link is complete: the end of its knot's last arc (s), if flown.
+    pub t_done: Option<f64>,
+}
+
+/// A link's catenary (§IV-B, eq. 5-6).
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct CatenaryPlan {
+    /// Catenary parameter a = H/w (m).
+    pub a: f64,
+    /// Horizontal tension H (N).
+    pub horizontal_tension: f64,
+    /// Tension at the `from` knot (N).
+    pub tension_from: f64,
+    /// Tension at the `to` knot (N).
+    pub tension_to: f64,
+    /// Largest vertical drop below the chord (m).
+    pub sag: f64,
+    /// The shape, from `from` to `to` (m).
+    pub points: Vec<[f64; 3]>,
+}
+
+/// A vehicle's plan.
+#[derive(Debug, Clone, Serialize)]
+pub struct VehiclePlan {
+    /// Vehicle id.
+    pub id: String,
+    /// Total flight time (s).
+    pub duration: f64,
+    /// Heading slew-rate limit (rad/s).
+    pub yaw_rate_max: f64,
+    /// The knots it ties, in order.
+    pub knots: Vec<String>,
+    /// The timed pieces.
+    #[serde(flatten)]
+    pub trajectory: Trajectory,
+}
+
+/// Plans a design: validates it, then lays out and realises every knot, solves every link and
+/// builds every vehicle's trajectory, and checks feasibility.
+///
+/// Returns the design's problems if it is invalid; an infeasible design still gets a plan,
+/// with its violations. Cost: linear in the number of knots and links, plus the clearance
+/// checks over the sampled trajectories.
+pub fn plan(design: &Design) -> Result<Plan, DesignErrors> {
+    design.validate()?;
+    Ok(Planner::new(design).run())
+}
+
+/// Where a knot sits in the ropes: its rope, its vehicle, and the knot before it.
+#[derive(Debug, Clone, Copy)]
+struct Place {
+    rope: usize,
+    prev: Option<usize>,
+    next: Option<usize>,
+    link: Option<usize>,
+}
+
+struct Planner<'a> {
+    design: &'a Design,
+    knot_index: HashMap<&'a str, usize>,
+    places: Vec<Option<Place>>,
+    /// Tension at the end knot of each link (N), where its catenary exists.
+    tensions: Vec<Option<f64>>,
+    /// The bars, indexed for routing.
+    bars: BarObstacles,
+    /// Clearance kept from bars by transits (m).
+    route_clearance: f64,
+    violations: Vec<Violation>,
+}
+
+impl<'a> Planner<'a> {
+    fn new(design: &'a Design) -> Planner<'a> {
+        let knot_index: HashMap<&str, usize> = design
+            .knots
+            .iter()
+            .enumerate()
+            .map(|(i, k)| (k.id.as_str(), i))
+            .collect();
+        let mut places = vec![None; design.knots.len()];
+        let mut link_no = 0;
+        for (r, rope) in design.ropes.iter().enumerate() {
+            let chain: Vec<usize> = std::iter::once(rope.start.as_str())
+                .chain(rope.links.iter().map(|l| l.to.as_str()))
+                .filter_map(|id| knot_index.get(id).copied())
+                .collect();
+            for (j, &k) in chain.iter().enumerate() {
+                if let Some(slot) = places.get_mut(k) {
+                    *slot = Some(Place {
+                        rope: r,
+                        prev: j.checked_sub(1).and_then(|p| chain.get(p).copied()),
+                        next: chain.get(j + 1).copied(),
+                        link: (j > 0).then(|| link_no + j - 1),
+                    });
+                }
+            }
+            link_no += rope.links.len();
+        }
+        let route_clearance = design
+            .knots
+            .iter()
+            .filter_map(|k| k.clearance_m)
+            .fold(knots::DEFAULT_CLEARANCE_M, f64::max);
+        Planner {
+            design,
+            knot_index,
+            places,
+            tensions: Vec::new(),
+            bars: BarObstacles::new(design, route_clearance),
+            route_clearance,
+            violations: Vec::new(),
+        }
+    }
+
+    fn origin(&self, k: usize) -> Option<Point3<f64>> {
+        let knot = self.design.knots.get(k)?;
+        let bar = self.design.bars.iter().find(|b| b.id == knot.bar)?;
+        Some(bar.point_at(knot.at_m))
+    }
+
+    fn run(mut self) -> Plan {
+        let links = self.links();
+        self.tensions = links
+            .iter()
+            .map(|l| l.catenary.as_ref().map(|c| c.tension_to))
+            .collect();
+        let mut knots = self.knots(&links);
+        let mut vehicles = Vec::new();
+        let mut link_done = vec![None; links.len()];
+        for v in &self.design.vehicles {
+            vehicles.push(self.fly_vehicle(v, &mut knots, &mut link_done));
+        }
+        let mut links = links;
+        for (l, t) in links.iter_mut().zip(link_done) {
+            l.t_done = t;
+        }
+        self.prove_topology(&knots, &vehicles);
+        self.violations
+            .extend(clearance::check(self.design, &knots, &links, &vehicles));
+        Plan {
+            name: self.design.name.clone(),
+            knots,
+            links,
+            vehicles,
+            feasibility: Feasibility::from_violations(self.violations),
+        }
+    }
+
+    fn links(&mut self) -> Vec<LinkPlan> {
+        let w = self.design.rope.weight_per_m;
+        let breaking = self.design.rope.breaking_load_n;
+        let mut out = Vec::new();
+        for rope in &self.design.ropes {
+            let mut prev = rope.start.as_str();
+            for link in &rope.links {
+                let id = format!("{prev}->{}", link.to);
+                let ends = self.knot_index.get(prev).and_then(|&a| self.origin(a)).zip(
+                    self.knot_index
+                        .get(link.to.as_str())
+                        .and_then(|&b| self.origin(b)),
+                );
+                let Some((from, to)) = ends else {
+                    prev = &link.to;
+                    continue;
+                };
+                let chord = (to - from).norm();
+                let catenary = match catenary::between(&from, &to, link.length_m, w) {
+                    Ok(c) => {
+                        let t_max = c.catenary.tension_from.max(c.catenary.tension_to);
+                        if t_max > breaking {
+                            self.violations.push(
+                                Violation::new(
+                                    Code::RopeBreakingLoad,
+                                    format!("link {id} pulls {t_max:.1} N, above the rope's breaking load of {breaking:.1} N"),
+                                )
+                                .with_link(&id)
+                                .with_vehicle(&rope.vehicle),
+                            );
+                        }
+                        Some(CatenaryPlan {
+                            a: c.catenary.a,
+                            horizontal_tension: c.catenary.horizontal_tension,
+                            tension_from: c.catenary.tension_from,
+                            tension_to: c.catenary.tension_to,
+                            sag: c.catenary.sag,
+                            points: c
+                                .sample(CATENARY_POINTS)
+                                .into_iter()
+                                .map(|p| p.coords.into())
+                                .collect(),
+                        })
+                    }
+                    Err(catenary::CatenaryError::TooShort { length, chord }) => {
+                        self.violations.push(
+                            Violation::new(
+                                Code::LinkTooShort,
+                                format!("link {id} is {length:.3} m of rope for {chord:.3} m between its knots: the rope must be longer than the chord"),
+                            )
+                            .with_link(&id)
+                            .with_vehicle(&rope.vehicle),
+                        );
+                        None
+                    }
+                    Err(e) => {
+                        self.violations.push(
+                            Violation::new(Code::LinkCatenary, format!("link {id}: {e}"))
+                                .with_link(&id)
+                                .with_vehicle(&rope.vehicle),
+                        );
+                        None
+                    }
+                };
+                out.push(LinkPlan {
+                    id,
+                    rope: rope.id.clone(),
+                    vehicle: rope.vehicle.clone(),
+                    from: prev.to_owned(),
+                    to: link.to.clone(),
+                    length: link.length_m,
+                    chord,
+                    catenary,
+                    t_done: None,
+                });
+                prev = &link.to;
+            }
+        }
+        out
+    }
+
+    fn knots(&mut self, links: &[LinkPlan]) -> Vec<KnotPlan> {
+        let mut layouts: HashMap<[Vec<i64>; 3], Result<Layout, RealizeError>> = HashMap::new();
+        let mut out = Vec::with_capacity(self.design.knots.len());
+        for (i, knot) in self.design.knots.iter().enumerate() {
+            let place = self.places.get(i).copied().flatten();
+            if place.is_none() {
+                self.violations.push(
+                    Violation::new(
+                        Code::KnotUnused,
+                        format!("knot {} is on no rope and will not be tied", knot.id),
+                    )
+                    .with_knot(&knot.id),
+                );
+            }
+            let pdata = knot_pdata(knot);
+            let bar_radius = self
+                .design
+                .bars
+                .iter()
+                .find(|b| b.id == knot.bar)
+                .map_or(0.0, |b| b.radius_m);
+            let clearance_m = knot.clearance_m.unwrap_or(knots::DEFAULT_CLEARANCE_M);
+            let c = clearance_m + bar_radius;
+            let rope = place.and_then(|p| self.design.ropes.get(p.rope));
+            let tension = place
+                .and_then(|p| p.link)
+                .and_then(|l| links.get(l))
+                .and_then(|l| l.catenary.as_ref())
+                .map_or(0.0, |c| c.tension_to);
+            let alpha = knot.alpha.unwrap_or([0.0, tension, tension]);
+            let plane = self.plane(i, knot, place);
+            let mut plan = KnotPlan {
+                id: knot.id.clone(),
+                kind: knot.kind.clone(),
+                bar: knot.bar.clone(),
+                rope: rope.map(|r| r.id.clone()),
+                vehicle: rope.map(|r| r.vehicle.clone()),
+                cross_moves: pdata.as_ref().map(PData::cross_moves).unwrap_or_default(),
+                pdata: pdata.clone(),
+                plane,
+                points: plane.map(|p| KnotPoints {
+                    N: p.to_world(&Vector3::new(0.0, c, 0.0)).coords.into(),
+                    SW: p.to_world(&Vector3::new(-c, -c, 0.0)).coords.into(),
+                    SE: p.to_world(&Vector3::new(c, -c, 0.0)).coords.into(),
+                    S: p.to_world(&Vector3::new(0.0, -c, 0.0)).coords.into(),
+                }),
+                visits: Vec::new(),
+                visit_points: Vec::new(),
+                clearance_m,
+                arc_speed: knot.arc_speed.unwrap_or(knots::DEFAULT_ARC_SPEED),
+                alpha,
+                window: None,
+            };
+            if plane.is_none() && knot.kind != knots::ANCHOR {
+                self.violations.push(
+                    Violation::new(
+                        Code::KnotPlane,
+                        format!("knot {}: the approach direction is parallel to its bar, so the knot plane is undefined; give an `approach`", knot.id),
+                    )
+                    .with_knot(&knot.id),
+                );
+            }
+            if let (Some(p), Some(plane)) = (&pdata, plane) {
+                let layout = layouts
+                    .entry(p.rows())
+                    .or_insert_with(|| policy::realize(p));
+                match layout {
+                    Ok(layout) => {
+                        for v in &layout.visits {
+                            let u = v.u * c
+                                + if v.region == policy::Region::N {
+                                    alpha[0]
+                                } else {
+                                    0.0
+                                };
+                            plan.visits.push(v.region.name());
+                            plan.visit_points
+                                .push(plane.to_world(&Vector3::new(u, v.v * c, 0.0)).coords.into());
+                        }
+                    }
+                    Err(e) => self.violations.push(
+                        Violation::new(
+                            Code::KnotUnrealizable,
+                            format!("knot {} ({}): {e}", knot.id, knot.kind),
+                        )
+                        .with_knot(&knot.id),
+                    ),
+                }
+            }
+            out.push(plan);
+        }
+        out
+    }
+
+    /// The knot plane: `e_bar` along the bar, `e_ad` from the design or from the previous knot
+    /// of the rope (for an anchor: towards the next knot), made orthogonal to `e_bar`.
+    fn plane(&self, i: usize, knot: &Knot, place: Option<Place>) -> Option<KnotPlane> {
+        let origin = self.origin(i)?;
+        let bar = self.design.bars.iter().find(|b| b.id == knot.bar)?;
+        let e_bar = bar.direction();
+        let wanted = match (knot.approach, place) {
+            (Some(a), _) => Vector3::from(a),
+            (None, Some(Place { prev: Some(p), .. })) => origin - self.origin(p)?,
+            (None, Some(Place { next: Some(n), .. })) => self.origin(n)? - origin,
+            _ => Vector3::z(),
+        };
+        let e_ad =
+            (wanted - e_bar * wanted.dot(&e_bar)).try_normalize(1e-6 * wanted.norm().max(1e-12))?;
+        Some(KnotPlane {
+            origin,
+            e_bar,
+            e_ad,
+            e_n: e_bar.cross(&e_ad),
+        })
+    }
+
+    fn fly_vehicle(
+        &mut self,
+        v: &crate::design::Vehicle,
+        knots: &mut [KnotPlan],
+        link_done: &mut [Option<f64>],
+    ) -> VehiclePlan {
+        let mut flight = FlightBuilder::new(v);
+        let mut tied = Vec::new();
+        let w = self.design.rope.weight_per_m;
+        let mut rope_total = 0.0;
+        for rope in self.design.ropes.iter().filter(|r| r.vehicle == v.id) {
+            let Some(&anchor) = self.knot_index.get(rope.start.as_str()) else {
+                continue;
+            };
+            rope_total += rope.links.iter().map(|l| l.length_m).sum::<f64>();
+            let (Some(a_origin), Some(a_plan)) = (self.origin(anchor), knots.get(anchor)) else {
+                continue;
+            };
+            let c_anchor = a_plan.clearance_m + self.bar_radius(anchor);
+            let first = rope
+                .links
+                .first()
+                .and_then(|l| self.knot_index.get(l.to.as_str()))
+                .and_then(|&k| self.origin(k));
+            let out_dir = first
+                .and_then(|f| (f - a_origin).try_normalize(1e-9))
+                .unwrap_or_else(Vector3::z);
+            let departure = a_origin + out_dir * c_anchor;
+            flight.route_to(
+                &at_rest(departure.coords),
+                &self.bars,
+                self.route_clearance,
+                Role::transit(Some(anchor)),
+            );
+            let mut prev_origin = a_origin;
+            for link in &rope.links {
+                let Some(&k) = self.knot_index.get(link.to.as_str()) else {
+                    continue;
+                };
+                let Some(place) = self.places.get(k).copied().flatten() else {
+                    continue;
+                };
+                let tension = place
+                    .link
+                    .and_then(|l| self.tensions.get(l).copied().flatten())
+                    .unwrap_or(w * link.length_m);
+                let done = self.fly_knot(&mut flight, k, prev_origin, tension, knots);
+                if let (Some(l), Some(t)) = (place.link, done)
+                    && let Some(slot) = link_done.get_mut(l)
+                {
+                    *slot = Some(t);
+                }
+                tied.push(link.to.clone());
+                prev_origin = self.origin(k).unwrap_or(prev_origin);
+            }
+        }
+        if rope_total > v.spool_m {
+            self.violations.push(
+                Violation::new(
+                    Code::SpoolCapacity,
+                    format!(
+                        "vehicle {} lays {rope_total:.2} m of rope but its spool holds {:.2} m",
+                        v.id, v.spool_m
+                    ),
+                )
+                .with_vehicle(&v.id),
+            );
+        }
+        if v.thrust_max_n <= v.mass_kg * crate::flight::GRAVITY.norm() {
+            self.violations.push(
+                Violation::new(
+                    Code::VehicleCannotHover,
+                    format!(
+                        "vehicle {} has {:.2} N of thrust for a weight of {:.2} N: it cannot hover",
+                        v.id,
+                        v.thrust_max_n,
+                        v.mass_kg * 9.81
+                    ),
+                )
+                .with_vehicle(&v.id),
+            );
+        }
+        let home = Vector3::from(v.home);
+        flight.route_to(
+            &at_rest(home + Vector3::z() * LANDING_HEIGHT_M),
+            &self.bars,
+            self.route_clearance,
+            Role::transit(None),
+        );
+        flight.fly_to(&at_rest(home), 0.0, Role::transit(None));
+        self.violations.append(&mut flight.violations);
+        VehiclePlan {
+            id: v.id.clone(),
+            duration: flight.trajectory.duration(),
+            yaw_rate_max: v.yaw_rate_limit(),
+            knots: tied,
+            trajectory: flight.trajectory,
+        }
+    }
+
+    fn bar_radius(&self, k: usize) -> f64 {
+        self.design
+            .knots
+            .get(k)
+            .and_then(|knot| self.design.bars.iter().find(|b| b.id == knot.bar))
+            .map_or(0.0, |b| b.radius_m)
+    }
+
+    /// Flies the approach to knot `k` and its cross arcs and joins; returns when the last arc
+    /// ends (s), or `None` when the knot could not be laid out (the vehicle then only
+    /// approaches it).
+    fn fly_knot(
+        &mut self,
+        flight: &mut FlightBuilder,
+        k: usize,
+        prev: Point3<f64>,
+        tension: f64,
+        knots: &mut [KnotPlan],
+    ) -> Option<f64> {
+        let plan = knots.get_mut(k)?;
+        let arcs = knot_arcs(plan);
+        let Some(first) = arcs.first() else {
+            let origin = self.origin(k)?;
+            let back = (prev - origin)
+                .try_normalize(1e-9)
+                .unwrap_or_else(Vector3::z);
+            let stop = origin + back * (plan.clearance_m + self.bar_radius(k));
+            let role = Role {
+                kind: SegmentKind::Approach,
+                support: Some(prev),
+                rope_force: RopeForce::Constant(tension),
+                knot: Some(k),
+            };
+            flight.fly_to(&at_rest(stop.coords), 0.0, role);
+            return None;
+        };
+        let plane = plan.plane?;
+        let origin = plane.origin;
+        let sided = RopeForce::Sided {
+            origin,
+            e_bar: plane.e_bar,
+            left: plan.alpha[1],
+            right: plan.alpha[2],
+        };
+        let speed = plan.arc_speed;
+        let clearance = plan.clearance_m;
+        let entry = first.state(0.0);
+        let ready = at_rest(entry.pos - entry.vel * (SETTLE_TIME / 2.0));
+        let approach = Role {
+            kind: SegmentKind::Approach,
+            support: Some(prev),
+            rope_force: RopeForce::Constant(tension),
+            knot: Some(k),
+        };
+        let tying = Role {
+            kind: SegmentKind::Join,
+            support: Some(origin),
+            rope_force: sided,
+            knot: Some(k),
+        };
+        flight.route_to(&ready, &self.bars, clearance, approach);
+        flight.fly_to(&entry, SETTLE_TIME, approach);
+        let t_start = flight.trajectory.duration();
+        for (i, arc) in arcs.iter().enumerate() {
+            let support = if i == 0 { prev } else { origin };
+            let role = Role {
+                support: Some(support),
+                ..tying
+            };
+            flight.fly_arc(*arc, arc.duration_for(PI - 2.0 * ARC_TRIM), role);
+            if let Some(next) = arcs.get(i + 1) {
+                let min = ARC_TRIM * (arc.radius + next.radius) / speed;
+                flight.fly_to(&next.state(0.0), min, tying);
+            }
+        }
+        let t_end = flight.trajectory.duration();
+        plan.window = Some([t_start, t_end]);
+        // Come to rest on the last visited point, then leave the knot in its plane, away from
+        // the bar and the standing part, before any long move.
+        let last = plan
+            .visit_points
+            .last()
+            .map_or(flight.current().pos, |p| Vector3::from(*p));
+        flight.fly_to(&at_rest(last), SETTLE_TIME, tying);
+        let local = plane.to_local(&Point3::from(last));
+        let away = plane.e_bar * local.x.signum() * f64::from(u8::from(local.y < 0.0))
+            + plane.e_ad * local.y.signum();
+        let c = (Point3::from(last) - origin).norm().max(plan.clearance_m);
+        let out = last + away.try_normalize(1e-9).unwrap_or(plane.e_ad) * (EXIT_CLEARANCES * c);
+        flight.fly_to(&at_rest(out), 0.0, tying);
+        Some(t_end)
+    }
+
+    /// Checks that each flown knot path has the knot's P-data.
+    fn prove_topology(&mut self, knots: &[KnotPlan], vehicles: &[VehiclePlan]) {
+        for (k, plan) in knots.iter().enumerate() {
+            let (Some(pdata), Some(plane), Some([t0, t1]), Some(vid)) =
+                (&plan.pdata, plan.plane, plan.window, &plan.vehicle)
+            else {
+                continue;
+            };
+            let Some(vehicle) = vehicles.iter().find(|v| &v.id == vid) else {
+                continue;
+            };
+            let path = knot_path(&vehicle.trajectory, k, &plane, plan, t0, t1);
+            match pdata_from_path(&path, &plane).map(|p| p.simplified()) {
+                Ok(Some(p)) if &p == pdata => {}
+                Ok(None) => self.violations.push(
+                    Violation::new(
+                        Code::KnotTopology,
+                        format!("knot {}: the flown path ties nothing, not {pdata}", plan.id),
+                    )
+                    .with_knot(&plan.id),
+                ),
+                Ok(Some(p)) => self.violations.push(
+                    Violation::new(
+                        Code::KnotTopology,
+                        format!("knot {}: the flown path ties {p}, not {pdata}", plan.id),
+                    )
+                    .with_knot(&plan.id),
+                ),
+                Err(e) => self.violations.push(
+                    Violation::new(
+                        Code::KnotTopology,
+                        format!(
+                            "knot {}: the flown path's topology is undetermined: {e}",
+                            plan.id
+                        ),
+                    )
+                    .with_knot(&plan.id),
+                ),
+            }
+        }
+    }
+}
+
+/// The P-data of a design knot: the library's, or the design's for `custom`.
+pub fn knot_pdata(knot: &Knot) -> Option<PData> {
+    if knot.kind == knots::CUSTOM {
+        knot.pdata
+            .as_ref()
+            .and_then(|rows| PData::from_rows(rows).ok())
+    } else {
+        knots::find(&knot.kind).and_then(knots::KnotType::pdata)
+    }
+}
+
+/// The trimmed cross arcs of a laid-out knot, in flying order (empty if it has no layout).
+pub fn knot_arcs(plan: &KnotPlan) -> Vec<CrossArc> {
+    let Some(plane) = plan.plane else {
+        return Vec::new();
+    };
+    plan.cross_moves
+        .iter()
+        .zip(plan.visit_points.windows(2))
+        .filter_map(|(mv, w)| {
+            let [p0, p1] = w else { return None };
+            let side = if mv.over { plane.e_n } else { -plane.e_n };
+            CrossArc::between(
+                &Point3::from(*p0),
+                &Point3::from(*p1),
+                &side,
+                plan.arc_speed,
+            )
+            .map(|a| a.trimmed(ARC_TRIM))
+        })
+        .collect()
+}
+
+/// The rope path of a knot for its topology: the standing part from well below `S`, then the
+/// flown cross arcs and joins of the knot's window.
+pub fn knot_path(
+    trajectory: &Trajectory,
+    k: usize,
+    plane: &KnotPlane,
+    plan: &KnotPlan,
+    t0: f64,
+    t1: f64,
+) -> Vec<Point3<f64>> {
+    let c = plan.points.map_or(plan.clearance_m, |p| {
+        (Point3::from(p.S) - plane.origin).norm()
+    });
+    let mut path = vec![
+        plane.to_world(&Vector3::new(0.0, -6.0 * c, 0.0)),
+        plane.to_world(&Vector3::new(0.0, -c, 0.0)),
+    ];
+    for s in trajectory
+        .segments
+        .iter()
+        .filter(|s| s.knot == Some(k) && s.t_start >= t0 - 1e-9 && s.t_end <= t1 + 1e-9)
+    {
+        for i in 0..=PROOF_SAMPLES {
+            let t = s.duration() * i as f64 / PROOF_SAMPLES as f64;
+            path.push(Point3::from(s.state_local(t).pos));
+        }
+    }
+    path.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
+    path
+}

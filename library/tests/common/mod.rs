@@ -1,0 +1,86 @@
+//! Designs shared by the integration tests.
+#![allow(dead_code)] // each test binary uses its own subset
+
+use flyknot::design::{Bar, Design, Knot, Link, Rope, RopeMaterial, Vehicle};
+use nalgebra::Vector3;
+
+/// A one-knot design: an anchor and a knot of `kind` on two bars `span` apart along
+/// `approach`, the knot's bar along `bar_dir`.
+pub fn single_knot(kind: &str, bar_dir: Vector3<f64>, approach: Vector3<f64>, span: f64) -> Design {
+    let a = Vector3::new(0.0, 0.0, 3.0);
+    let k = a + approach.normalize() * span;
+    let half = bar_dir.normalize();
+    let along_a = (approach.cross(&Vector3::z()))
+        .try_normalize(1e-9)
+        .unwrap_or(Vector3::x());
+    Design {
+        format: flyknot::design::FORMAT.into(),
+        name: format!("{kind} test"),
+        rope: RopeMaterial {
+            weight_per_m: 0.012,
+            diameter_m: 0.004,
+            static_friction: 0.35,
+            dynamic_friction: 0.25,
+            breaking_load_n: 800.0,
+        },
+        vehicles: vec![Vehicle {
+            id: "q1".into(),
+            mass_kg: 0.6,
+            thrust_min_n: 1.5,
+            thrust_max_n: 14.0,
+            body_rate_max: 10.0,
+            speed_max: 3.0,
+            spool_m: 40.0,
+            home: [-2.0, -2.0, 0.0],
+            separation_m: 1.0,
+            yaw_rate_max: None,
+        }],
+        bars: vec![
+            Bar {
+                id: "b0".into(),
+                from: (a - along_a).into(),
+                to: (a + along_a).into(),
+                radius_m: 0.02,
+            },
+            Bar {
+                id: "b1".into(),
+                from: (k - half).into(),
+                to: (k + half).into(),
+                radius_m: 0.02,
+            },
+        ],
+        knots: vec![
+            Knot {
+                id: "k0".into(),
+                bar: "b0".into(),
+                at_m: 1.0,
+                kind: "anchor".into(),
+                pdata: None,
+                clearance_m: None,
+                approach: None,
+                arc_speed: None,
+                alpha: None,
+            },
+            Knot {
+                id: "k1".into(),
+                bar: "b1".into(),
+                at_m: 1.0,
+                kind: kind.into(),
+                pdata: None,
+                clearance_m: None,
+                approach: None,
+                arc_speed: None,
+                alpha: None,
+            },
+        ],
+        ropes: vec![Rope {
+            id: "r1".into(),
+            vehicle: "q1".into(),
+            start: "k0".into(),
+            links: vec![Link {
+                to: "k1".into(),
+                length_m: span * 1.005,
+            }],
+        }],
+    }
+}

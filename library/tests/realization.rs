@@ -1,0 +1,235 @@
+//! Realisation of every library knot: the policies lay it out, the planner flies it, and the
+//! flown path ties exactly the knot's P-data at any bar pose.
+
+mod common;
+
+use common::single_knot;
+use flyknot::feasibility::Code;
+use flyknot::knots;
+use flyknot::pdata::PData;
+use flyknot::policy;
+use flyknot::topology::pdata_from_path;
+use nalgebra::{Point3, Vector3};
+
+/// Semicircle chord path (units of c) from hand-placed points: the standing part from
+/// (0, -6) to S = (0, -1), then one arc per move, `true` = over.
+fn chord_path(points: &[(f64, f64)], over: &[bool]) -> Vec<Point3<f64>> {
+    let mut path = vec![Point3::new(0.0, -6.0, 0.0), Point3::new(0.0, -1.0, 0.0)];
+    for (w, &up) in points.windows(2).zip(over) {
+        let [(u0, v0), (u1, v1)] = [w[0], w[1]];
+        let r = ((u1 - u0).powi(2) + (v1 - v0).powi(2)).sqrt() / 2.0;
+        for i in 1..=32 {
+            let phi = std::f64::consts::PI * f64::from(i) / 32.0;
+            let s = (1.0 - phi.cos()) / 2.0;
+            let h = r * phi.sin() * if up { 1.0 } else { -1.0 };
+            path.push(Point3::new(u0 + s * (u1 - u0), v0 + s * (v1 - v0), h));
+        }
+    }
+    path
+}
+
+#[test]
+fn girth_hitch_topology() {
+    // Wrap 1 over-then-under right of the standing part, across over the standing part, wrap 2
+    // under-then-over on the left (the opposite sense), the end tucked under the crossing.
+    let points = [
+        (0.0, -1.0),
+        (0.5, 1.0),
+        (1.0, -1.0),
+        (1.0, -2.0),
+        (-1.0, -2.0),
+        (-1.0, 1.0),
+        (-0.5, -1.0),
+        (-0.5, -3.0),
+    ];
+    let over = [true, false, true, true, false, true, false];
+    let got = pdata_from_path(&chord_path(&points, &over), &policy::diagram_plane())
+        .expect("a clean diagram");
+    let girth = knots::find("girth-hitch")
+        .and_then(knots::KnotType::pdata)
+        .expect("in the library");
+    assert_eq!(got, girth);
+    let clove = knots::find("clove-hitch")
+        .and_then(knots::KnotType::pdata)
+        .expect("in the library");
+    assert_ne!(girth, clove, "the second wrap runs in the opposite sense");
+}
+
+/// Bar directions and approach directions the knots are tied at: the paper's horizontal bar,
+/// a bar along x, tilted bars, a vertical bar, and a climbing approach.
+fn poses() -> Vec<(Vector3<f64>, Vector3<f64>)> {
+    vec![
+        (Vector3::new(0.0, -1.0, 0.0), Vector3::new(1.0, 0.0, 0.0)),
+        (Vector3::new(1.0, 0.0, 0.0), Vector3::new(0.0, 1.0, 0.0)),
+        (Vector3::new(1.0, 1.0, 1.0), Vector3::new(1.0, -1.0, 0.0)),
+        (Vector3::new(0.0, 0.0, 1.0), Vector3::new(1.0, 0.0, 0.0)),
+        (Vector3::new(0.0, 1.0, 0.3), Vector3::new(-1.0, 0.0, 0.4)),
+    ]
+}
+
+fn tied_knots() -> impl Iterator<Item = &'static knots::KnotType> {
+    knots::LIBRARY.iter().filter(|k| k.pdata().is_some())
+}
+
+#[test]
+fn every_library_knot_is_laid_out_by_the_policies() {
+    for k in tied_knots() {
+        let pdata = k.pdata().expect("tied knots have P-data");
+        let layout = policy::realize(&pdata).unwrap_or_else(|e| panic!("{}: {e}", k.name));
+        assert_eq!(
+            layout.visits.len(),
+            pdata.cross_moves().len() + 1,
+            "{}",
+            k.name
+        );
+        assert_eq!(
+            layout.visits.first().map(|v| v.region),
+            Some(policy::Region::S)
+        );
+    }
+}
+
+#[test]
+fn flown_knots_tie_their_pdata_at_every_pose() {
+    for k in tied_knots() {
+        let pdata = k.pdata().expect("tied knots have P-data");
+        for (bar, approach) in poses() {
+            let design = single_knot(k.name, bar, approach, 6.0);
+            let plan = flyknot::plan(&design).expect("valid design");
+            let what = format!("{} with bar {bar:?}, approach {approach:?}", k.name);
+            assert!(
+                plan.feasibility.ok,
+                "{what}: {:#?}",
+                plan.feasibility.violations
+            );
+            let knot = &plan.knots[1];
+            let plane = knot.plane.expect("plane");
+            let [t0, t1] = knot.window.expect("flown");
+            let path =
+                flyknot::plan::knot_path(&plan.vehicles[0].trajectory, 1, &plane, knot, t0, t1);
+            let got = pdata_from_path(&path, &plane)
+                .expect("clean topology")
+                .simplified();
+            assert_eq!(got.as_ref(), Some(&pdata), "{what}");
+            assert!(
+                (plane.e_bar - bar.normalize()).norm() < 1e-12,
+                "{what}: e_bar along the bar"
+            );
+            assert!(
+                plane.e_ad.dot(&plane.e_bar).abs() < 1e-12,
+                "{what}: e_ad ⟂ e_bar"
+            );
+        }
+    }
+}
+
+#[test]
+fn trajectories_are_continuous_up_to_acceleration() {
+    for k in tied_knots() {
+        for (bar, approach) in poses() {
+            let plan =
+                flyknot::plan(&single_knot(k.name, bar, approach, 6.0)).expect("valid design");
+            for v in &plan.vehicles {
+                let segs = &v.trajectory.segments;
+                for (a, b) in segs.iter().zip(segs.iter().skip(1)) {
+                    assert!((a.t_end - b.t_start).abs() < 1e-12, "pieces back to back");
+                    let end = a.state_local(a.duration());
+                    let start = b.state_local(0.0);
+                    let what = format!("{} {:?}->{:?} at t = {}", k.name, a.kind, b.kind, a.t_end);
+                    assert!(
+                        (end.pos - start.pos).norm() < 1e-7,
+                        "{what}: position jumps by {}",
+                        (end.pos - start.pos).norm()
+                    );
+                    assert!(
+                        (end.vel - start.vel).norm() < 1e-6,
+                        "{what}: velocity jumps by {}",
+                        (end.vel - start.vel).norm()
+                    );
+                    assert!(
+                        (end.acc - start.acc).norm() < 1e-5,
+                        "{what}: acceleration jumps by {}",
+                        (end.acc - start.acc).norm()
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn heading_rate_never_exceeds_the_slew_limit() {
+    for k in tied_knots() {
+        let plan = flyknot::plan(&single_knot(
+            k.name,
+            Vector3::new(0.0, -1.0, 0.0),
+            Vector3::x(),
+            6.0,
+        ))
+        .expect("valid design");
+        for v in &plan.vehicles {
+            let points = flyknot::export::setpoints(v, 50.0).expect("valid rate");
+            for w in points.windows(2) {
+                let [a, b] = [w[0], w[1]];
+                assert!(
+                    a.yaw_rate.abs() <= v.yaw_rate_max + 1e-12,
+                    "{}: rate {}",
+                    k.name,
+                    a.yaw_rate
+                );
+                let turned = flyknot::heading::wrap(b.yaw - a.yaw);
+                assert!(
+                    (turned - a.yaw_rate * (b.t - a.t)).abs() < 1e-9,
+                    "{}: yaw is the integral of the rate",
+                    k.name
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn link_end_tensions_differ_by_rope_weight_times_height() {
+    let mut design = single_knot(
+        "munter-hitch",
+        Vector3::new(0.0, -1.0, 0.0),
+        Vector3::new(1.0, 0.0, 0.6),
+        6.0,
+    );
+    design.ropes[0].links[0].length_m = 6.5;
+    let plan = flyknot::plan(&design).expect("valid design");
+    let w = design.rope.weight_per_m;
+    for l in &plan.links {
+        let c = l.catenary.as_ref().expect("a slack link has a catenary");
+        let dz = c.points.last().expect("points")[2] - c.points[0][2];
+        assert!(dz > 1.0, "the test link climbs");
+        assert!(
+            ((c.tension_to - c.tension_from) - w * dz).abs() < 1e-12 * c.tension_to,
+            "{} vs {}",
+            c.tension_to - c.tension_from,
+            w * dz
+        );
+    }
+}
+
+#[test]
+fn hanging_loop_is_reported_not_flown() {
+    // Passage 3 crosses passage 2 with no bar contact in between: through its own free rope.
+    let pdata: PData = "[[1,2,3],[0,3,2],[1,1,-2]]".parse().expect("valid P-data");
+    let err = policy::realize(&pdata).expect_err("not realisable");
+    assert!(
+        matches!(err, policy::RealizeError::HangingLoop { .. }),
+        "{err}"
+    );
+    let mut design = single_knot("custom", Vector3::new(0.0, -1.0, 0.0), Vector3::x(), 6.0);
+    design.knots[1].pdata = Some(pdata.rows().to_vec());
+    let plan = flyknot::plan(&design).expect("valid design");
+    let v = plan
+        .feasibility
+        .violations
+        .iter()
+        .find(|v| v.code == Code::KnotUnrealizable)
+        .expect("reported");
+    assert!(v.message.contains("hanging loop"), "{}", v.message);
+    assert_eq!(v.knot.as_deref(), Some("k1"));
+}
