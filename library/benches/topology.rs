@@ -7,7 +7,7 @@ use flyknot::plane::KnotPlane;
 use flyknot::topology::{TopologyWorkspace, pdata_from_path, pdata_from_path_in};
 use nalgebra::{Point3, Vector3};
 
-const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/reference/knots");
+const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../reference/knots");
 
 fn vec3(v: &serde_json::Value) -> Vector3<f64> {
     let c = |i: usize| {

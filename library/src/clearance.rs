@@ -8,6 +8,8 @@
 
 use std::collections::HashMap;
 
+use rustc_hash::FxHashMap;
+
 use nalgebra::{Point3, Vector3};
 
 use crate::design::Design;
@@ -50,7 +52,7 @@ impl Capsule {
 /// A uniform hash grid of capsules for near-neighbour queries.
 struct Grid {
     cell: f64,
-    cells: HashMap<[i64; 3], Vec<u32>>,
+    cells: FxHashMap<[i64; 3], Vec<u32>>,
     items: Vec<Capsule>,
 }
 
@@ -58,7 +60,7 @@ impl Grid {
     fn new(cell: f64) -> Grid {
         Grid {
             cell,
-            cells: HashMap::new(),
+            cells: FxHashMap::default(),
             items: Vec::new(),
         }
     }
@@ -96,17 +98,23 @@ impl Grid {
     }
 }
 
-/// The bars of a design, for fast clearance queries while routing.
-pub struct BarObstacles {
-    grid: Grid,
+/// What a vehicle must keep clear of while routing: the bars of a design and the rope laid so
+/// far (each link from the time it is complete), indexed for fast queries.
+pub struct Obstacles {
+    bars: Grid,
+    ropes: Grid,
+    /// When each indexed link was complete (s), by link index.
+    done: FxHashMap<usize, f64>,
+    reach: f64,
 }
 
-impl BarObstacles {
+impl Obstacles {
     /// Indexes the bars of `design` for queries up to `reach` metres from their surfaces.
-    pub fn new(design: &Design, reach: f64) -> BarObstacles {
-        let mut grid = Grid::new((4.0 * reach).max(0.5));
+    pub fn new(design: &Design, reach: f64) -> Obstacles {
+        let cell = (4.0 * reach).max(0.5);
+        let mut bars = Grid::new(cell);
         for (i, b) in design.bars.iter().enumerate() {
-            grid.insert(
+            bars.insert(
                 Capsule {
                     a: b.start(),
                     b: b.end(),
@@ -116,16 +124,63 @@ impl BarObstacles {
                 reach,
             );
         }
-        BarObstacles { grid }
+        Obstacles {
+            bars,
+            ropes: Grid::new(cell),
+            done: FxHashMap::default(),
+            reach,
+        }
+    }
+
+    /// Adds link `owner`'s rope, the polyline `points` (m), laid from time `t_done` (s) on.
+    pub fn add_rope(&mut self, owner: usize, points: &[[f64; 3]], t_done: f64) {
+        for w in points.windows(2) {
+            if let [a, b] = w {
+                let c = Capsule {
+                    a: Point3::from(*a),
+                    b: Point3::from(*b),
+                    radius: 0.0,
+                    owner,
+                };
+                self.ropes.insert(c, self.reach);
+            }
+        }
+        self.done.insert(owner, t_done);
     }
 
     /// Distance from `p` to the nearest bar surface within the indexed reach (m), or infinity
     /// if no bar is that near. Cost: O(bars in the point's grid cell).
     pub fn clearance(&self, p: &Point3<f64>) -> f64 {
-        self.grid
+        self.near(p).map(|(_, d)| d).fold(f64::INFINITY, f64::min)
+    }
+
+    /// The bars within the indexed reach of `p` (and perhaps some farther): index in the
+    /// design and distance to the surface (m).
+    pub fn near<'a>(&'a self, p: &'a Point3<f64>) -> impl Iterator<Item = (usize, f64)> + 'a {
+        self.bars.near(p).map(|c| (c.owner, c.distance(p)))
+    }
+
+    /// Distance from `p` at time `t` to the nearest bar or laid rope within the reach (m),
+    /// ignoring rope within `radius` of any point of `ignore` (the knots the vehicle is
+    /// working at, where it handles rope on purpose).
+    pub fn clearance_at(
+        &self,
+        p: &Point3<f64>,
+        t: f64,
+        ignore: &[Point3<f64>],
+        radius: f64,
+    ) -> f64 {
+        let rope = self
+            .ropes
             .near(p)
-            .map(|c| c.distance(p))
-            .fold(f64::INFINITY, f64::min)
+            .filter(|c| self.done.get(&c.owner).is_some_and(|&d| d <= t))
+            .filter(|c| {
+                ignore
+                    .iter()
+                    .all(|q| (nalgebra::center(&c.a, &c.b) - q).norm() >= radius)
+            })
+            .map(|c| c.distance(p));
+        rope.fold(self.clearance(p), f64::min)
     }
 }
 
@@ -169,18 +224,7 @@ pub fn check(
         .fold(DEFAULT_CLEARANCE_M, f64::max);
     let reach = max_d * CLEARANCE_FRACTION;
     let cell = (4.0 * max_d).max(0.5);
-    let mut bars = Grid::new(cell);
-    for (i, b) in design.bars.iter().enumerate() {
-        bars.insert(
-            Capsule {
-                a: b.start(),
-                b: b.end(),
-                radius: b.radius_m,
-                owner: i,
-            },
-            reach,
-        );
-    }
+    let bars = Obstacles::new(design, reach);
     let mut ropes = Grid::new(cell);
     for (i, l) in links.iter().enumerate() {
         let Some(c) = &l.catenary else { continue };
@@ -211,28 +255,20 @@ pub fn check(
             .map_or(plan.clearance_m, |p| (Point3::from(p.S) - origin).norm());
         Some((origin, KNOT_ZONE * c))
     };
+    let tracks: Vec<Track> = vehicles.iter().map(Track::sample).collect();
     let mut worst = Worst::default();
-    for (vi, v) in vehicles.iter().enumerate() {
-        for t in v.trajectory.sample_times(1.0 / SAMPLE_DT) {
-            let Some(seg_i) = v.trajectory.segment_index(t) else {
-                continue;
-            };
-            let Some(seg) = v.trajectory.segments.get(seg_i) else {
-                continue;
-            };
-            let p = Point3::from(seg.state_local(t - seg.t_start).pos);
-            let d = seg
-                .knot
+    for (vi, track) in tracks.iter().enumerate() {
+        for &(t, p, knot) in &track.samples {
+            let d = knot
                 .and_then(|k| knots.get(k))
                 .map_or(DEFAULT_CLEARANCE_M, |k| k.clearance_m);
             let required = d * CLEARANCE_FRACTION;
             if p.z < -1e-6 {
                 worst.record(vi, Code::GroundClearance, 0, p.z, 0.0, t);
             }
-            for c in bars.near(&p) {
-                let dist = c.distance(&p);
+            for (bar, dist) in bars.near(&p) {
                 if dist < required {
-                    worst.record(vi, Code::BarClearance, c.owner, dist, required, t);
+                    worst.record(vi, Code::BarClearance, bar, dist, required, t);
                 }
             }
             for c in ropes.near(&p) {
@@ -280,7 +316,7 @@ pub fn check(
             v.with_vehicle(vid).at(t)
         })
         .collect();
-    out.extend(separation(vehicles, design));
+    out.extend(separation(&tracks, vehicles, design));
     out.sort_by(|a, b| {
         a.vehicle
             .cmp(&b.vehicle)
@@ -290,29 +326,34 @@ pub fn check(
 }
 
 /// Pairs of vehicles closer than the larger of their separations, at the closest approach.
-fn separation(vehicles: &[VehiclePlan], design: &Design) -> Vec<Violation> {
-    let sep = |id: &str| {
-        design
-            .vehicles
-            .iter()
-            .find(|v| v.id == id)
-            .map_or(0.0, |v| v.separation_m)
-    };
+fn separation(tracks: &[Track], vehicles: &[VehiclePlan], design: &Design) -> Vec<Violation> {
+    let sep: HashMap<&str, f64> = design
+        .vehicles
+        .iter()
+        .map(|v| (v.id.as_str(), v.separation_m))
+        .collect();
     let mut out = Vec::new();
-    for (i, a) in vehicles.iter().enumerate() {
-        for b in vehicles.iter().skip(i + 1) {
-            let need = sep(&a.id).max(sep(&b.id));
-            let end = a.duration.max(b.duration);
-            let n = (end / SAMPLE_DT).ceil() as usize;
+    for (i, (a, ta)) in vehicles.iter().zip(tracks).enumerate() {
+        for (b, tb) in vehicles.iter().zip(tracks).skip(i + 1) {
+            let need = sep
+                .get(a.id.as_str())
+                .copied()
+                .unwrap_or(0.0)
+                .max(sep.get(b.id.as_str()).copied().unwrap_or(0.0));
+            let chunks = ta.boxes.len().max(tb.boxes.len());
             let mut closest: Option<(f64, f64)> = None;
-            for s in 0..=n {
-                let t = s as f64 * SAMPLE_DT;
-                let (Some(pa), Some(pb)) = (a.trajectory.state(t), b.trajectory.state(t)) else {
+            for c in 0..chunks {
+                if !Track::chunks_near(ta.chunk_box(c), tb.chunk_box(c), need) {
                     continue;
-                };
-                let dist = (pa.pos - pb.pos).norm();
-                if dist < need && closest.is_none_or(|(d, _)| dist < d) {
-                    closest = Some((dist, t));
+                }
+                for s in c * CHUNK..(c + 1) * CHUNK {
+                    let (Some(pa), Some(pb)) = (ta.at(s), tb.at(s)) else {
+                        continue;
+                    };
+                    let dist = (pa.1 - pb.1).norm();
+                    if dist < need && closest.is_none_or(|(d, _)| dist < d) {
+                        closest = Some((dist, s as f64 * SAMPLE_DT));
+                    }
                 }
             }
             if let Some((dist, t)) = closest {
@@ -328,4 +369,72 @@ fn separation(vehicles: &[VehiclePlan], design: &Design) -> Vec<Violation> {
         }
     }
     out
+}
+
+/// Samples per chunk of a track's bounding boxes.
+const CHUNK: usize = 20;
+
+/// A vehicle's positions sampled every [`SAMPLE_DT`] (the last held after landing), with the
+/// knot of each sample's piece and bounding boxes of consecutive chunks for fast pair tests.
+struct Track {
+    samples: Vec<(f64, Point3<f64>, Option<usize>)>,
+    boxes: Vec<(Vector3<f64>, Vector3<f64>)>,
+}
+
+impl Track {
+    fn sample(v: &VehiclePlan) -> Track {
+        let traj = &v.trajectory;
+        let n = (traj.duration() / SAMPLE_DT).ceil() as usize;
+        let mut samples = Vec::with_capacity(n + 1);
+        let mut segs = traj.segments.iter().peekable();
+        for i in 0..=n {
+            let t = (i as f64 * SAMPLE_DT).min(traj.duration());
+            while segs.peek().is_some_and(|s| s.t_end < t) {
+                segs.next();
+            }
+            let Some(seg) = segs.peek() else { break };
+            samples.push((
+                t,
+                Point3::from(seg.state_local(t - seg.t_start).pos),
+                seg.knot,
+            ));
+        }
+        let boxes = samples
+            .chunks(CHUNK)
+            .map(|c| {
+                c.iter().fold(
+                    (
+                        Vector3::repeat(f64::INFINITY),
+                        Vector3::repeat(f64::NEG_INFINITY),
+                    ),
+                    |(lo, hi), s| (lo.inf(&s.1.coords), hi.sup(&s.1.coords)),
+                )
+            })
+            .collect();
+        Track { samples, boxes }
+    }
+
+    /// The sample at index `i`, the last one after the end.
+    fn at(&self, i: usize) -> Option<&(f64, Point3<f64>, Option<usize>)> {
+        self.samples.get(i).or(self.samples.last())
+    }
+
+    /// The box of chunk `c`, the last position's after the end.
+    fn chunk_box(&self, c: usize) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        self.boxes
+            .get(c)
+            .copied()
+            .or_else(|| self.samples.last().map(|s| (s.1.coords, s.1.coords)))
+    }
+
+    fn chunks_near(
+        a: Option<(Vector3<f64>, Vector3<f64>)>,
+        b: Option<(Vector3<f64>, Vector3<f64>)>,
+        gap: f64,
+    ) -> bool {
+        let (Some((alo, ahi)), Some((blo, bhi))) = (a, b) else {
+            return false;
+        };
+        (0..3).all(|i| alo[i] - gap <= bhi[i] && blo[i] - gap <= ahi[i])
+    }
 }

@@ -3,7 +3,7 @@
 
 use nalgebra::{Point3, Vector3};
 
-use crate::clearance::BarObstacles;
+use crate::clearance::Obstacles;
 use crate::cross::CrossArc;
 use crate::design::Vehicle;
 use crate::feasibility::{Code, Violation};
@@ -17,7 +17,7 @@ const MIN_TIME_SECTION: f64 = 0.02;
 /// Duration growth factor between attempts when a primitive is not proven feasible.
 const STRETCH: f64 = 1.25;
 /// Attempts before a primitive is reported as not provably feasible.
-const ATTEMPTS: usize = 20;
+const ATTEMPTS: usize = 12;
 /// Sampling period of route clearance checks (s).
 const ROUTE_DT: f64 = 0.05;
 /// Heights of the stop points tried above start and goal when the direct way is blocked (m).
@@ -92,18 +92,34 @@ impl<'a> FlightBuilder<'a> {
         self.trajectory.end_state().unwrap_or(self.start)
     }
 
-    /// Flies from the current state to `goal` avoiding bars: directly if the primitive keeps
-    /// `clearance` (m) from every bar surface and stays above the ground, otherwise through the
-    /// first collision-free route of stop points above the start and the goal (rest-to-rest
-    /// primitives fly straight lines). If no route is clear the direct piece is flown and the
-    /// clearance check reports it.
-    pub fn route_to(&mut self, goal: &State, bars: &BarObstacles, clearance: f64, role: Role) {
+    /// Flies from the current state to `goal` avoiding bars and laid rope: directly if the
+    /// primitive keeps `clearance` (m) from every obstacle (rope near the start and goal, the
+    /// vehicle's own work, excepted within `radius`) and stays above the ground, otherwise
+    /// through the first collision-free route of stop points above the start and the goal
+    /// (rest-to-rest primitives fly straight lines). If no route is clear the direct piece is
+    /// flown and the clearance check reports it.
+    pub fn route_to(
+        &mut self,
+        goal: &State,
+        obstacles: &Obstacles,
+        clearance: f64,
+        radius: f64,
+        role: Role,
+    ) {
         let start = self.current();
+        let ends = [Point3::from(start.pos), Point3::from(goal.pos)];
+        let t0 = self.trajectory.duration();
+        // The ends are where they must be: never ask more clearance than they have.
+        let at_ends = obstacles
+            .clearance_at(&ends[0], t0, &ends, radius)
+            .min(obstacles.clearance_at(&ends[1], t0, &ends, radius));
+        let clearance = clearance.min(0.95 * at_ends);
         let clear = |p: &Primitive| {
             let n = (p.duration() / ROUTE_DT).ceil().max(1.0) as usize;
             (0..=n).all(|i| {
                 let x = p.position(p.duration() * i as f64 / n as f64);
-                x.z >= -1e-9 && bars.clearance(&Point3::from(x)) >= clearance
+                x.z >= -1e-9
+                    && obstacles.clearance_at(&Point3::from(x), t0, &ends, radius) >= clearance
             })
         };
         let direct = self.timed(&start, goal, 0.0, role.rope_force);
@@ -161,7 +177,12 @@ impl<'a> FlightBuilder<'a> {
                 break;
             };
             let verdict = p.check_input_feasibility(&input, &GRAVITY);
-            let speed = p.max_speed();
+            // The exact speed bound costs a root search: only for pieces that pass the inputs.
+            let speed = if verdict == InputFeasibility::Feasible {
+                p.max_speed()
+            } else {
+                f64::NAN
+            };
             if verdict == InputFeasibility::Feasible && speed <= self.limits.speed {
                 last = Some((p, None));
                 break;

@@ -9,9 +9,9 @@ use schemars::JsonSchema;
 use serde::Serialize;
 
 use crate::catenary;
-use crate::clearance::{self, BarObstacles};
+use crate::clearance::{self, KNOT_ZONE, Obstacles};
 use crate::cross::CrossArc;
-use crate::design::{Design, DesignErrors, Knot};
+use crate::design::{Bar, Design, DesignErrors, Knot};
 use crate::feasibility::{Code, Feasibility, Violation};
 use crate::flight::{FlightBuilder, at_rest};
 use crate::knots;
@@ -181,11 +181,12 @@ struct Place {
 struct Planner<'a> {
     design: &'a Design,
     knot_index: HashMap<&'a str, usize>,
+    bar_index: HashMap<&'a str, &'a Bar>,
     places: Vec<Option<Place>>,
     /// Tension at the end knot of each link (N), where its catenary exists.
     tensions: Vec<Option<f64>>,
     /// The bars, indexed for routing.
-    bars: BarObstacles,
+    obstacles: Obstacles,
     /// Clearance kept from bars by transits (m).
     route_clearance: f64,
     violations: Vec<Violation>,
@@ -226,18 +227,22 @@ impl<'a> Planner<'a> {
         Planner {
             design,
             knot_index,
+            bar_index: design.bars.iter().map(|b| (b.id.as_str(), b)).collect(),
             places,
             tensions: Vec::new(),
-            bars: BarObstacles::new(design, route_clearance),
+            obstacles: Obstacles::new(design, route_clearance),
             route_clearance,
             violations: Vec::new(),
         }
     }
 
+    fn bar_of(&self, knot: &Knot) -> Option<&'a Bar> {
+        self.bar_index.get(knot.bar.as_str()).copied()
+    }
+
     fn origin(&self, k: usize) -> Option<Point3<f64>> {
         let knot = self.design.knots.get(k)?;
-        let bar = self.design.bars.iter().find(|b| b.id == knot.bar)?;
-        Some(bar.point_at(knot.at_m))
+        Some(self.bar_of(knot)?.point_at(knot.at_m))
     }
 
     fn run(mut self) -> Plan {
@@ -250,7 +255,7 @@ impl<'a> Planner<'a> {
         let mut vehicles = Vec::new();
         let mut link_done = vec![None; links.len()];
         for v in &self.design.vehicles {
-            vehicles.push(self.fly_vehicle(v, &mut knots, &mut link_done));
+            vehicles.push(self.fly_vehicle(v, &mut knots, &links, &mut link_done));
         }
         let mut links = links;
         for (l, t) in links.iter_mut().zip(link_done) {
@@ -364,12 +369,7 @@ impl<'a> Planner<'a> {
                 );
             }
             let pdata = knot_pdata(knot);
-            let bar_radius = self
-                .design
-                .bars
-                .iter()
-                .find(|b| b.id == knot.bar)
-                .map_or(0.0, |b| b.radius_m);
+            let bar_radius = self.bar_of(knot).map_or(0.0, |b| b.radius_m);
             let clearance_m = knot.clearance_m.unwrap_or(knots::DEFAULT_CLEARANCE_M);
             let c = clearance_m + bar_radius;
             let rope = place.and_then(|p| self.design.ropes.get(p.rope));
@@ -447,8 +447,7 @@ impl<'a> Planner<'a> {
     /// of the rope (for an anchor: towards the next knot), made orthogonal to `e_bar`.
     fn plane(&self, i: usize, knot: &Knot, place: Option<Place>) -> Option<KnotPlane> {
         let origin = self.origin(i)?;
-        let bar = self.design.bars.iter().find(|b| b.id == knot.bar)?;
-        let e_bar = bar.direction();
+        let e_bar = self.bar_of(knot)?.direction();
         let wanted = match (knot.approach, place) {
             (Some(a), _) => Vector3::from(a),
             (None, Some(Place { prev: Some(p), .. })) => origin - self.origin(p)?,
@@ -469,9 +468,31 @@ impl<'a> Planner<'a> {
         &mut self,
         v: &crate::design::Vehicle,
         knots: &mut [KnotPlan],
+        links: &[LinkPlan],
         link_done: &mut [Option<f64>],
     ) -> VehiclePlan {
         let mut flight = FlightBuilder::new(v);
+        if v.thrust_max_n <= v.mass_kg * crate::flight::GRAVITY.norm() {
+            self.violations.push(
+                Violation::new(
+                    Code::VehicleCannotHover,
+                    format!(
+                        "vehicle {} has {:.2} N of thrust for a weight of {:.2} N: it cannot hover, so nothing is planned for it",
+                        v.id,
+                        v.thrust_max_n,
+                        v.mass_kg * crate::flight::GRAVITY.norm()
+                    ),
+                )
+                .with_vehicle(&v.id),
+            );
+            return VehiclePlan {
+                id: v.id.clone(),
+                duration: 0.0,
+                yaw_rate_max: v.yaw_rate_limit(),
+                knots: Vec::new(),
+                trajectory: flight.trajectory,
+            };
+        }
         let mut tied = Vec::new();
         let w = self.design.rope.weight_per_m;
         let mut rope_total = 0.0;
@@ -484,19 +505,17 @@ impl<'a> Planner<'a> {
                 continue;
             };
             let c_anchor = a_plan.clearance_m + self.bar_radius(anchor);
-            let first = rope
-                .links
-                .first()
-                .and_then(|l| self.knot_index.get(l.to.as_str()))
-                .and_then(|&k| self.origin(k));
-            let out_dir = first
-                .and_then(|f| (f - a_origin).try_normalize(1e-9))
-                .unwrap_or_else(Vector3::z);
-            let departure = a_origin + out_dir * c_anchor;
+            // The rope leaves the anchor towards its first knot: start there, at clearance.
+            let departure = a_plan
+                .plane
+                .map_or(a_origin + Vector3::z() * c_anchor, |plane| {
+                    plane.to_world(&Vector3::new(0.0, c_anchor, 0.0))
+                });
             flight.route_to(
                 &at_rest(departure.coords),
-                &self.bars,
+                &self.obstacles,
                 self.route_clearance,
+                KNOT_ZONE * self.route_clearance,
                 Role::transit(Some(anchor)),
             );
             let mut prev_origin = a_origin;
@@ -516,6 +535,9 @@ impl<'a> Planner<'a> {
                     && let Some(slot) = link_done.get_mut(l)
                 {
                     *slot = Some(t);
+                    if let Some(c) = links.get(l).and_then(|l| l.catenary.as_ref()) {
+                        self.obstacles.add_rope(l, &c.points, t);
+                    }
                 }
                 tied.push(link.to.clone());
                 prev_origin = self.origin(k).unwrap_or(prev_origin);
@@ -533,25 +555,12 @@ impl<'a> Planner<'a> {
                 .with_vehicle(&v.id),
             );
         }
-        if v.thrust_max_n <= v.mass_kg * crate::flight::GRAVITY.norm() {
-            self.violations.push(
-                Violation::new(
-                    Code::VehicleCannotHover,
-                    format!(
-                        "vehicle {} has {:.2} N of thrust for a weight of {:.2} N: it cannot hover",
-                        v.id,
-                        v.thrust_max_n,
-                        v.mass_kg * 9.81
-                    ),
-                )
-                .with_vehicle(&v.id),
-            );
-        }
         let home = Vector3::from(v.home);
         flight.route_to(
             &at_rest(home + Vector3::z() * LANDING_HEIGHT_M),
-            &self.bars,
+            &self.obstacles,
             self.route_clearance,
+            KNOT_ZONE * self.route_clearance,
             Role::transit(None),
         );
         flight.fly_to(&at_rest(home), 0.0, Role::transit(None));
@@ -569,7 +578,7 @@ impl<'a> Planner<'a> {
         self.design
             .knots
             .get(k)
-            .and_then(|knot| self.design.bars.iter().find(|b| b.id == knot.bar))
+            .and_then(|knot| self.bar_of(knot))
             .map_or(0.0, |b| b.radius_m)
     }
 
@@ -625,7 +634,8 @@ impl<'a> Planner<'a> {
             rope_force: sided,
             knot: Some(k),
         };
-        flight.route_to(&ready, &self.bars, clearance, approach);
+        let zone = KNOT_ZONE * (clearance + self.bar_radius(k));
+        flight.route_to(&ready, &self.obstacles, clearance, zone, approach);
         flight.fly_to(&entry, SETTLE_TIME, approach);
         let t_start = flight.trajectory.duration();
         for (i, arc) in arcs.iter().enumerate() {
@@ -660,16 +670,19 @@ impl<'a> Planner<'a> {
 
     /// Checks that each flown knot path has the knot's P-data.
     fn prove_topology(&mut self, knots: &[KnotPlan], vehicles: &[VehiclePlan]) {
-        for (k, plan) in knots.iter().enumerate() {
-            let (Some(pdata), Some(plane), Some([t0, t1]), Some(vid)) =
-                (&plan.pdata, plan.plane, plan.window, &plan.vehicle)
+        let by_id: HashMap<&str, &VehiclePlan> =
+            vehicles.iter().map(|v| (v.id.as_str(), v)).collect();
+        for plan in knots {
+            let (Some(pdata), Some(plane), Some(vid)) = (&plan.pdata, plan.plane, &plan.vehicle)
             else {
                 continue;
             };
-            let Some(vehicle) = vehicles.iter().find(|v| &v.id == vid) else {
+            let Some(path) = by_id
+                .get(vid.as_str())
+                .and_then(|v| knot_path(&v.trajectory, plan))
+            else {
                 continue;
             };
-            let path = knot_path(&vehicle.trajectory, k, &plane, plan, t0, t1);
             match pdata_from_path(&path, &plane).map(|p| p.simplified()) {
                 Ok(Some(p)) if &p == pdata => {}
                 Ok(None) => self.violations.push(
@@ -735,15 +748,10 @@ pub fn knot_arcs(plan: &KnotPlan) -> Vec<CrossArc> {
 }
 
 /// The rope path of a knot for its topology: the standing part from well below `S`, then the
-/// flown cross arcs and joins of the knot's window.
-pub fn knot_path(
-    trajectory: &Trajectory,
-    k: usize,
-    plane: &KnotPlane,
-    plan: &KnotPlan,
-    t0: f64,
-    t1: f64,
-) -> Vec<Point3<f64>> {
+/// flown cross arcs and joins of the knot's window. `None` if the knot was not flown.
+/// Cost: O(log n) to find the window plus its samples.
+pub fn knot_path(trajectory: &Trajectory, plan: &KnotPlan) -> Option<Vec<Point3<f64>>> {
+    let (plane, [t0, t1]) = (plan.plane?, plan.window?);
     let c = plan.points.map_or(plan.clearance_m, |p| {
         (Point3::from(p.S) - plane.origin).norm()
     });
@@ -751,16 +759,20 @@ pub fn knot_path(
         plane.to_world(&Vector3::new(0.0, -6.0 * c, 0.0)),
         plane.to_world(&Vector3::new(0.0, -c, 0.0)),
     ];
-    for s in trajectory
+    let first = trajectory
+        .segments
+        .partition_point(|s| s.t_start < t0 - 1e-9);
+    let window = trajectory
         .segments
         .iter()
-        .filter(|s| s.knot == Some(k) && s.t_start >= t0 - 1e-9 && s.t_end <= t1 + 1e-9)
-    {
+        .skip(first)
+        .take_while(|s| s.t_end <= t1 + 1e-9);
+    for s in window {
         for i in 0..=PROOF_SAMPLES {
             let t = s.duration() * i as f64 / PROOF_SAMPLES as f64;
             path.push(Point3::from(s.state_local(t).pos));
         }
     }
     path.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
-    path
+    Some(path)
 }

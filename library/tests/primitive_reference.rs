@@ -1,13 +1,10 @@
 //! Checks `flyknot::primitive` against the independent reference data in
-//! `shared/reference/primitives.csv` (see the README beside it).
+//! `reference/primitives.csv` (see the README beside it).
 
 use flyknot::primitive::{Goal, InputFeasibility, InputLimits, Primitive, State};
 use nalgebra::Vector3;
 
-const CSV: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/reference/primitives.csv"
-);
+const CSV: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../reference/primitives.csv");
 
 /// One CSV row, looked up by column name.
 struct Row<'a> {

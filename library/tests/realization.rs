@@ -104,9 +104,7 @@ fn flown_knots_tie_their_pdata_at_every_pose() {
             );
             let knot = &plan.knots[1];
             let plane = knot.plane.expect("plane");
-            let [t0, t1] = knot.window.expect("flown");
-            let path =
-                flyknot::plan::knot_path(&plan.vehicles[0].trajectory, 1, &plane, knot, t0, t1);
+            let path = flyknot::plan::knot_path(&plan.vehicles[0].trajectory, knot).expect("flown");
             let got = pdata_from_path(&path, &plane)
                 .expect("clean topology")
                 .simplified();

@@ -1,4 +1,4 @@
-//! Topology from a path against the reference rope paths (`shared/reference/knots/`), plus
+//! Topology from a path against the reference rope paths (`reference/knots/`), plus
 //! invariances (rigid motion, resampling, mirroring) and a hand-built chord diagram of the munter
 //! hitch.
 
@@ -10,7 +10,7 @@ use flyknot::plane::KnotPlane;
 use flyknot::topology::{TopologyError, TopologyWorkspace, pdata_from_path, pdata_from_path_in};
 use nalgebra::{Point3, Rotation3, Unit, Vector3};
 
-const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/reference/knots");
+const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../reference/knots");
 
 struct Case {
     name: String,
