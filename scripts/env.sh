@@ -11,3 +11,17 @@ for c in rustfmt clippy; do
     rustup component add "$c"
   fi
 done
+
+# Installs the Debian packages among "$@" that are missing (e.g. Mesa's software Vulkan for
+# the editor's rendering tests, Chromium for the browser test).
+apt_need() {
+  local missing=()
+  for p in "$@"; do
+    dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
+  done
+  if [ ${#missing[@]} -gt 0 ]; then
+    echo "== installing ${missing[*]}"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"
+  fi
+}

@@ -74,6 +74,7 @@ pub fn grid(knots: usize) -> Design {
                 approach: None,
                 arc_speed: None,
                 alpha: None,
+                learning: None,
             });
             if i > 0 {
                 links.push(Link {

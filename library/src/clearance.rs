@@ -53,6 +53,8 @@ impl Capsule {
 struct Grid {
     cell: f64,
     cells: FxHashMap<[i64; 3], Vec<u32>>,
+    /// Capsules too large to register cell by cell.
+    large: Vec<u32>,
     items: Vec<Capsule>,
 }
 
@@ -61,6 +63,7 @@ impl Grid {
         Grid {
             cell,
             cells: FxHashMap::default(),
+            large: Vec::new(),
             items: Vec::new(),
         }
     }
@@ -70,14 +73,18 @@ impl Grid {
     }
 
     /// Adds a capsule, registered in every cell within `reach` of it.
+    /// Adds a capsule, registered in every cell within `reach` of it; one spanning more than
+    /// [`MAX_CELLS`] cells goes to a list that every query scans.
     fn insert(&mut self, c: Capsule, reach: f64) {
         let id = self.items.len() as u32;
+        self.items.push(c);
         let grow = Vector3::repeat(c.radius + reach);
         let lo = self.key(&(c.a.coords.inf(&c.b.coords) - grow));
         let hi = self.key(&(c.a.coords.sup(&c.b.coords) + grow));
-        let cells = (hi[0] - lo[0] + 1) * (hi[1] - lo[1] + 1) * (hi[2] - lo[2] + 1);
-        if cells > 1_000_000 {
-            return; // a capsule spanning kilometres: beyond any design this tool serves
+        let span = |i: usize| i128::from(hi[i]) - i128::from(lo[i]) + 1;
+        if span(0) * span(1) * span(2) > MAX_CELLS {
+            self.large.push(id);
+            return;
         }
         for x in lo[0]..=hi[0] {
             for y in lo[1]..=hi[1] {
@@ -86,17 +93,21 @@ impl Grid {
                 }
             }
         }
-        self.items.push(c);
     }
 
+    /// The capsules that may lie within the reach of `p`.
     fn near(&self, p: &Point3<f64>) -> impl Iterator<Item = &Capsule> {
         self.cells
             .get(&self.key(&p.coords))
             .into_iter()
             .flatten()
+            .chain(&self.large)
             .filter_map(|&i| self.items.get(i as usize))
     }
 }
+
+/// Cells a capsule may occupy in a grid before it is kept apart (and scanned by every query).
+const MAX_CELLS: i128 = 4096;
 
 /// What a vehicle must keep clear of while routing: the bars of a design and the rope laid so
 /// far (each link from the time it is complete), indexed for fast queries.
@@ -376,13 +387,13 @@ const CHUNK: usize = 20;
 
 /// A vehicle's positions sampled every [`SAMPLE_DT`] (the last held after landing), with the
 /// knot of each sample's piece and bounding boxes of consecutive chunks for fast pair tests.
-struct Track {
+pub(crate) struct Track {
     samples: Vec<(f64, Point3<f64>, Option<usize>)>,
     boxes: Vec<(Vector3<f64>, Vector3<f64>)>,
 }
 
 impl Track {
-    fn sample(v: &VehiclePlan) -> Track {
+    pub(crate) fn sample(v: &VehiclePlan) -> Track {
         let traj = &v.trajectory;
         let n = (traj.duration() / SAMPLE_DT).ceil() as usize;
         let mut samples = Vec::with_capacity(n + 1);
@@ -425,6 +436,26 @@ impl Track {
             .get(c)
             .copied()
             .or_else(|| self.samples.last().map(|s| (s.1.coords, s.1.coords)))
+    }
+
+    /// The first sample index at or after `from` where this track is closer than `need` (m)
+    /// to `other` at the same time, with the distance; chunks whose boxes are farther apart
+    /// are skipped. Cost: O(samples) in the worst case, O(chunks) when the tracks stay apart.
+    pub(crate) fn first_close(
+        &self,
+        other: &Track,
+        need: f64,
+        from: usize,
+    ) -> Option<(usize, f64)> {
+        let chunks = self.boxes.len().max(other.boxes.len());
+        (from / CHUNK..chunks)
+            .filter(|&c| Track::chunks_near(self.chunk_box(c), other.chunk_box(c), need))
+            .flat_map(|c| (c * CHUNK).max(from)..(c + 1) * CHUNK)
+            .find_map(|s| {
+                let (a, b) = (self.samples.get(s)?, other.at(s)?);
+                let d = (a.1 - b.1).norm();
+                (d < need).then_some((s, d))
+            })
     }
 
     fn chunks_near(

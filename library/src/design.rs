@@ -165,6 +165,27 @@ pub struct Knot {
     /// right (N)].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alpha: Option<[f64; 3]>,
+    /// The learning history of this knot (§IV-A), oldest first: one record per measured trial,
+    /// so that learning survives restarts. Written by [`crate::learning::apply`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub learning: Option<Vec<LearningRecord>>,
+}
+
+/// One iteration of the knot's learning (eq. 4): the final-state error measured after a trial
+/// flown with `alpha_before`, and the parameters `alpha_after` it led to.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct LearningRecord {
+    /// Measured rope-length error Δl = l − l_design of the link before the knot (m).
+    pub length_error_m: f64,
+    /// Measured lateral error Δy of the knot along its bar, towards `to` positive (m).
+    pub lateral_error_m: f64,
+    /// The step size σ of the update (dimensionless).
+    pub step: f64,
+    /// Parameters [α0 (m), α1 (N), α2 (N)] the trial was flown with.
+    pub alpha_before: [f64; 3],
+    /// Parameters [α0 (m), α1 (N), α2 (N)] after the update.
+    pub alpha_after: [f64; 3],
 }
 
 /// A rope: laid by one vehicle from its `start` knot through each link in order.
@@ -385,9 +406,15 @@ impl Design {
                 }
             }
             if let Some(a) = &k.alpha {
-                v.finite(&format!("{p}.alpha[0]"), a[0]);
-                v.positive(&format!("{p}.alpha[1]"), a[1]);
-                v.positive(&format!("{p}.alpha[2]"), a[2]);
+                v.alpha(&format!("{p}.alpha"), a);
+            }
+            for (j, r) in k.learning.iter().flatten().enumerate() {
+                let rp = format!("{p}.learning[{j}]");
+                v.finite(&format!("{rp}.length_error_m"), r.length_error_m);
+                v.finite(&format!("{rp}.lateral_error_m"), r.lateral_error_m);
+                v.positive(&format!("{rp}.step"), r.step);
+                v.alpha(&format!("{rp}.alpha_before"), &r.alpha_before);
+                v.alpha(&format!("{rp}.alpha_after"), &r.alpha_after);
             }
         }
     }
@@ -487,6 +514,13 @@ impl Design {
     }
 }
 
+/// Largest coordinate or length a design may use (m): a structure a few kilometres across at
+/// most, so that sampled trajectories stay bounded.
+pub const MAX_EXTENT_M: f64 = 1e4;
+
+/// Smallest value a positive quantity may take (SI units): below it trajectories degenerate.
+pub const MIN_POSITIVE: f64 = 1e-3;
+
 /// Bars shorter than this are refused as zero-length (m).
 pub const MIN_BAR_LENGTH_M: f64 = 1e-6;
 
@@ -528,11 +562,19 @@ impl Validator {
         if !self.finite(path, x) {
             return false;
         }
-        if x > 0.0 {
-            true
-        } else {
+        if x <= 0.0 {
             self.err(path, format!("must be positive, found {x}"));
             false
+        } else if !(MIN_POSITIVE..=MAX_EXTENT_M).contains(&x) {
+            self.err(
+                path,
+                format!(
+                    "{x} is outside the range a design may use, [{MIN_POSITIVE}, {MAX_EXTENT_M}]"
+                ),
+            );
+            false
+        } else {
+            true
         }
     }
 
@@ -540,10 +582,39 @@ impl Validator {
         if !self.finite(path, x) {
             return false;
         }
-        if x >= 0.0 {
+        if x < 0.0 {
+            self.err(path, format!("must not be negative, found {x}"));
+            false
+        } else if x > MAX_EXTENT_M {
+            self.err(
+                path,
+                format!("{x} is beyond the largest value a design may use, {MAX_EXTENT_M}"),
+            );
+            false
+        } else {
+            true
+        }
+    }
+
+    /// Trajectory parameters: α0 finite, the rope forces α1 and α2 positive.
+    fn alpha(&mut self, path: &str, a: &[f64; 3]) {
+        self.finite(&format!("{path}[0]"), a[0]);
+        self.positive(&format!("{path}[1]"), a[1]);
+        self.positive(&format!("{path}[2]"), a[2]);
+    }
+
+    /// Records a problem unless `x` is finite and within ±[`MAX_EXTENT_M`].
+    fn coordinate(&mut self, path: &str, x: f64) -> bool {
+        if !self.finite(path, x) {
+            return false;
+        }
+        if x.abs() <= MAX_EXTENT_M {
             true
         } else {
-            self.err(path, format!("must not be negative, found {x}"));
+            self.err(
+                path,
+                format!("{x} m is farther than {MAX_EXTENT_M} m from the origin"),
+            );
             false
         }
     }
@@ -551,7 +622,7 @@ impl Validator {
     fn point(&mut self, path: &str, p: &[f64; 3]) -> bool {
         let mut ok = true;
         for (i, x) in p.iter().enumerate() {
-            ok &= self.finite(&format!("{path}[{i}]"), *x);
+            ok &= self.coordinate(&format!("{path}[{i}]"), *x);
         }
         ok
     }

@@ -1,12 +1,26 @@
-//! Per-vehicle flight plans: timed setpoints (CSV) sampled from a plan.
+//! Per-vehicle flight plans in the formats labs fly: timed setpoints (CSV), Crazyflie /
+//! Crazyswarm piecewise polynomials (`poly`), and the plan's segments (JSON), in the ENU world
+//! frame or converted to NED.
+//!
+//! Everything here is pure: [`files`] returns each file's name and text, and the caller writes
+//! them (the command line to a folder, the server into a zip).
+//!
+//! Frames: ENU is the plan's world frame (x east, y north, z up; yaw about +z from +x,
+//! counter-clockwise seen from above). NED has x north = ENU y, y east = ENU x, z down = −ENU z;
+//! yaw about +z (down) from +x (north), clockwise seen from above: `yaw_ned = π/2 − yaw_enu`,
+//! `yaw_rate_ned = −yaw_rate_enu`.
 
+use std::f64::consts::FRAC_PI_2;
 use std::fmt::Write as _;
+use std::str::FromStr;
 
-use nalgebra::Vector3;
+use nalgebra::{DMatrix, DVector, Matrix4, Matrix4x3, Vector3};
 use serde::Serialize;
 
 use crate::heading;
-use crate::plan::VehiclePlan;
+use crate::plan::{Plan, VehiclePlan};
+use crate::schedule::Delay;
+use crate::trajectory::{Segment, SegmentKind, Shape};
 
 /// Highest setpoint rate accepted (Hz).
 pub const MAX_RATE_HZ: f64 = 10_000.0;
@@ -14,6 +28,19 @@ pub const MAX_RATE_HZ: f64 = 10_000.0;
 pub const DEFAULT_RATE_HZ: f64 = 50.0;
 /// Header of the setpoint CSV.
 pub const CSV_HEADER: &str = "t,x,y,z,vx,vy,vz,ax,ay,az,yaw,yaw_rate,rope_force";
+/// Largest position error (m) of a fitted polynomial piece against the planned cross arc: an
+/// arc is split into more pieces until its fit is within it (a stated bound of the format;
+/// minimum-jerk pieces are written exactly).
+pub const POLY_POSITION_TOLERANCE_M: f64 = 0.001;
+/// Largest heading error (rad) of a fitted yaw polynomial against the slew-limited heading
+/// sampled at the export rate: a piece is split until its fit is within it.
+pub const POLY_YAW_TOLERANCE_RAD: f64 = 0.01;
+/// Most pieces one trajectory segment is split into for the polynomial fit.
+const MAX_SPLIT: usize = 64;
+/// Points per piece at which a fit is measured.
+const FIT_SAMPLES: usize = 64;
+/// Coefficients per axis and piece in the `poly` format (degree 7).
+pub const POLY_COEFFICIENTS: usize = 8;
 
 /// Why an export cannot be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -21,6 +48,176 @@ pub enum ExportError {
     /// The rate is not a finite number in (0, [`MAX_RATE_HZ`]].
     #[error("rate must be a finite number of hertz in (0, {MAX_RATE_HZ}], found {0}")]
     Rate(f64),
+    /// An unknown format name.
+    #[error("unknown export format \"{0}\": use csv, poly or json")]
+    Format(String),
+    /// An unknown frame name.
+    #[error("unknown frame \"{0}\": use enu or ned")]
+    Frame(String),
+}
+
+/// The coordinate frame of an export.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Frame {
+    /// The plan's world frame: x east, y north, z up; yaw about +z from +x.
+    #[default]
+    Enu,
+    /// x north (= ENU y), y east (= ENU x), z down (= −ENU z); yaw about +z (down) from north.
+    Ned,
+}
+
+impl FromStr for Frame {
+    type Err = ExportError;
+
+    fn from_str(s: &str) -> Result<Frame, ExportError> {
+        match s {
+            "enu" => Ok(Frame::Enu),
+            "ned" => Ok(Frame::Ned),
+            other => Err(ExportError::Frame(other.to_owned())),
+        }
+    }
+}
+
+impl Frame {
+    /// A position, velocity or acceleration (ENU) in this frame.
+    pub fn vector(self, v: &Vector3<f64>) -> Vector3<f64> {
+        match self {
+            Frame::Enu => *v,
+            Frame::Ned => Vector3::new(v.y, v.x, -v.z),
+        }
+    }
+
+    /// A heading (rad, ENU) in this frame, wrapped to (−π, π].
+    pub fn yaw(self, yaw: f64) -> f64 {
+        match self {
+            Frame::Enu => heading::wrap(yaw),
+            Frame::Ned => heading::wrap(FRAC_PI_2 - yaw),
+        }
+    }
+
+    /// A heading rate (rad/s, ENU) in this frame.
+    pub fn yaw_rate(self, rate: f64) -> f64 {
+        match self {
+            Frame::Enu => rate,
+            Frame::Ned => -rate,
+        }
+    }
+
+    /// Polynomial coefficients of x, y, z (ENU, ascending powers) in this frame.
+    fn axes<const N: usize>(self, [x, y, z]: [[f64; N]; 3]) -> [[f64; N]; 3] {
+        match self {
+            Frame::Enu => [x, y, z],
+            Frame::Ned => [y, x, z.map(|c| -c)],
+        }
+    }
+
+    /// Yaw polynomial coefficients (ENU, ascending powers, unwrapped) in this frame.
+    fn yaw_coefficients(self, c: [f64; POLY_COEFFICIENTS]) -> [f64; POLY_COEFFICIENTS] {
+        match self {
+            Frame::Enu => c,
+            Frame::Ned => {
+                let mut out = c.map(|k| -k);
+                out[0] += FRAC_PI_2;
+                out
+            }
+        }
+    }
+}
+
+/// An export file format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Format {
+    /// `<vehicle>.csv`: setpoints at the export rate ([`CSV_HEADER`]).
+    #[default]
+    Csv,
+    /// `<vehicle>.poly.csv`: Crazyflie / Crazyswarm piecewise polynomials.
+    Poly,
+    /// `<vehicle>.json`: the plan's segments with kinds, times and coefficients.
+    Json,
+}
+
+impl FromStr for Format {
+    type Err = ExportError;
+
+    fn from_str(s: &str) -> Result<Format, ExportError> {
+        match s {
+            "csv" => Ok(Format::Csv),
+            "poly" => Ok(Format::Poly),
+            "json" => Ok(Format::Json),
+            other => Err(ExportError::Format(other.to_owned())),
+        }
+    }
+}
+
+impl Format {
+    /// The file name of vehicle `id`'s plan in this format.
+    pub fn file_name(self, id: &str) -> String {
+        match self {
+            Format::Csv => format!("{id}.csv"),
+            Format::Poly => format!("{id}.poly.csv"),
+            Format::Json => format!("{id}.json"),
+        }
+    }
+}
+
+/// What to export: format, setpoint rate (Hz; also the heading samples the yaw polynomials
+/// are fitted to) and frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// File format.
+    pub format: Format,
+    /// Setpoint rate (Hz).
+    pub rate: f64,
+    /// Coordinate frame.
+    pub frame: Frame,
+}
+
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            format: Format::Csv,
+            rate: DEFAULT_RATE_HZ,
+            frame: Frame::Enu,
+        }
+    }
+}
+
+/// One exported file: its name (no folder) and its text.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct File {
+    /// File name, e.g. `q1.poly.csv`.
+    pub name: String,
+    /// Contents.
+    pub text: String,
+}
+
+/// Every vehicle's file of a plan, in plan order; nothing is returned if any file cannot be
+/// made (so a caller never writes a partial set).
+pub fn files(plan: &Plan, options: &Options) -> Result<Vec<File>, ExportError> {
+    check_rate(options.rate)?;
+    plan.vehicles
+        .iter()
+        .map(|v| {
+            let text = match options.format {
+                Format::Csv => csv(v, options.rate, options.frame)?,
+                Format::Poly => poly_csv(v, options.rate, options.frame)?,
+                Format::Json => json(plan, v, options.rate, options.frame)?,
+            };
+            Ok(File {
+                name: options.format.file_name(&v.id),
+                text,
+            })
+        })
+        .collect()
+}
+
+fn check_rate(rate: f64) -> Result<(), ExportError> {
+    if rate.is_finite() && rate > 0.0 && rate <= MAX_RATE_HZ {
+        Ok(())
+    } else {
+        Err(ExportError::Rate(rate))
+    }
 }
 
 /// One setpoint of a vehicle (world frame, ENU, SI units).
@@ -47,9 +244,7 @@ pub struct Setpoint {
 /// The heading points the rope release point (at the back) at the last support point and is
 /// slew-rate limited. Cost: O(samples · log segments).
 pub fn setpoints(vehicle: &VehiclePlan, rate: f64) -> Result<Vec<Setpoint>, ExportError> {
-    if !(rate.is_finite() && rate > 0.0 && rate <= MAX_RATE_HZ) {
-        return Err(ExportError::Rate(rate));
-    }
+    check_rate(rate)?;
     let traj = &vehicle.trajectory;
     let mut raw = Vec::new();
     for t in traj.sample_times(rate) {
@@ -80,31 +275,520 @@ pub fn setpoints(vehicle: &VehiclePlan, rate: f64) -> Result<Vec<Setpoint>, Expo
         .collect())
 }
 
-/// The setpoint CSV of a vehicle (header [`CSV_HEADER`], one row per setpoint).
-pub fn csv(vehicle: &VehiclePlan, rate: f64) -> Result<String, ExportError> {
+/// The setpoint CSV of a vehicle in `frame` (header [`CSV_HEADER`], one row per setpoint;
+/// times in s, lengths in m, angles in rad, forces in N, nine decimals).
+pub fn csv(vehicle: &VehiclePlan, rate: f64, frame: Frame) -> Result<String, ExportError> {
     let points = setpoints(vehicle, rate)?;
-    let mut out = String::with_capacity(points.len() * 160);
+    let mut out = String::with_capacity(points.len() * 200);
     out.push_str(CSV_HEADER);
     out.push('\n');
     for p in points {
+        let (pos, vel, acc) = (
+            frame.vector(&p.pos),
+            frame.vector(&p.vel),
+            frame.vector(&p.acc),
+        );
         // Writing to a String cannot fail.
         let _ = writeln!(
             out,
-            "{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4}",
+            "{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9}",
             p.t,
-            p.pos.x,
-            p.pos.y,
-            p.pos.z,
-            p.vel.x,
-            p.vel.y,
-            p.vel.z,
-            p.acc.x,
-            p.acc.y,
-            p.acc.z,
-            p.yaw,
-            p.yaw_rate,
+            pos.x,
+            pos.y,
+            pos.z,
+            vel.x,
+            vel.y,
+            vel.z,
+            acc.x,
+            acc.y,
+            acc.z,
+            frame.yaw(p.yaw),
+            frame.yaw_rate(p.yaw_rate),
             p.rope_force
         );
     }
     Ok(out)
+}
+
+/// One piece of the polynomial format (ENU): on local time `s ∈ [0, duration]`,
+/// `x(s) = Σ x[k] s^k`, and likewise y, z (m) and the unwrapped yaw (rad).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PolyPiece {
+    /// Index of the plan segment the piece belongs to.
+    pub segment: usize,
+    /// Duration (s).
+    pub duration: f64,
+    /// x coefficients, ascending powers of local time.
+    pub x: [f64; POLY_COEFFICIENTS],
+    /// y coefficients, ascending powers of local time.
+    pub y: [f64; POLY_COEFFICIENTS],
+    /// z coefficients, ascending powers of local time.
+    pub z: [f64; POLY_COEFFICIENTS],
+    /// Yaw coefficients (unwrapped heading), ascending powers of local time.
+    pub yaw: [f64; POLY_COEFFICIENTS],
+}
+
+/// How closely a vehicle's pieces follow its plan.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct FitReport {
+    /// Largest position error of any piece against the planned trajectory (m), measured at
+    /// 65 uniform points per piece and at every heading sample: rounding only for
+    /// minimum-jerk pieces.
+    pub position_error_m: f64,
+    /// Largest heading error against the slew-limited heading (rad), measured likewise.
+    pub yaw_error_rad: f64,
+}
+
+/// A vehicle's trajectory as degree-7 polynomial pieces (ENU), one per minimum-jerk piece
+/// (exact; split only where the heading needs it) and as many per cross arc as its fit within
+/// [`POLY_POSITION_TOLERANCE_M`] needs. Each arc piece is the degree-7 Hermite interpolant of
+/// the arc's position, velocity, acceleration and jerk at both of its ends, so the pieces join
+/// continuously up to acceleration like the plan. The yaw polynomials are least-squares fits
+/// to the slew-limited heading sampled at `rate` Hz, continuous from piece to piece.
+/// Cost: O(segments · pieces · samples).
+pub fn poly_pieces(
+    vehicle: &VehiclePlan,
+    rate: f64,
+) -> Result<(Vec<PolyPiece>, FitReport), ExportError> {
+    let heading = Heading::of(vehicle, rate)?;
+    let mut pieces = Vec::new();
+    let mut report = FitReport::default();
+    for (index, seg) in vehicle.trajectory.segments.iter().enumerate() {
+        if seg.duration() <= 0.0 {
+            continue;
+        }
+        let mut n = 1;
+        let (fitted, fit) = loop {
+            let (fitted, fit) = split_fit(index, seg, n, &heading);
+            let within = fit.position_error_m <= POLY_POSITION_TOLERANCE_M
+                && fit.yaw_error_rad <= POLY_YAW_TOLERANCE_RAD;
+            if within || n >= MAX_SPLIT {
+                break (fitted, fit);
+            }
+            n *= 2;
+        };
+        report.position_error_m = report.position_error_m.max(fit.position_error_m);
+        report.yaw_error_rad = report.yaw_error_rad.max(fit.yaw_error_rad);
+        pieces.extend(fitted);
+    }
+    Ok((pieces, report))
+}
+
+/// Segment `seg` as `n` pieces of equal duration, with their worst errors.
+fn split_fit(
+    index: usize,
+    seg: &Segment,
+    n: usize,
+    heading: &Heading,
+) -> (Vec<PolyPiece>, FitReport) {
+    let h = seg.duration() / n as f64;
+    let mut report = FitReport::default();
+    let pieces = (0..n)
+        .map(|i| {
+            let (a, b) = (
+                h * i as f64,
+                if i + 1 == n {
+                    seg.duration()
+                } else {
+                    h * (i + 1) as f64
+                },
+            );
+            let [x, y, z] = position_coefficients(seg, a, b, n == 1);
+            let yaw = yaw_coefficients(heading, seg.t_start + a, seg.t_start + b);
+            let piece = PolyPiece {
+                segment: index,
+                duration: b - a,
+                x,
+                y,
+                z,
+                yaw,
+            };
+            let t0 = seg.t_start + a;
+            for t in heading.fit_times(t0, t0 + piece.duration) {
+                let s = t - t0;
+                let err = (piece.position(s) - seg.state_local(a + s).pos).norm();
+                let yaw_err = (eval(&piece.yaw, s) - heading.at(t)).abs();
+                report.position_error_m = report.position_error_m.max(err);
+                report.yaw_error_rad = report.yaw_error_rad.max(yaw_err);
+            }
+            piece
+        })
+        .collect();
+    (pieces, report)
+}
+
+impl PolyPiece {
+    /// Position at local time `s` (s), m.
+    pub fn position(&self, s: f64) -> Vector3<f64> {
+        Vector3::new(eval(&self.x, s), eval(&self.y, s), eval(&self.z, s))
+    }
+}
+
+/// `Σ c[k] s^k` by Horner's rule.
+fn eval(c: &[f64], s: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, &k| acc * s + k)
+}
+
+/// The position polynomials of `seg` on local times `[a, b]`, in powers of `s − a`: the
+/// minimum-jerk coefficients themselves when `whole`, shifted exactly otherwise; for an arc,
+/// the degree-7 Hermite interpolant of its state and jerk at `a` and `b`.
+fn position_coefficients(
+    seg: &Segment,
+    a: f64,
+    b: f64,
+    whole: bool,
+) -> [[f64; POLY_COEFFICIENTS]; 3] {
+    match &seg.shape {
+        Shape::Polynomial(p) => p.axes().each_ref().map(|axis| {
+            let c = axis.monomial_coefficients();
+            let mut out = [0.0; POLY_COEFFICIENTS];
+            for (o, k) in out.iter_mut().zip(c) {
+                *o = k;
+            }
+            if whole { out } else { taylor_shift(&out, a) }
+        }),
+        Shape::Arc(arc) => {
+            let h = b - a;
+            let (s0, s1) = (arc.state(a), arc.state(b));
+            let (j0, j1) = (arc.jerk(a), arc.jerk(b));
+            // In τ = (s − a)/h: d_k are the coefficients of q(τ) = p(a + hτ).
+            let d = [
+                s0.pos,
+                s0.vel * h,
+                s0.acc * (h * h / 2.0),
+                j0 * (h.powi(3) / 6.0),
+            ];
+            let [d0, d1, d2, d3] = d;
+            let rhs = Matrix4x3::from_rows(&[
+                (s1.pos - (d0 + d1 + d2 + d3)).transpose(),
+                (s1.vel * h - (d1 + d2 * 2.0 + d3 * 3.0)).transpose(),
+                (s1.acc * (h * h) - (d2 * 2.0 + d3 * 6.0)).transpose(),
+                (j1 * h.powi(3) - d3 * 6.0).transpose(),
+            ]);
+            let m = Matrix4::new(
+                1.0, 1.0, 1.0, 1.0, 4.0, 5.0, 6.0, 7.0, 12.0, 20.0, 30.0, 42.0, 24.0, 60.0, 120.0,
+                210.0,
+            );
+            let high = m.lu().solve(&rhs).unwrap_or_else(Matrix4x3::zeros);
+            let mut out = [[0.0; POLY_COEFFICIENTS]; 3];
+            for (axis, coeffs) in out.iter_mut().enumerate() {
+                for (k, c) in coeffs.iter_mut().enumerate() {
+                    let tau = match k {
+                        0..4 => d.get(k).map_or(0.0, |v| v[axis]),
+                        _ => high[(k - 4, axis)],
+                    };
+                    *c = tau / h.powi(k as i32);
+                }
+            }
+            out
+        }
+    }
+}
+
+/// The coefficients of `p(s + a)` in powers of `s`, given those of `p(s)`.
+fn taylor_shift(c: &[f64; POLY_COEFFICIENTS], a: f64) -> [f64; POLY_COEFFICIENTS] {
+    let mut out = *c;
+    // Repeated synthetic division by (s − a) (Horner's shift).
+    for i in 0..POLY_COEFFICIENTS {
+        for j in (i..POLY_COEFFICIENTS - 1).rev() {
+            let next = out[j + 1];
+            out[j] += a * next;
+        }
+    }
+    out
+}
+
+/// The slew-limited heading of a vehicle, unwrapped, sampled at the export rate.
+struct Heading {
+    /// `(t, yaw)`: time (s) and unwrapped heading (rad).
+    samples: Vec<(f64, f64)>,
+}
+
+impl Heading {
+    fn of(vehicle: &VehiclePlan, rate: f64) -> Result<Heading, ExportError> {
+        let points = setpoints(vehicle, rate)?;
+        let mut samples = Vec::with_capacity(points.len());
+        let mut yaw = points.first().map_or(0.0, |p| p.yaw);
+        let mut prev: Option<&Setpoint> = None;
+        for p in &points {
+            if let Some(q) = prev {
+                yaw += q.yaw_rate * (p.t - q.t);
+            }
+            samples.push((p.t, yaw));
+            prev = Some(p);
+        }
+        Ok(Heading { samples })
+    }
+
+    /// The sample times in `[t0, t1]` (s).
+    fn times_in(&self, t0: f64, t1: f64) -> impl Iterator<Item = f64> + '_ {
+        let first = self.samples.partition_point(|s| s.0 < t0);
+        self.samples
+            .iter()
+            .skip(first)
+            .map(|s| s.0)
+            .take_while(move |&t| t <= t1)
+    }
+
+    /// Where a fit on `[t0, t1]` is made and measured: `FIT_SAMPLES + 1` uniform times and
+    /// every heading sample in between (s).
+    fn fit_times(&self, t0: f64, t1: f64) -> Vec<f64> {
+        (0..=FIT_SAMPLES)
+            .map(|k| t0 + (t1 - t0) * k as f64 / FIT_SAMPLES as f64)
+            .chain(self.times_in(t0, t1))
+            .collect()
+    }
+
+    /// Heading at `t` (s), linear between samples, held beyond them (rad).
+    fn at(&self, t: f64) -> f64 {
+        let i = self.samples.partition_point(|s| s.0 <= t);
+        match (
+            i.checked_sub(1).and_then(|j| self.samples.get(j)),
+            self.samples.get(i),
+        ) {
+            (Some(&(t0, y0)), Some(&(t1, y1))) if t1 > t0 => y0 + (y1 - y0) * (t - t0) / (t1 - t0),
+            (Some(&(_, y)), _) | (None, Some(&(_, y))) => y,
+            (None, None) => 0.0,
+        }
+    }
+}
+
+/// The degree-7 yaw polynomial on global times `[t0, t1]`, in powers of `t − t0`: equal to the
+/// heading at both ends (so pieces join continuously), least squares in between.
+fn yaw_coefficients(heading: &Heading, t0: f64, t1: f64) -> [f64; POLY_COEFFICIENTS] {
+    const FREE: usize = POLY_COEFFICIENTS - 2;
+    let h = t1 - t0;
+    let (y0, y1) = (heading.at(t0), heading.at(t1));
+    // y(τ) = y0 + (y1 − y0) τ + τ (1 − τ) Σ b_k τ^k, τ = (t − t0)/h.
+    let times = heading.fit_times(t0, t1);
+    let mut basis = DMatrix::zeros(times.len(), FREE);
+    let mut residual = DVector::zeros(times.len());
+    for (m, &t) in times.iter().enumerate() {
+        let tau = (t - t0) / h;
+        residual[m] = heading.at(t) - (y0 + (y1 - y0) * tau);
+        for k in 0..FREE {
+            basis[(m, k)] = tau * (1.0 - tau) * tau.powi(k as i32);
+        }
+    }
+    let b = basis
+        .svd(true, true)
+        .solve(&residual, 1e-12)
+        .unwrap_or_else(|_| DVector::zeros(FREE));
+    let bk = |k: usize| if k < FREE { b[k] } else { 0.0 };
+    let mut out = [0.0; POLY_COEFFICIENTS];
+    for (m, c) in out.iter_mut().enumerate() {
+        let tau = match m {
+            0 => y0,
+            1 => y1 - y0 + bk(0),
+            _ => bk(m - 1) - bk(m - 2),
+        };
+        *c = tau / h.powi(m as i32);
+    }
+    out
+}
+
+/// Header of the polynomial CSV: `Duration,x^0,…,x^7,y^0,…,y^7,z^0,…,z^7,yaw^0,…,yaw^7`.
+pub fn poly_header() -> String {
+    let mut h = String::from("Duration");
+    for axis in ["x", "y", "z", "yaw"] {
+        for k in 0..POLY_COEFFICIENTS {
+            let _ = write!(h, ",{axis}^{k}");
+        }
+    }
+    h
+}
+
+/// The Crazyflie / Crazyswarm piecewise-polynomial CSV of a vehicle in `frame` (see
+/// [`poly_pieces`]; header [`poly_header`]; durations in s, coefficients in m/s^k and rad/s^k,
+/// printed so that they read back exactly).
+pub fn poly_csv(vehicle: &VehiclePlan, rate: f64, frame: Frame) -> Result<String, ExportError> {
+    let (pieces, _) = poly_pieces(vehicle, rate)?;
+    let mut out = poly_header();
+    out.push('\n');
+    for p in pieces {
+        let [x, y, z] = frame.axes([p.x, p.y, p.z]);
+        let _ = write!(out, "{:?}", p.duration);
+        for c in x
+            .iter()
+            .chain(&y)
+            .chain(&z)
+            .chain(&frame.yaw_coefficients(p.yaw))
+        {
+            let _ = write!(out, ",{c:?}");
+        }
+        out.push('\n');
+    }
+    Ok(out)
+}
+
+/// The plan of one vehicle as JSON, in `frame`:
+/// `{format, vehicle, frame, duration, delays, fit, segments[]}` where each segment has `kind`,
+/// `t_start`, `t_end` (s), `knot` (id), `support` (m), `coefficients` {x, y, z: six monomial
+/// coefficients in ascending powers of local time} for a minimum-jerk piece or `arc` for a
+/// cross arc, and `pieces[]` (the polynomial pieces of [`poly_pieces`]: `duration`, `x`, `y`,
+/// `z`, `yaw`).
+pub fn json(
+    plan: &Plan,
+    vehicle: &VehiclePlan,
+    rate: f64,
+    frame: Frame,
+) -> Result<String, ExportError> {
+    #[derive(Serialize)]
+    struct Arc {
+        center: [f64; 3],
+        radius: f64,
+        e_par: [f64; 3],
+        e_perp: [f64; 3],
+        omega: f64,
+        phi_start: f64,
+    }
+    #[derive(Serialize)]
+    struct Coefficients {
+        x: [f64; 6],
+        y: [f64; 6],
+        z: [f64; 6],
+    }
+    #[derive(Serialize)]
+    struct Piece {
+        duration: f64,
+        x: [f64; POLY_COEFFICIENTS],
+        y: [f64; POLY_COEFFICIENTS],
+        z: [f64; POLY_COEFFICIENTS],
+        yaw: [f64; POLY_COEFFICIENTS],
+    }
+    #[derive(Serialize)]
+    struct Seg<'a> {
+        kind: SegmentKind,
+        t_start: f64,
+        t_end: f64,
+        knot: Option<&'a str>,
+        support: Option<[f64; 3]>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        coefficients: Option<Coefficients>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        arc: Option<Arc>,
+        pieces: Vec<Piece>,
+    }
+    #[derive(Serialize)]
+    struct Doc<'a> {
+        format: &'static str,
+        vehicle: &'a str,
+        frame: Frame,
+        duration: f64,
+        delays: &'a [Delay],
+        fit: FitReport,
+        segments: Vec<Seg<'a>>,
+    }
+    let (pieces, fit) = poly_pieces(vehicle, rate)?;
+    let point = |v: &Vector3<f64>| -> [f64; 3] { frame.vector(v).into() };
+    let segments = vehicle
+        .trajectory
+        .segments
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let (coefficients, arc) = match &s.shape {
+                Shape::Polynomial(p) => {
+                    let [x, y, z] =
+                        frame.axes(p.axes().each_ref().map(|a| a.monomial_coefficients()));
+                    (Some(Coefficients { x, y, z }), None)
+                }
+                Shape::Arc(a) => (
+                    None,
+                    Some(Arc {
+                        center: point(&a.center.coords),
+                        radius: a.radius,
+                        e_par: point(&a.e_par),
+                        e_perp: point(&a.e_perp),
+                        omega: a.omega,
+                        phi_start: a.phi_start,
+                    }),
+                ),
+            };
+            Seg {
+                kind: s.kind,
+                t_start: s.t_start,
+                t_end: s.t_end,
+                knot: s
+                    .knot
+                    .and_then(|k| plan.knots.get(k))
+                    .map(|k| k.id.as_str()),
+                support: s.support.map(|p| point(&p.coords)),
+                coefficients,
+                arc,
+                pieces: pieces
+                    .iter()
+                    .filter(|p| p.segment == i)
+                    .map(|p| {
+                        let [x, y, z] = frame.axes([p.x, p.y, p.z]);
+                        Piece {
+                            duration: p.duration,
+                            x,
+                            y,
+                            z,
+                            yaw: frame.yaw_coefficients(p.yaw),
+                        }
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
+    let doc = Doc {
+        format: "flyknot-flight/1",
+        vehicle: &vehicle.id,
+        frame,
+        duration: vehicle.duration,
+        delays: &vehicle.delays,
+        fit,
+        segments,
+    };
+    // Serialising plain numbers and strings cannot fail; NaN would become null.
+    Ok(serde_json::to_string_pretty(&doc).unwrap_or_default())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn formats_and_frames_parse_by_name_and_reject_others() {
+        assert_eq!("poly".parse::<Format>(), Ok(Format::Poly));
+        assert_eq!("json".parse::<Format>(), Ok(Format::Json));
+        assert_eq!(
+            "xml".parse::<Format>(),
+            Err(ExportError::Format("xml".into()))
+        );
+        assert_eq!("ned".parse::<Frame>(), Ok(Frame::Ned));
+        assert!("NED".parse::<Frame>().is_err());
+        assert_eq!(Format::Poly.file_name("q1"), "q1.poly.csv");
+    }
+
+    #[test]
+    fn ned_swaps_east_and_north_flips_up_and_turns_yaw_clockwise_from_north() {
+        let v = Frame::Ned.vector(&Vector3::new(1.0, 2.0, 3.0));
+        assert_eq!(v, Vector3::new(2.0, 1.0, -3.0));
+        // Facing east (ENU yaw 0) is NED yaw π/2; facing north (ENU π/2) is NED 0.
+        assert!((Frame::Ned.yaw(0.0) - FRAC_PI_2).abs() < 1e-15);
+        assert!(Frame::Ned.yaw(FRAC_PI_2).abs() < 1e-15);
+        assert_eq!(Frame::Ned.yaw_rate(0.5), -0.5);
+        let c = Frame::Ned.yaw_coefficients([0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0]);
+        assert_eq!(c, [FRAC_PI_2, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -2.0]);
+    }
+
+    #[test]
+    fn a_taylor_shift_re_expands_a_polynomial_about_another_point() {
+        let c = [1.0, -2.0, 0.5, 3.0, 0.0, -1.0, 0.25, 0.125];
+        let shifted = taylor_shift(&c, 0.7);
+        for s in [0.0, 0.3, 1.1] {
+            assert!((eval(&shifted, s) - eval(&c, s + 0.7)).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_poly_header_lists_eight_coefficients_per_axis() {
+        let h = poly_header();
+        assert!(h.starts_with("Duration,x^0,x^1,"));
+        assert!(h.ends_with(",yaw^6,yaw^7"));
+        assert_eq!(h.split(',').count(), 1 + 4 * POLY_COEFFICIENTS);
+    }
 }

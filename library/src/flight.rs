@@ -7,8 +7,9 @@ use crate::clearance::Obstacles;
 use crate::cross::CrossArc;
 use crate::design::Vehicle;
 use crate::feasibility::{Code, Violation};
-use crate::primitive::{Goal, InputFeasibility, InputLimits, Primitive, State};
-use crate::trajectory::{Role, RopeForce, SegmentKind, Shape, Trajectory};
+use crate::primitive::{AxisPolynomial, Goal, InputFeasibility, InputLimits, Primitive, State};
+use crate::schedule::Delay;
+use crate::trajectory::{Role, RopeForce, Segment, SegmentKind, Shape, Trajectory};
 
 /// Gravity in the world frame (m/s²).
 pub const GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
@@ -16,6 +17,9 @@ pub const GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
 const MIN_TIME_SECTION: f64 = 0.02;
 /// Duration growth factor between attempts when a primitive is not proven feasible.
 const STRETCH: f64 = 1.25;
+/// Shorter durations, as fractions of the first guess, tried first when a piece must also
+/// satisfy a geometric preference.
+const SHORTER: [f64; 3] = [0.5, 0.65, 0.8];
 /// Attempts before a primitive is reported as not provably feasible.
 const ATTEMPTS: usize = 12;
 /// Sampling period of route clearance checks (s).
@@ -24,6 +28,8 @@ const ROUTE_DT: f64 = 0.05;
 const ROUTE_LIFTS: [f64; 4] = [1.0, 2.0, 4.0, 8.0];
 /// Samples per arc for the limit checks.
 const ARC_SAMPLES: usize = 32;
+/// Speed (m/s) and acceleration (m/s²) below which a state counts as at rest.
+const REST_TOLERANCE: f64 = 1e-6;
 
 /// A vehicle's limits in the units the primitive tests use.
 #[derive(Debug, Clone, Copy)]
@@ -70,9 +76,15 @@ pub struct FlightBuilder<'a> {
     pub trajectory: Trajectory,
     /// Violations found while building.
     pub violations: Vec<Violation>,
+    /// The holds made so far, with their start times (see [`FlightBuilder::holding`]).
+    pub delays: Vec<Delay>,
     vehicle: &'a str,
     limits: Limits,
     start: State,
+    /// The holds to make, by rest point.
+    holds: &'a [Delay],
+    /// Rest points passed so far.
+    rests: usize,
 }
 
 impl<'a> FlightBuilder<'a> {
@@ -81,10 +93,20 @@ impl<'a> FlightBuilder<'a> {
         FlightBuilder {
             trajectory: Trajectory::default(),
             violations: Vec::new(),
+            delays: Vec::new(),
             vehicle: &vehicle.id,
             limits: Limits::of(vehicle),
             start: at_rest(Vector3::from(vehicle.home)),
+            holds: &[],
+            rests: 0,
         }
+    }
+
+    /// Makes the given holds: before the piece leaving rest point `rest_point` (0 = home, then
+    /// every piece that starts at rest, see [`starts_at_rest`]), the vehicle hovers for the
+    /// hold's duration. The holds made are in [`FlightBuilder::delays`], with their times.
+    pub fn holding(self, holds: &'a [Delay]) -> FlightBuilder<'a> {
+        FlightBuilder { holds, ..self }
     }
 
     /// The state where the next piece starts.
@@ -158,6 +180,48 @@ impl<'a> FlightBuilder<'a> {
         self.push_timed(piece, role);
     }
 
+    /// A primitive from `start` to `goal`, at least `min_duration` long, proven within the
+    /// vehicle's limits under `rope_force` and taken by `accept`; `None` if no duration tried
+    /// gives one. Nothing is flown: see [`Self::push_piece`].
+    pub fn feasible_piece(
+        &self,
+        start: &State,
+        goal: &State,
+        min_duration: f64,
+        rope_force: RopeForce,
+        accept: &dyn Fn(&Primitive) -> bool,
+    ) -> Option<Primitive> {
+        let (p, problem) = self.timed_where(start, goal, min_duration, rope_force, Some(accept))?;
+        (problem.is_none() && accept(&p)).then_some(p)
+    }
+
+    /// The primitive from `start` to `goal` of exactly `duration` seconds if it is proven within
+    /// the vehicle's limits under `rope_force`.
+    pub fn piece_of_duration(
+        &self,
+        start: &State,
+        goal: &State,
+        duration: f64,
+        rope_force: RopeForce,
+    ) -> Option<Primitive> {
+        let p = Primitive::generate(start, &Goal::state(goal), duration).ok()?;
+        let force = rope_force.at(&goal.pos).max(rope_force.at(&start.pos));
+        let feasible = p.check_input_feasibility(&self.limits.input(force), &GRAVITY)
+            == InputFeasibility::Feasible;
+        (feasible && p.max_speed() <= self.limits.speed).then_some(p)
+    }
+
+    /// The vehicle's limits.
+    pub fn limits(&self) -> Limits {
+        self.limits
+    }
+
+    /// Appends a primitive already proven feasible (by [`Self::feasible_piece`]).
+    pub fn push_piece(&mut self, piece: Primitive, role: Role) {
+        self.trajectory
+            .push(piece.duration(), Shape::Polynomial(piece), role);
+    }
+
     /// The primitive from `start` to `goal`, at least `min_duration` long, stretched until it
     /// is proven feasible; with the limit it still breaks if none could be proven.
     fn timed(
@@ -167,12 +231,34 @@ impl<'a> FlightBuilder<'a> {
         min_duration: f64,
         rope_force: RopeForce,
     ) -> Option<(Primitive, Option<(InputFeasibility, f64)>)> {
+        self.timed_where(start, goal, min_duration, rope_force, None)
+    }
+
+    /// Like [`Self::timed`], preferring the shortest feasible duration whose primitive `accept`
+    /// takes; if no feasible one is accepted, the shortest feasible one.
+    fn timed_where(
+        &self,
+        start: &State,
+        goal: &State,
+        min_duration: f64,
+        rope_force: RopeForce,
+        accept: Option<&dyn Fn(&Primitive) -> bool>,
+    ) -> Option<(Primitive, Option<(InputFeasibility, f64)>)> {
+        let accept_all = accept.is_none();
+        let accept = |p: &Primitive| accept.is_none_or(|a| a(p));
         let force = rope_force.at(&goal.pos).max(rope_force.at(&start.pos));
         let input = self.limits.input(force);
-        let mut duration = initial_duration(start, goal, &self.limits).max(min_duration);
+        let duration = initial_duration(start, goal, &self.limits).max(min_duration);
         let goal_spec = Goal::state(goal);
         let mut last = None;
-        for _ in 0..ATTEMPTS {
+        let mut fallback = None;
+        // With a real preference, also try shorter pieces first: they wander less.
+        let shorter = if accept_all { &[][..] } else { &SHORTER[..] };
+        let tries = shorter
+            .iter()
+            .map(|f| duration * f)
+            .chain((0..ATTEMPTS).map(|i| duration * STRETCH.powi(i as i32)));
+        for duration in tries {
             let Ok(p) = Primitive::generate(start, &goal_spec, duration) else {
                 break;
             };
@@ -184,13 +270,15 @@ impl<'a> FlightBuilder<'a> {
                 f64::NAN
             };
             if verdict == InputFeasibility::Feasible && speed <= self.limits.speed {
-                last = Some((p, None));
-                break;
+                if accept(&p) {
+                    return Some((p, None));
+                }
+                fallback.get_or_insert(p);
+            } else if fallback.is_none() {
+                last = Some((p, Some((verdict, speed))));
             }
-            last = Some((p, Some((verdict, speed))));
-            duration *= STRETCH;
         }
-        last
+        fallback.map(|p| (p, None)).or(last)
     }
 
     /// Appends a timed primitive, reporting the limit it breaks if it was not proven feasible.
@@ -210,6 +298,9 @@ impl<'a> FlightBuilder<'a> {
             );
             return;
         };
+        if is_at_rest(&p.state(0.0)) {
+            self.hold_at_rest_point(&p, role);
+        }
         if let Some((verdict, speed)) = problem {
             let t = self.trajectory.duration();
             let (code, what) = match verdict {
@@ -253,6 +344,33 @@ impl<'a> FlightBuilder<'a> {
         }
         let d = p.duration();
         self.trajectory.push(d, Shape::Polynomial(p), role);
+    }
+
+    /// Counts the rest point `p` leaves and hovers there first if a hold is due.
+    fn hold_at_rest_point(&mut self, p: &Primitive, role: Role) {
+        let rest = self.rests;
+        self.rests += 1;
+        let Some(hold) = self.holds.iter().find(|h| h.rest_point == rest) else {
+            return;
+        };
+        let here = p.position(0.0);
+        let axis = |p0| AxisPolynomial {
+            p0,
+            ..AxisPolynomial::default()
+        };
+        let Ok(hover) = Primitive::new([axis(here.x), axis(here.y), axis(here.z)], hold.duration)
+        else {
+            return;
+        };
+        self.delays.push(Delay {
+            t: self.trajectory.duration(),
+            ..hold.clone()
+        });
+        self.trajectory.push(
+            hold.duration,
+            Shape::Polynomial(hover),
+            role.as_kind(SegmentKind::Hold),
+        );
     }
 
     /// Flies `duration` seconds of a cross arc, checking its thrust, body rate and speed.
@@ -332,6 +450,19 @@ fn initial_duration(start: &State, goal: &State, limits: &Limits) -> f64 {
     let by_speed = 1.875 * distance / (0.8 * limits.speed);
     let by_accel = (5.8 * distance / accel).sqrt();
     by_speed.max(by_accel).max(0.2)
+}
+
+/// Whether a state is at rest (zero velocity and acceleration, within rounding).
+fn is_at_rest(s: &State) -> bool {
+    s.vel.norm() <= REST_TOLERANCE && s.acc.norm() <= REST_TOLERANCE
+}
+
+/// Whether a piece is a polynomial (not a hold) that starts at rest: such pieces start at the
+/// rest points where a vehicle can hold to give way (see [`crate::schedule`]).
+pub fn starts_at_rest(seg: &Segment) -> bool {
+    matches!(seg.shape, Shape::Polynomial(_))
+        && seg.kind != SegmentKind::Hold
+        && is_at_rest(&seg.state_local(0.0))
 }
 
 /// The state of a vehicle hovering at `pos`.

@@ -19,11 +19,15 @@ pub mod flight;
 pub mod friction;
 pub mod heading;
 pub mod knots;
+pub mod learning;
+pub mod model;
 pub mod pdata;
 pub mod plan;
 pub mod plane;
 pub mod policy;
 pub mod primitive;
+pub mod scene;
+pub mod schedule;
 pub mod topology;
 pub mod trajectory;
 

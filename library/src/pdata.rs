@@ -643,52 +643,6 @@ impl PData {
         self.retain(|c| c.label <= last_label && c.partner <= last_label)
     }
 
-    /// The same diagram with every kink and every bigon removed, by Reidemeister moves that
-    /// leave the knot unchanged:
-    /// - I: a rope-rope crossing between two consecutive passages (labels `i`, `i + 1`) is a
-    ///   loop with nothing through it;
-    /// - II: two consecutive passages `i`, `i + 1` that both cross two consecutive passages
-    ///   `j`, `j + 1` of another strand, on the same side (both over or both under), form a
-    ///   bigon that slides apart.
-    ///
-    /// Repeats until neither applies (one move can uncover another) and returns `None` if
-    /// nothing remains. It assumes that no rope end lies inside a loop or bigon, true of the
-    /// flown paths it is used on, which leave every loop to continue to the end of the knot.
-    ///
-    /// Used to compare a flown path with its knot: a smooth join can turn back on itself in
-    /// projection, which draws small loops in the vehicle's path but not in the tensioned rope.
-    /// Cost: O(M²) per move.
-    pub fn simplified(&self) -> Option<PData> {
-        let mut current = self.clone();
-        loop {
-            let cols = &current.columns;
-            let partner = |label: u32| {
-                cols.iter()
-                    .find(|c| c.label == label)
-                    .map(|c| (c.partner, c.attr))
-            };
-            let kink = cols
-                .iter()
-                .find(|c| c.partner != 0 && c.partner == c.label + 1)
-                .map(|c| (c.label, 0));
-            let bigon = || {
-                cols.iter().find_map(|c| {
-                    let (p1, a1) = (c.partner, c.attr);
-                    let (p2, a2) = partner(c.label + 1)?;
-                    let adjacent = p1 != 0 && p2 != 0 && (p1 + 1 == p2 || p2 + 1 == p1);
-                    let same_side = (a1 > 0) == (a2 > 0);
-                    (adjacent && same_side && p1.min(p2) > c.label + 1)
-                        .then_some((c.label, p1.min(p2)))
-                })
-            };
-            current = match kink.or_else(bigon) {
-                Some((i, 0)) => current.retain(|c| c.label != i && c.label != i + 1)?,
-                Some((i, j)) => current.retain(|c| ![i, i + 1, j, j + 1].contains(&c.label))?,
-                None => return Some(current),
-            };
-        }
-    }
-
     /// The sub-diagram of the columns `keep` accepts (whose partners must be kept too):
     /// relabelled 1..K in order, partners remapped, bar ranks re-ranked keeping their order.
     fn retain(&self, keep: impl Fn(&Column) -> bool) -> Option<PData> {

@@ -18,8 +18,10 @@ use crate::knots;
 use crate::pdata::{CrossMove, PData};
 use crate::plane::KnotPlane;
 use crate::policy::{self, Layout, RealizeError};
+use crate::primitive::Primitive;
+use crate::schedule::{self, Delay, Holds};
 use crate::topology::pdata_from_path;
-use crate::trajectory::{Role, RopeForce, SegmentKind, Trajectory};
+use crate::trajectory::{Role, RopeForce, SegmentKind, Shape, Trajectory};
 
 /// Angle trimmed from each end of a cross arc (rad): the arcs are entered and left through
 /// minimum-jerk joins (§III-B) so the path stays continuous up to acceleration.
@@ -153,6 +155,8 @@ pub struct VehiclePlan {
     pub yaw_rate_max: f64,
     /// The knots it ties, in order.
     pub knots: Vec<String>,
+    /// The holds it makes to keep its separation from other vehicles (see [`schedule`]).
+    pub delays: Vec<Delay>,
     /// The timed pieces.
     #[serde(flatten)]
     pub trajectory: Trajectory,
@@ -166,7 +170,9 @@ pub struct VehiclePlan {
 /// checks over the sampled trajectories.
 pub fn plan(design: &Design) -> Result<Plan, DesignErrors> {
     design.validate()?;
-    Ok(Planner::new(design).run())
+    Ok(schedule::separate(design, |holds| {
+        Planner::new(design, holds).run()
+    }))
 }
 
 /// Where a knot sits in the ropes: its rope, its vehicle, and the knot before it.
@@ -180,6 +186,11 @@ struct Place {
 
 struct Planner<'a> {
     design: &'a Design,
+    /// The holds each vehicle makes (from [`schedule::separate`]).
+    holds: &'a Holds,
+    /// Joins chosen for knots flown so far: per knot geometry, `(end trim, next trim,
+    /// duration)` of each join.
+    joins: HashMap<JoinKey, Vec<(f64, f64, f64)>>,
     knot_index: HashMap<&'a str, usize>,
     bar_index: HashMap<&'a str, &'a Bar>,
     places: Vec<Option<Place>>,
@@ -193,7 +204,7 @@ struct Planner<'a> {
 }
 
 impl<'a> Planner<'a> {
-    fn new(design: &'a Design) -> Planner<'a> {
+    fn new(design: &'a Design, holds: &'a Holds) -> Planner<'a> {
         let knot_index: HashMap<&str, usize> = design
             .knots
             .iter()
@@ -226,6 +237,8 @@ impl<'a> Planner<'a> {
             .fold(knots::DEFAULT_CLEARANCE_M, f64::max);
         Planner {
             design,
+            holds,
+            joins: HashMap::new(),
             knot_index,
             bar_index: design.bars.iter().map(|b| (b.id.as_str(), b)).collect(),
             places,
@@ -471,7 +484,7 @@ impl<'a> Planner<'a> {
         links: &[LinkPlan],
         link_done: &mut [Option<f64>],
     ) -> VehiclePlan {
-        let mut flight = FlightBuilder::new(v);
+        let mut flight = FlightBuilder::new(v).holding(self.holds.of(&v.id));
         if v.thrust_max_n <= v.mass_kg * crate::flight::GRAVITY.norm() {
             self.violations.push(
                 Violation::new(
@@ -490,6 +503,7 @@ impl<'a> Planner<'a> {
                 duration: 0.0,
                 yaw_rate_max: v.yaw_rate_limit(),
                 knots: Vec::new(),
+                delays: Vec::new(),
                 trajectory: flight.trajectory,
             };
         }
@@ -570,6 +584,7 @@ impl<'a> Planner<'a> {
             duration: flight.trajectory.duration(),
             yaw_rate_max: v.yaw_rate_limit(),
             knots: tied,
+            delays: flight.delays,
             trajectory: flight.trajectory,
         }
     }
@@ -620,7 +635,7 @@ impl<'a> Planner<'a> {
         };
         let speed = plan.arc_speed;
         let clearance = plan.clearance_m;
-        let entry = first.state(0.0);
+        let entry = first.trimmed(ARC_TRIM).state(0.0);
         let ready = at_rest(entry.pos - entry.vel * (SETTLE_TIME / 2.0));
         let approach = Role {
             kind: SegmentKind::Approach,
@@ -638,17 +653,108 @@ impl<'a> Planner<'a> {
         flight.route_to(&ready, &self.obstacles, clearance, zone, approach);
         flight.fly_to(&entry, SETTLE_TIME, approach);
         let t_start = flight.trajectory.duration();
+        let mut start_trim = ARC_TRIM;
+        let pdata = plan.pdata.clone();
+        // The knot's rope as drawn so far: the standing part, then every piece flown.
+        let c = plan
+            .points
+            .map_or(plan.clearance_m, |p| (Point3::from(p.S) - origin).norm());
+        let mut drawn = standing_part(&plane, c);
+        // Knots laid out alike, in the same orientation, by the same vehicle fly alike: reuse
+        // the joins found for the first one (each is still proven feasible here, and the
+        // flown path's topology is proven for every knot at the end).
+        let key = JoinKey::of(plan, &plane, &flight.limits());
+        let mut choices = Vec::new();
+        let mut clean_joins = true;
         for (i, arc) in arcs.iter().enumerate() {
             let support = if i == 0 { prev } else { origin };
             let role = Role {
                 support: Some(support),
                 ..tying
             };
-            flight.fly_arc(*arc, arc.duration_for(PI - 2.0 * ARC_TRIM), role);
-            if let Some(next) = arcs.get(i + 1) {
-                let min = ARC_TRIM * (arc.radius + next.radius) / speed;
-                flight.fly_to(&next.state(0.0), min, tying);
+            let flying = arc.trimmed(start_trim);
+            let Some(next) = arcs.get(i + 1) else {
+                flight.fly_arc(
+                    flying,
+                    flying.duration_for(PI - ARC_TRIM - start_trim),
+                    role,
+                );
+                break;
+            };
+            // Choose where this arc ends, where the next begins and the join between them so
+            // that the join is feasible and the flown path so far, with the next arc, has
+            // exactly the knot's P-data up to that arc's passage: no kink, no extra crossing.
+            let target = plan
+                .cross_moves
+                .get(i + 1)
+                .and_then(|m| pdata.as_ref()?.prefix(m.passage));
+            let cached = self.joins.get(&key).and_then(|c| c.get(i)).and_then(
+                |&(end_trim, next_trim, duration)| {
+                    let end = flying.duration_for(PI - end_trim - start_trim);
+                    let to = next.trimmed(next_trim);
+                    let join = flight.piece_of_duration(
+                        &flying.state(end),
+                        &to.state(0.0),
+                        duration,
+                        sided,
+                    )?;
+                    Some((end, next_trim, join))
+                },
+            );
+            let found = cached.or_else(|| {
+                JOIN_TRIMS.iter().find_map(|&(end_trim, next_trim)| {
+                    let end = flying.duration_for(PI - end_trim - start_trim);
+                    let to = next.trimmed(next_trim);
+                    let min = (end_trim * arc.radius + next_trim * next.radius) / speed;
+                    let clean = |join: &Primitive| {
+                        let mut path = drawn.clone();
+                        sample_into(&mut path, end, |t| flying.state(t).pos);
+                        sample_into(&mut path, join.duration(), |t| join.position(t));
+                        sample_into(&mut path, to.duration_for(PI - ARC_TRIM - next_trim), |t| {
+                            to.state(t).pos
+                        });
+                        target.as_ref().is_some_and(|want| {
+                            pdata_from_path(&path, &plane).is_ok_and(|got| &got == want)
+                        })
+                    };
+                    let join = flight.feasible_piece(
+                        &flying.state(end),
+                        &to.state(0.0),
+                        min,
+                        sided,
+                        &clean,
+                    )?;
+                    Some((end, next_trim, join))
+                })
+            });
+            let (end, next_trim) = match found {
+                Some((end, next_trim, join)) => {
+                    let end_trim = PI - start_trim - end * flying.omega;
+                    choices.push((end_trim, next_trim, join.duration()));
+                    flight.fly_arc(flying, end, role);
+                    flight.push_piece(join, tying);
+                    (end, next_trim)
+                }
+                None => {
+                    // No clean join: fly the default one; the topology proof reports it.
+                    let end = flying.duration_for(PI - ARC_TRIM - start_trim);
+                    flight.fly_arc(flying, end, role);
+                    let min = ARC_TRIM * (arc.radius + next.radius) / speed;
+                    flight.fly_to(&next.trimmed(ARC_TRIM).state(0.0), min, tying);
+                    clean_joins = false;
+                    (end, ARC_TRIM)
+                }
+            };
+            sample_into(&mut drawn, end, |t| flying.state(t).pos);
+            if let Some(Shape::Polynomial(join)) =
+                flight.trajectory.segments.last().map(|s| &s.shape)
+            {
+                sample_into(&mut drawn, join.duration(), |t| join.position(t));
             }
+            start_trim = next_trim;
+        }
+        if clean_joins {
+            self.joins.entry(key).or_insert(choices);
         }
         let t_end = flight.trajectory.duration();
         plan.window = Some([t_start, t_end]);
@@ -683,16 +789,9 @@ impl<'a> Planner<'a> {
             else {
                 continue;
             };
-            match pdata_from_path(&path, &plane).map(|p| p.simplified()) {
-                Ok(Some(p)) if &p == pdata => {}
-                Ok(None) => self.violations.push(
-                    Violation::new(
-                        Code::KnotTopology,
-                        format!("knot {}: the flown path ties nothing, not {pdata}", plan.id),
-                    )
-                    .with_knot(&plan.id),
-                ),
-                Ok(Some(p)) => self.violations.push(
+            match pdata_from_path(&path, &plane) {
+                Ok(p) if &p == pdata => {}
+                Ok(p) => self.violations.push(
                     Violation::new(
                         Code::KnotTopology,
                         format!("knot {}: the flown path ties {p}, not {pdata}", plan.id),
@@ -714,6 +813,53 @@ impl<'a> Planner<'a> {
     }
 }
 
+/// What determines a knot's joins: its visited points relative to the knot and the sides of
+/// its arcs, the orientation of its plane (gravity matters), its arc speed and rope forces, and
+/// the vehicle's limits, each rounded to 1e-9.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+struct JoinKey(Vec<i64>);
+
+impl JoinKey {
+    fn of(plan: &KnotPlan, plane: &KnotPlane, limits: &crate::flight::Limits) -> JoinKey {
+        let origin = plane.origin.coords;
+        let mut v: Vec<f64> = plan
+            .visit_points
+            .iter()
+            .flat_map(|p| (Vector3::from(*p) - origin).data.0[0])
+            .collect();
+        v.extend(plan.cross_moves.iter().map(|m| f64::from(u8::from(m.over))));
+        v.extend(
+            [plane.e_bar, plane.e_ad, plane.e_n]
+                .iter()
+                .flat_map(|e| e.data.0[0]),
+        );
+        v.extend([plan.arc_speed, plan.alpha[1], plan.alpha[2]]);
+        v.extend([
+            limits.mass,
+            limits.thrust_min_n,
+            limits.thrust_max_n,
+            limits.body_rate,
+            limits.speed,
+        ]);
+        JoinKey(v.into_iter().map(|x| (x * 1e9).round() as i64).collect())
+    }
+}
+
+/// Trims (rad) tried for the end of an arc and the start of the next, in order, when looking
+/// for a clean join between them.
+const JOIN_TRIMS: [(f64, f64); 10] = [
+    (0.3, 0.3),
+    (0.5, 0.5),
+    (0.2, 0.2),
+    (0.7, 0.7),
+    (0.3, 0.6),
+    (0.6, 0.3),
+    (0.1, 0.1),
+    (0.9, 0.9),
+    (0.15, 0.6),
+    (0.6, 0.15),
+];
+
 /// The P-data of a design knot: the library's, or the design's for `custom`.
 pub fn knot_pdata(knot: &Knot) -> Option<PData> {
     if knot.kind == knots::CUSTOM {
@@ -725,7 +871,8 @@ pub fn knot_pdata(knot: &Knot) -> Option<PData> {
     }
 }
 
-/// The trimmed cross arcs of a laid-out knot, in flying order (empty if it has no layout).
+/// The cross arcs of a laid-out knot (whole semicircles, `φ` from 0), in flying order (empty if
+/// it has no layout).
 pub fn knot_arcs(plan: &KnotPlan) -> Vec<CrossArc> {
     let Some(plane) = plan.plane else {
         return Vec::new();
@@ -742,7 +889,6 @@ pub fn knot_arcs(plan: &KnotPlan) -> Vec<CrossArc> {
                 &side,
                 plan.arc_speed,
             )
-            .map(|a| a.trimmed(ARC_TRIM))
         })
         .collect()
 }
@@ -755,10 +901,7 @@ pub fn knot_path(trajectory: &Trajectory, plan: &KnotPlan) -> Option<Vec<Point3<
     let c = plan.points.map_or(plan.clearance_m, |p| {
         (Point3::from(p.S) - plane.origin).norm()
     });
-    let mut path = vec![
-        plane.to_world(&Vector3::new(0.0, -6.0 * c, 0.0)),
-        plane.to_world(&Vector3::new(0.0, -c, 0.0)),
-    ];
+    let mut path = standing_part(&plane, c);
     let first = trajectory
         .segments
         .partition_point(|s| s.t_start < t0 - 1e-9);
@@ -768,11 +911,26 @@ pub fn knot_path(trajectory: &Trajectory, plan: &KnotPlan) -> Option<Vec<Point3<
         .skip(first)
         .take_while(|s| s.t_end <= t1 + 1e-9);
     for s in window {
-        for i in 0..=PROOF_SAMPLES {
-            let t = s.duration() * i as f64 / PROOF_SAMPLES as f64;
-            path.push(Point3::from(s.state_local(t).pos));
+        sample_into(&mut path, s.duration(), |t| s.state_local(t).pos);
+    }
+    Some(path)
+}
+
+/// The standing part of a knot's diagram: from `6c` below the bar up to `S` (`c` below it).
+fn standing_part(plane: &KnotPlane, c: f64) -> Vec<Point3<f64>> {
+    vec![
+        plane.to_world(&Vector3::new(0.0, -6.0 * c, 0.0)),
+        plane.to_world(&Vector3::new(0.0, -c, 0.0)),
+    ]
+}
+
+/// Appends [`PROOF_SAMPLES`] + 1 samples of `pos` over `[0, duration]`, skipping a first
+/// sample where the path already ends.
+fn sample_into(path: &mut Vec<Point3<f64>>, duration: f64, pos: impl Fn(f64) -> Vector3<f64>) {
+    for i in 0..=PROOF_SAMPLES {
+        let p = Point3::from(pos(duration * i as f64 / PROOF_SAMPLES as f64));
+        if path.last().is_none_or(|q| (q - p).norm() > 1e-12) {
+            path.push(p);
         }
     }
-    path.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
-    Some(path)
 }

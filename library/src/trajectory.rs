@@ -20,6 +20,8 @@ pub enum SegmentKind {
     Cross,
     /// A minimum-jerk join between two cross arcs of a knot.
     Join,
+    /// A hover at a rest point, giving way to another vehicle (see the plan's `delays`).
+    Hold,
 }
 
 /// The geometry of a piece.

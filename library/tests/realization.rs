@@ -71,6 +71,53 @@ fn tied_knots() -> impl Iterator<Item = &'static knots::KnotType> {
     knots::LIBRARY.iter().filter(|k| k.pdata().is_some())
 }
 
+/// Knots outside the library, given as custom P-data: under-first passes, a left-progressing
+/// round turn, a triple turn, a mirrored half hitch and a munter followed by a round turn.
+const CUSTOM: [&str; 7] = [
+    "[[1],[0],[-1]]",
+    "[[1,2],[0,0],[-1,2]]",
+    "[[1,2,3,4],[0,0,0,0],[4,-3,2,-1]]",
+    "[[1,2,3,4,5,6],[0,0,0,0,0,0],[1,-2,3,-4,5,-6]]",
+    "[[1,2,3,4],[4,0,0,1],[-1,1,-2,2]]",
+    "[[1,2,3,4,5,6,7],[4,0,0,1,0,0,0],[-1,2,-3,2,-1,4,-5]]",
+    "[[1,2,3,4,5,6,7,8],[4,0,0,1,0,0,0,0],[-1,3,-4,2,-1,2,-5,6]]",
+];
+
+#[test]
+fn custom_knots_are_realised_or_refused_never_mistied() {
+    for text in CUSTOM {
+        let pdata: PData = text.parse().expect("valid P-data");
+        for (bar, approach) in poses() {
+            let mut design = single_knot("custom", bar, approach, 6.0);
+            design.knots[1].pdata = Some(pdata.rows().to_vec());
+            let plan = flyknot::plan(&design).expect("valid design");
+            let knot = &plan.knots[1];
+            match flyknot::plan::knot_path(&plan.vehicles[0].trajectory, knot) {
+                Some(path) => {
+                    let plane = knot.plane.expect("plane");
+                    assert_eq!(
+                        pdata_from_path(&path, &plane).ok(),
+                        Some(pdata.clone()),
+                        "{text} at {bar:?}"
+                    );
+                    assert!(
+                        plan.feasibility.ok,
+                        "{text} at {bar:?}: {:?}",
+                        plan.feasibility.violations
+                    );
+                }
+                None => assert!(
+                    plan.feasibility
+                        .violations
+                        .iter()
+                        .any(|v| v.code == Code::KnotUnrealizable),
+                    "{text}"
+                ),
+            }
+        }
+    }
+}
+
 #[test]
 fn every_library_knot_is_laid_out_by_the_policies() {
     for k in tied_knots() {
@@ -105,10 +152,8 @@ fn flown_knots_tie_their_pdata_at_every_pose() {
             let knot = &plan.knots[1];
             let plane = knot.plane.expect("plane");
             let path = flyknot::plan::knot_path(&plan.vehicles[0].trajectory, knot).expect("flown");
-            let got = pdata_from_path(&path, &plane)
-                .expect("clean topology")
-                .simplified();
-            assert_eq!(got.as_ref(), Some(&pdata), "{what}");
+            let got = pdata_from_path(&path, &plane).expect("clean topology");
+            assert_eq!(got, pdata, "{what}: the flown path itself ties the knot");
             assert!(
                 (plane.e_bar - bar.normalize()).norm() < 1e-12,
                 "{what}: e_bar along the bar"

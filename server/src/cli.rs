@@ -6,8 +6,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context as _;
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use flyknot::{Design, Plan, export, knots, plan};
+use flyknot_server::record;
 
 /// Flyknot: plan knot-tying flights for tensile structures built by quadcopters.
 #[derive(Debug, Parser)]
@@ -51,21 +52,58 @@ enum Command {
         /// Output folder (created if missing).
         #[arg(long)]
         out: PathBuf,
-        /// File format.
-        #[arg(long, value_enum, default_value_t = Format::Csv)]
-        format: Format,
-        /// Setpoint rate (Hz).
-        #[arg(long, default_value_t = export::DEFAULT_RATE_HZ)]
+        /// File format: `csv` (`<vehicle>.csv` setpoints), `poly` (`<vehicle>.poly.csv`
+        /// Crazyflie piecewise polynomials) or `json` (`<vehicle>.json` segments).
+        #[arg(long, default_value = "csv", value_parser = parse_format)]
+        format: export::Format,
+        /// Setpoint rate (Hz); for `poly` and `json`, the heading samples the yaw is fitted to.
+        #[arg(long, default_value_t = export::DEFAULT_RATE_HZ, allow_negative_numbers = true)]
         rate: f64,
+        /// Coordinate frame: `enu` (x east, y north, z up) or `ned` (x north, y east, z down).
+        #[arg(long, default_value = "enu", value_parser = parse_frame)]
+        frame: export::Frame,
+    },
+    /// Record the whole build as a Rerun recording (`.rrd`), or stream it to a Rerun viewer.
+    #[command(group = clap::ArgGroup::new("sink").required(true).multiple(true))]
+    Record {
+        /// The design file (JSON).
+        design: PathBuf,
+        /// The recording file to write (`.rrd`).
+        #[arg(short, long, group = "sink")]
+        output: Option<PathBuf>,
+        /// Stream to a running Rerun viewer, e.g. `rerun+http://127.0.0.1:9876/proxy`.
+        #[arg(long, group = "sink")]
+        connect: Option<String>,
     },
     /// Print the JSON Schema of the design document.
     Schema,
+    /// Learn a knot's parameters from measured errors, or on a simulated plant.
+    Learn(crate::learn::LearnArgs),
+    /// Serve the browser editor and the HTTP API for the designs of a folder.
+    Serve {
+        /// The designs folder (`<id>.json` files).
+        #[arg(default_value = "designs")]
+        dir: PathBuf,
+        /// Address to listen on; a non-loopback address needs a token.
+        #[arg(long, default_value = "127.0.0.1:8080")]
+        addr: std::net::SocketAddr,
+        /// Token that API requests must carry (`Authorization: Bearer <token>`).
+        #[arg(long, env = "FLYKNOT_TOKEN", hide_env_values = true)]
+        token: Option<String>,
+        /// Open the editor in the browser.
+        #[arg(long)]
+        open: bool,
+    },
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Format {
-    /// `<vehicle>.csv`: t,x,y,z,vx,vy,vz,ax,ay,az,yaw,yaw_rate,rope_force.
-    Csv,
+/// Parses `--format` with the library's names and error.
+fn parse_format(s: &str) -> Result<export::Format, String> {
+    s.parse().map_err(|e: export::ExportError| e.to_string())
+}
+
+/// Parses `--frame` with the library's names and error.
+fn parse_frame(s: &str) -> Result<export::Frame, String> {
+    s.parse().map_err(|e: export::ExportError| e.to_string())
 }
 
 /// An error for the user: one sentence per line; the process exits 2.
@@ -125,6 +163,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, UserError> {
             out,
             format,
             rate,
+            frame,
         } => {
             if !(rate.is_finite() && rate > 0.0 && rate <= export::MAX_RATE_HZ) {
                 return Err(format!(
@@ -133,11 +172,49 @@ pub fn run(cli: Cli) -> Result<ExitCode, UserError> {
                 ));
             }
             let plan = load_plan(&design)?;
-            export_plan(&plan, &out, format, rate).map_err(|e| format!("{e:#}"))?;
+            let options = export::Options {
+                format,
+                rate,
+                frame,
+            };
+            export_plan(&plan, &out, &options).map_err(|e| format!("{e:#}"))?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Record {
+            design,
+            output,
+            connect,
+        } => {
+            let (design, plan) = load_planned(&design)?;
+            if let Some(path) = output {
+                let bytes = record::to_bytes(&design, &plan).map_err(|e| format!("{e:#}"))?;
+                write_atomic(&path, &bytes).map_err(|e| format!("{e:#}"))?;
+                println!("{}", path.display());
+            }
+            if let Some(url) = connect {
+                record::stream(&design, &plan, &url).map_err(|e| format!("{e:#}"))?;
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Schema => {
             println!("{}", to_json(&Design::json_schema()));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Learn(args) => crate::learn::run(args),
+        Command::Serve {
+            dir,
+            addr,
+            token,
+            open,
+        } => {
+            flyknot_server::serve::run(flyknot_server::serve::Options {
+                dir,
+                addr,
+                token,
+                open,
+                ..Default::default()
+            })
+            .map_err(|e| format!("{e:#}"))?;
             Ok(ExitCode::SUCCESS)
         }
     }
@@ -149,9 +226,21 @@ fn to_json<T: serde::Serialize>(value: &T) -> String {
 
 /// Reads, validates and plans a design; every problem becomes one line naming the file.
 fn load_plan(path: &Path) -> Result<Plan, UserError> {
+    load_planned(path).map(|(_, plan)| plan)
+}
+
+/// Reads, validates and plans a design, keeping the design.
+fn load_planned(path: &Path) -> Result<(Design, Plan), UserError> {
+    let design = load_design(path)?;
+    let plan = plan(&design).map_err(|errs| format!("{}: {errs}", path.display()))?;
+    Ok((design, plan))
+}
+
+/// Reads and validates a design; every problem becomes one line naming the file.
+pub(crate) fn load_design(path: &Path) -> Result<Design, UserError> {
     let text = fs::read_to_string(path)
         .map_err(|e| format!("{}: cannot read the design: {e}", path.display()))?;
-    let design = Design::from_json(&text).map_err(|errs| {
+    Design::from_json(&text).map_err(|errs| {
         errs.0
             .iter()
             .map(|e| {
@@ -163,8 +252,7 @@ fn load_plan(path: &Path) -> Result<Plan, UserError> {
             })
             .collect::<Vec<_>>()
             .join("\n")
-    })?;
-    plan(&design).map_err(|errs| format!("{}: {errs}", path.display()))
+    })
 }
 
 fn print_knots(json: bool) {
@@ -249,42 +337,59 @@ fn summary(plan: &Plan) -> String {
     s
 }
 
-fn export_plan(plan: &Plan, out: &Path, format: Format, rate: f64) -> anyhow::Result<()> {
-    let mut files = Vec::new();
-    for v in &plan.vehicles {
-        let (name, body) = match format {
-            Format::Csv => (format!("{}.csv", v.id), export::csv(v, rate)?),
-        };
-        files.push((out.join(name), body));
-    }
+/// Writes every vehicle's file into `out` (created if missing), all or none.
+fn export_plan(plan: &Plan, out: &Path, options: &export::Options) -> anyhow::Result<()> {
+    let files = export::files(plan, options)?;
     fs::create_dir_all(out)
         .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
-    for (path, body) in files {
-        write_atomic(&path, body.as_bytes())?;
+    let files: Vec<(PathBuf, &[u8])> = files
+        .iter()
+        .map(|f| (out.join(&f.name), f.text.as_bytes()))
+        .collect();
+    write_all_atomic(&files)?;
+    for (path, _) in files {
         println!("{}", path.display());
     }
     Ok(())
 }
 
 /// Writes a file atomically: a temporary file in the same folder, synced, then renamed.
-fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let write = || -> std::io::Result<()> {
-        let mut f = fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        fs::rename(&tmp, path)
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    write_all_atomic(&[(path.to_path_buf(), bytes)])
+}
+
+/// Writes files as a set: each to a temporary name in its folder first (synced), then all
+/// renamed into place; on any failure the temporary files are removed, so nothing
+/// half-written is left.
+pub(crate) fn write_all_atomic(files: &[(PathBuf, &[u8])]) -> anyhow::Result<()> {
+    let temp = |path: &Path| {
+        let dir = path
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        dir.join(format!(".{name}.tmp{}", std::process::id()))
     };
-    write().map_err(|e| {
-        let _ = fs::remove_file(&tmp);
+    let temps: Vec<PathBuf> = files.iter().map(|(path, _)| temp(path)).collect();
+    let clean_up = |e: std::io::Error, path: &Path| {
+        for t in &temps {
+            let _ = fs::remove_file(t);
+        }
         anyhow::anyhow!("{}: cannot write: {e}", path.display())
-    })
+    };
+    for ((path, bytes), tmp) in files.iter().zip(&temps) {
+        let write = || -> std::io::Result<()> {
+            let mut f = fs::File::create(tmp)?;
+            f.write_all(bytes)?;
+            f.sync_all()
+        };
+        write().map_err(|e| clean_up(e, path))?;
+    }
+    for ((path, _), tmp) in files.iter().zip(&temps) {
+        fs::rename(tmp, path).map_err(|e| clean_up(e, path))?;
+    }
+    Ok(())
 }

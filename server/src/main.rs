@@ -3,6 +3,7 @@
 //! Exit codes: 0 success (or feasible), 1 infeasible design (`check`), 2 invalid input.
 
 mod cli;
+mod learn;
 
 use std::process::ExitCode;
 

@@ -60,6 +60,7 @@ pub fn single_knot(kind: &str, bar_dir: Vector3<f64>, approach: Vector3<f64>, sp
                 approach: None,
                 arc_speed: None,
                 alpha: None,
+                learning: None,
             },
             Knot {
                 id: "k1".into(),
@@ -71,6 +72,7 @@ pub fn single_knot(kind: &str, bar_dir: Vector3<f64>, approach: Vector3<f64>, sp
                 approach: None,
                 arc_speed: None,
                 alpha: None,
+                learning: None,
             },
         ],
         ropes: vec![Rope {

@@ -1,0 +1,647 @@
+//! Learning a knot (§IV-A, eq. 3-4): after each trial the measured final-state error
+//! `Δq = [Δl, Δy]` corrects the trajectory parameters `α = [α0, α1, α2]` by
+//!
+//! ```text
+//! α ← α − σ Jᵀ (J Jᵀ)⁻¹ Δq,        J = ∂q(T)/∂α  of the knot model (crate::model)
+//! ```
+//!
+//! * The model is first re-anchored to the trial: the one thing it cannot know, how much rope
+//!   the approach left in the link beyond the design length, is fitted so that the model
+//!   reproduces the measured length error ([`calibrate`]). The Jacobian is then that of the
+//!   model in the situation the real knot was in, which matters because the link's tension
+//!   depends steeply on its slack (eq. 5-6).
+//! * `J` is taken by central differences ([`jacobian`]) and its rank is checked: a J that is
+//!   not of full row rank is reported ([`LearningError::RankDeficient`]), never inverted.
+//! * The rope forces α1 and α2 are kept within `[MIN_ROPE_FORCE_N, limit]`, the limit being the
+//!   vehicle's thrust above hover (and at most the rope's breaking load); α0 keeps N within its
+//!   region (at most the clearance plus the bar radius from the approach line).
+//! * The history of iterations is stored in the design ([`crate::design::LearningRecord`]), so
+//!   learning survives restarts; a growing error is flagged ([`Outcome::error_growth`]).
+//!
+//! [`simulate`] runs the loop against a simulated plant ([`Plant`]): the same model with
+//! different parameters that the learner does not see, and measurement noise. Pure: no I/O.
+
+use nalgebra::{Matrix2, SMatrix, Vector2};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use serde::Serialize;
+
+use crate::design::{Design, LearningRecord, RopeMaterial};
+use crate::model::{KnotState, ModelError, ModelParams, Trial};
+
+/// Default step size σ (dimensionless): the full Newton step. The re-anchored model's gain is
+/// close to the knot's, so the error shrinks by an order of magnitude per iteration; a gain
+/// off by a factor r still converges while |1 − σ r| < 1.
+pub const DEFAULT_STEP: f64 = 1.0;
+/// Largest accepted step size σ. Steps above 2 overshoot even with an exact model and are
+/// accepted only so that a designer can see the learning diverge (it is detected and
+/// reported); the bound refuses absurd values.
+pub const MAX_STEP: f64 = 4.0;
+/// Smallest rope force α1, α2 the spool is asked for (N): a rope must stay in tension.
+pub const MIN_ROPE_FORCE_N: f64 = 0.01;
+/// Singular values of J below this fraction of the largest make it rank deficient.
+pub const RANK_TOLERANCE: f64 = 1e-6;
+/// Central-difference step for α0 (m). The model is integrated on a grid that does not move
+/// with α, so its result is smooth to rounding (~1e-13 m); the truncation error is O(h²) and
+/// the rounding error O(1e-13/h): h = 1e-4 m makes both negligible (< 1e-8 relative) while
+/// keeping the step far below the planner's own scales (centimetres).
+pub const FD_LATERAL_STEP_M: f64 = 1e-4;
+/// Central-difference step for α1, α2, as a fraction of the force (same reasoning).
+pub const FD_FORCE_STEP: f64 = 1e-4;
+/// Most iterations of the calibration (it typically needs fewer than ten).
+const CALIBRATION_ITERATIONS: usize = 30;
+/// The calibration stops when the model reproduces the measured length to this (m): far
+/// below any measurement's resolution.
+const CALIBRATION_TOLERANCE_M: f64 = 1e-7;
+
+/// Why a learning step cannot be taken.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LearningError {
+    /// The knot model cannot be run for this knot.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// A measured error is NaN, infinite, or larger than the link it is measured on.
+    #[error(
+        "the {what} ({value} m) must be a finite number of metres no larger than the link ({limit} m)"
+    )]
+    Measurement {
+        /// Which error.
+        what: &'static str,
+        /// The value given (m).
+        value: f64,
+        /// The link's length (m).
+        limit: f64,
+    },
+    /// The step size is out of its bounds.
+    #[error("the step size σ must be a number in (0, {MAX_STEP}], found {0}")]
+    Step(f64),
+    /// A simulation was asked for no iterations.
+    #[error("a simulation needs at least one iteration")]
+    NoIterations,
+    /// The vehicle cannot pull the rope at all.
+    #[error(
+        "knot \"{knot}\": the vehicle can pull at most {limit_n} N on the rope, below the minimum of {MIN_ROPE_FORCE_N} N"
+    )]
+    NoForceMargin {
+        /// Knot id.
+        knot: String,
+        /// The vehicle's rope-force limit (N).
+        limit_n: f64,
+    },
+    /// J is not of full row rank: some error cannot be corrected by any change of α.
+    #[error(
+        "knot \"{knot}\": the model's Jacobian is rank deficient (singular values {singular_values:?}): the parameters cannot correct both the length and the lateral error"
+    )]
+    RankDeficient {
+        /// Knot id.
+        knot: String,
+        /// Singular values of J, largest first.
+        singular_values: [f64; 2],
+    },
+}
+
+/// A measured final-state error of a trial (m).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Measurement {
+    /// Δl = l − l_design of the link before the knot (m).
+    pub length_error_m: f64,
+    /// Δy of the knot along its bar from the designed point, towards the bar's `to` (m).
+    pub lateral_error_m: f64,
+}
+
+impl Measurement {
+    fn vector(&self) -> Vector2<f64> {
+        Vector2::new(self.length_error_m, self.lateral_error_m)
+    }
+
+    /// Euclidean size of the error (m).
+    pub fn norm(&self) -> f64 {
+        self.length_error_m.hypot(self.lateral_error_m)
+    }
+}
+
+impl From<KnotState> for Measurement {
+    fn from(s: KnotState) -> Measurement {
+        Measurement {
+            length_error_m: s.length_error_m,
+            lateral_error_m: s.lateral_error_m,
+        }
+    }
+}
+
+/// The Jacobian J = ∂q(T)/∂α of the model (rows l, y; columns α0 in m, α1 and α2 in N).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Jacobian {
+    /// `matrix[i][j] = ∂q_i/∂α_j` (m/m for α0, m/N for α1 and α2).
+    pub matrix: [[f64; 3]; 2],
+    /// Singular values, largest first.
+    pub singular_values: [f64; 2],
+}
+
+impl Jacobian {
+    /// The Jacobian of a matrix, with its singular values: the square roots of the
+    /// eigenvalues of the symmetric 2 × 2 matrix J Jᵀ, in closed form (NaN propagates, never
+    /// panics).
+    fn of(m: SMatrix<f64, 2, 3>) -> Jacobian {
+        let g: Matrix2<f64> = m * m.transpose();
+        let mean = 0.5 * (g[(0, 0)] + g[(1, 1)]);
+        let radius = (0.5 * (g[(0, 0)] - g[(1, 1)])).hypot(g[(0, 1)]);
+        let sv = |lambda: f64| lambda.max(0.0).sqrt();
+        Jacobian {
+            matrix: [
+                [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+                [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+            ],
+            singular_values: [sv(mean + radius), sv(mean - radius)],
+        }
+    }
+
+    fn matrix(&self) -> SMatrix<f64, 2, 3> {
+        let [r0, r1] = self.matrix;
+        SMatrix::<f64, 2, 3>::from_row_slice(&[r0[0], r0[1], r0[2], r1[0], r1[1], r1[2]])
+    }
+
+    /// The correction matrix `C = Jᵀ (J Jᵀ)⁻¹` of eq. 4, or `None` when J is not of full
+    /// row rank (its smallest singular value is below [`RANK_TOLERANCE`] times the largest,
+    /// or either is not finite).
+    pub fn correction(&self) -> Option<SMatrix<f64, 3, 2>> {
+        let [big, small] = self.singular_values;
+        if !(big.is_finite() && small.is_finite() && big > 0.0 && small > RANK_TOLERANCE * big) {
+            return None;
+        }
+        let j = self.matrix();
+        let jjt: Matrix2<f64> = j * j.transpose();
+        jjt.try_inverse().map(|inv| j.transpose() * inv)
+    }
+}
+
+/// The model's Jacobian of the final state with respect to α at `alpha`, for knot `knot_id`
+/// of `design`, by central differences (steps [`FD_LATERAL_STEP_M`], [`FD_FORCE_STEP`]).
+/// All seven runs share the nominal run's integration grid. Cost: six plans and runs.
+pub fn jacobian(
+    design: &Design,
+    knot_id: &str,
+    alpha: [f64; 3],
+    params: &ModelParams,
+) -> Result<Jacobian, LearningError> {
+    let nominal = Trial::plan(design, knot_id, Some(alpha))?;
+    let steps = nominal.steps(params);
+    let mut m = SMatrix::<f64, 2, 3>::zeros();
+    for j in 0..3 {
+        let h = if j == 0 {
+            FD_LATERAL_STEP_M
+        } else {
+            FD_FORCE_STEP * alpha[j].abs().max(MIN_ROPE_FORCE_N)
+        };
+        let run = |sign: f64| -> Result<[f64; 2], LearningError> {
+            let mut a = alpha;
+            a[j] += sign * h;
+            Ok(Trial::plan(design, knot_id, Some(a))?
+                .run(params, steps)?
+                .error())
+        };
+        let (plus, minus) = (run(1.0)?, run(-1.0)?);
+        for i in 0..2 {
+            m[(i, j)] = (plus[i] - minus[i]) / (2.0 * h);
+        }
+    }
+    Ok(Jacobian::of(m))
+}
+
+/// Re-anchors the model to a measured trial: the rope left in the link beyond its design
+/// length when the knot starts (`payout_overrun_m`) is chosen so that the model's final
+/// length error equals `length_error_m`, over the physically possible range (from a taut link
+/// to twice the design length), by the Illinois variant of regula falsi (bracketing, so it
+/// cannot leave the range; superlinear). If the measurement lies outside what the model can
+/// produce, the nearest end of the range is used.
+///
+/// Cost: typically six to ten runs of the model on `trial`.
+pub fn calibrate(
+    trial: &Trial,
+    params: &ModelParams,
+    steps: usize,
+    length_error_m: f64,
+) -> Result<ModelParams, LearningError> {
+    let chord = (trial.origin - trial.previous).norm();
+    let with = |overrun: f64| ModelParams {
+        payout_overrun_m: overrun,
+        ..*params
+    };
+    let residual = |overrun: f64| -> Result<f64, LearningError> {
+        Ok(trial.run(&with(overrun), steps)?.length_error_m - length_error_m)
+    };
+    let (mut a, mut b) = (chord - trial.link_length_m, trial.link_length_m);
+    let (mut fa, mut fb) = (residual(a)?, residual(b)?);
+    if fa >= 0.0 {
+        return Ok(with(a));
+    }
+    if fb <= 0.0 {
+        return Ok(with(b));
+    }
+    for _ in 0..CALIBRATION_ITERATIONS {
+        let c = (a * fb - b * fa) / (fb - fa);
+        let fc = residual(c)?;
+        if fc.abs() <= CALIBRATION_TOLERANCE_M {
+            return Ok(with(c));
+        }
+        if (fc < 0.0) == (fb < 0.0) {
+            // The same end moved twice: halve the other end's weight (Illinois).
+            fa *= 0.5;
+        } else {
+            (a, fa) = (b, fb);
+        }
+        (b, fb) = (c, fc);
+    }
+    Ok(with(if fa.abs() < fb.abs() { a } else { b }))
+}
+
+/// The result of one learning step.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Outcome {
+    /// Knot id.
+    pub knot: String,
+    /// The error measured after the trial flown with `alpha_before`.
+    pub measured: Measurement,
+    /// Parameters [α0 (m), α1 (N), α2 (N)] of that trial.
+    pub alpha_before: [f64; 3],
+    /// The updated parameters.
+    pub alpha_after: [f64; 3],
+    /// The error the (re-anchored) model predicts for the next trial with `alpha_after`.
+    pub predicted: Measurement,
+    /// The model's Jacobian at `alpha_before`.
+    pub jacobian: Jacobian,
+    /// The rope the approach left in the link beyond its design length, as fitted (m).
+    pub overrun_m: f64,
+    /// The step size σ used.
+    pub step: f64,
+    /// Which parameters were held at a bound (`"alpha[1]"`, …), if any.
+    pub clamped: Vec<&'static str>,
+    /// Ratio of this error to the previous iteration's, when the knot has a history: above 1
+    /// the error grew, a sign of a step too large (or of a plant the model misjudges).
+    pub error_growth: Option<f64>,
+}
+
+impl Outcome {
+    /// The history record of this step.
+    pub fn record(&self) -> LearningRecord {
+        LearningRecord {
+            length_error_m: self.measured.length_error_m,
+            lateral_error_m: self.measured.lateral_error_m,
+            step: self.step,
+            alpha_before: self.alpha_before,
+            alpha_after: self.alpha_after,
+        }
+    }
+}
+
+/// One learning step for knot `knot_id`: from the error `measured` after a trial flown with
+/// the knot's parameters in use, the updated parameters (eq. 4 with step `step`, see the
+/// module documentation). Nothing is changed: [`apply`] writes the outcome into a design.
+///
+/// Errors: a bad step or measurement, an unknown or uncovered knot, a vehicle that cannot pull
+/// the rope, a rank-deficient Jacobian. Cost: about fifty runs of the model.
+pub fn step(
+    design: &Design,
+    knot_id: &str,
+    measured: Measurement,
+    step: f64,
+) -> Result<Outcome, LearningError> {
+    if !(step.is_finite() && step > 0.0 && step <= MAX_STEP) {
+        return Err(LearningError::Step(step));
+    }
+    let trial = Trial::plan(design, knot_id, None)?;
+    let limit = trial.link_length_m;
+    for (what, value) in [
+        ("length error", measured.length_error_m),
+        ("lateral error", measured.lateral_error_m),
+    ] {
+        if !(value.is_finite() && value.abs() <= limit) {
+            return Err(LearningError::Measurement { what, value, limit });
+        }
+    }
+    let force_limit = trial.force_limit_n;
+    if force_limit.is_nan() || force_limit < MIN_ROPE_FORCE_N {
+        return Err(LearningError::NoForceMargin {
+            knot: knot_id.to_owned(),
+            limit_n: force_limit,
+        });
+    }
+    let model = ModelParams::of(&design.rope);
+    let steps = trial.steps(&model);
+    let anchored = calibrate(&trial, &model, steps, measured.length_error_m)?;
+    let alpha = trial.alpha;
+    let jacobian = jacobian(design, knot_id, alpha, &anchored)?;
+    let correction = jacobian
+        .correction()
+        .ok_or_else(|| LearningError::RankDeficient {
+            knot: knot_id.to_owned(),
+            singular_values: jacobian.singular_values,
+        })?;
+    let delta = correction * measured.vector() * step;
+    let bounds = [
+        (-trial.reach_m, trial.reach_m),
+        (MIN_ROPE_FORCE_N, force_limit),
+        (MIN_ROPE_FORCE_N, force_limit),
+    ];
+    let names = ["alpha[0]", "alpha[1]", "alpha[2]"];
+    let mut alpha_after = alpha;
+    let mut clamped = Vec::new();
+    for (i, ((a, (lo, hi)), name)) in alpha_after.iter_mut().zip(bounds).zip(names).enumerate() {
+        let wanted = *a - delta[i];
+        *a = wanted.clamp(lo, hi);
+        if *a != wanted {
+            clamped.push(name);
+        }
+    }
+    // The measured error plus the change the model predicts (exact for the length, which the
+    // model was anchored to; the lateral error keeps what the model does not explain).
+    let before = trial.run(&anchored, steps)?;
+    let after = Trial::plan(design, knot_id, Some(alpha_after))?.run(&anchored, steps)?;
+    let predicted = Measurement {
+        length_error_m: measured.length_error_m + after.length_error_m - before.length_error_m,
+        lateral_error_m: measured.lateral_error_m + after.lateral_error_m - before.lateral_error_m,
+    };
+    let error_growth = design
+        .knots
+        .iter()
+        .find(|k| k.id == knot_id)
+        .and_then(|k| k.learning.as_ref()?.last())
+        .map(|r| measured.norm() / r.length_error_m.hypot(r.lateral_error_m));
+    Ok(Outcome {
+        knot: knot_id.to_owned(),
+        measured,
+        alpha_before: alpha,
+        alpha_after,
+        predicted,
+        jacobian,
+        overrun_m: anchored.payout_overrun_m,
+        step,
+        clamped,
+        error_growth,
+    })
+}
+
+/// Writes an outcome into `design`: the knot's `alpha` becomes `alpha_after` and the step is
+/// appended to its learning history. Errors if the design has no such knot.
+pub fn apply(design: &mut Design, outcome: &Outcome) -> Result<(), LearningError> {
+    let knot = design
+        .knots
+        .iter_mut()
+        .find(|k| k.id == outcome.knot)
+        .ok_or_else(|| ModelError::UnknownKnot(outcome.knot.clone()))?;
+    knot.alpha = Some(outcome.alpha_after);
+    knot.learning
+        .get_or_insert_with(Vec::new)
+        .push(outcome.record());
+    Ok(())
+}
+
+/// A simulated plant: the knot model with parameters the learner does not see, and a noisy
+/// measurement. Its defaults stand for the effects §V-C reports: less friction and a heavier
+/// rope than the material data say, a spool whose force lags more the harder it pulls, rope
+/// paid out beyond the design length during the approach, a vehicle flying slightly off its
+/// path along the bar, and millimetre measurements.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Plant {
+    /// Factor on both friction coefficients (dimensionless).
+    pub friction_scale: f64,
+    /// Factor on the rope weight per metre (dimensionless).
+    pub weight_scale: f64,
+    /// Spool force lag at zero force (s).
+    pub lag_s: f64,
+    /// Growth of the spool force lag with the commanded force (s/N).
+    pub lag_s_per_n: f64,
+    /// Rope left in the link beyond its design length when the knot starts (m).
+    pub payout_overrun_m: f64,
+    /// Offset of the flown path along the bar (m).
+    pub lateral_bias_m: f64,
+    /// Half-width of the uniform measurement noise on each error (m).
+    pub noise_m: f64,
+    /// Seed of the noise.
+    pub seed: u64,
+}
+
+impl Default for Plant {
+    fn default() -> Plant {
+        Plant {
+            friction_scale: 0.9,
+            weight_scale: 1.1,
+            lag_s: 0.05,
+            lag_s_per_n: 0.15,
+            payout_overrun_m: 0.32,
+            lateral_bias_m: 0.08,
+            noise_m: 0.002,
+            seed: 7,
+        }
+    }
+}
+
+impl Plant {
+    /// The plant's model parameters for a rope material.
+    pub fn params(&self, rope: &RopeMaterial) -> ModelParams {
+        let m = ModelParams::of(rope);
+        ModelParams {
+            static_friction: m.static_friction * self.friction_scale,
+            dynamic_friction: m.dynamic_friction * self.friction_scale,
+            weight_per_m: m.weight_per_m * self.weight_scale,
+            lag_s: self.lag_s,
+            lag_s_per_n: self.lag_s_per_n,
+            payout_overrun_m: self.payout_overrun_m,
+            lateral_bias_m: self.lateral_bias_m,
+            ..m
+        }
+    }
+}
+
+/// One simulated trial: the parameters flown and the errors measured on the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Iteration {
+    /// Parameters [α0 (m), α1 (N), α2 (N)] of the trial.
+    pub alpha: [f64; 3],
+    /// Measured length error (m).
+    pub length_error: f64,
+    /// Measured lateral error (m).
+    pub lateral_error: f64,
+}
+
+/// A simulated learning run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Simulation {
+    /// The trials in order: the first with the knot's parameters in use, each next one with
+    /// the parameters learned from the one before.
+    pub iterations: Vec<Iteration>,
+    /// Why the run was stopped early, if the learning diverged.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diverged: Option<Divergence>,
+}
+
+/// A detected divergence of the learning.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Divergence {
+    /// Index of the trial at which it was detected.
+    pub iteration: usize,
+    /// What was seen.
+    pub reason: String,
+}
+
+/// Runs `iterations` trials of knot `knot_id` against `plant`, learning between them with step
+/// `step`. The run stops early, with [`Simulation::diverged`] set, when the error grows from
+/// one iteration to the next by more than the measurement noise can explain (a learning step
+/// never makes the error grow when it converges), or when the plant or the learner's model
+/// fails (a rope pulled beyond what the model can represent).
+///
+/// Errors: those of [`step`] (a bad step, an uncovered knot, a rank-deficient Jacobian), and
+/// no iterations. Cost: about fifty model runs per iteration.
+pub fn simulate(
+    design: &Design,
+    knot_id: &str,
+    iterations: usize,
+    step_size: f64,
+    plant: &Plant,
+) -> Result<Simulation, LearningError> {
+    if iterations == 0 {
+        return Err(LearningError::NoIterations);
+    }
+    if !(step_size.is_finite() && step_size > 0.0 && step_size <= MAX_STEP) {
+        return Err(LearningError::Step(step_size));
+    }
+    let params = plant.params(&design.rope);
+    let mut rng = ChaCha8Rng::seed_from_u64(plant.seed);
+    let mut noise = || plant.noise_m * (2.0 * unit(rng.next_u64()) - 1.0);
+    let mut design = design.clone();
+    let mut out = Simulation {
+        iterations: Vec::new(),
+        diverged: None,
+    };
+    for i in 0..iterations {
+        let trial = Trial::plan(&design, knot_id, None)?;
+        let state = match trial.run(&params, trial.steps(&params)) {
+            Ok(s) => s,
+            Err(e) if i > 0 => {
+                out.diverged = Some(Divergence {
+                    iteration: i,
+                    reason: format!("the plant failed: {e}"),
+                });
+                break;
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let measured = Measurement {
+            length_error_m: state.length_error_m + noise(),
+            lateral_error_m: state.lateral_error_m + noise(),
+        };
+        out.iterations.push(Iteration {
+            alpha: trial.alpha,
+            length_error: measured.length_error_m,
+            lateral_error: measured.lateral_error_m,
+        });
+        if let Some(reason) = divergence(&out.iterations, plant.noise_m) {
+            out.diverged = Some(Divergence {
+                iteration: i,
+                reason,
+            });
+            break;
+        }
+        if i + 1 < iterations {
+            match step(&design, knot_id, measured, step_size) {
+                Ok(outcome) => apply(&mut design, &outcome)?,
+                Err(LearningError::Model(
+                    e @ (ModelError::NotFinite { .. } | ModelError::Catenary { .. }),
+                )) => {
+                    out.diverged = Some(Divergence {
+                        iteration: i,
+                        reason: format!("the learner's model failed: {e}"),
+                    });
+                    break;
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// A uniform number in [0, 1) from 64 random bits (the top 53, exactly representable).
+fn unit(bits: u64) -> f64 {
+    (bits >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// Whether the errors so far show a divergence, and what: the last error larger than the one
+/// before by more than the noise can explain (twice the noise's half-width, on each error).
+fn divergence(history: &[Iteration], noise_m: f64) -> Option<String> {
+    let norm = |it: &Iteration| it.length_error.hypot(it.lateral_error);
+    let [.., before, last] = history else {
+        return None;
+    };
+    let (a, b) = (norm(before), norm(last));
+    let floor = 2.0 * noise_m * std::f64::consts::SQRT_2;
+    (b > a + floor).then(|| {
+        format!("the error grew from {a:.4} m to {b:.4} m: the step is too large for this knot")
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn correction_inverts_a_full_rank_jacobian() {
+        let j = Jacobian::of(SMatrix::<f64, 2, 3>::new(
+            0.01, -0.15, -0.14, 0.23, -0.02, 0.03,
+        ));
+        let c = j.correction().expect("full rank");
+        let identity = j.matrix() * c;
+        assert!(
+            (identity - Matrix2::identity()).norm() < 1e-12,
+            "{identity}"
+        );
+        // The minimum-norm solution lies in the row space of J.
+        let dq = Vector2::new(0.18, -0.02);
+        let da = c * dq;
+        let projected = j.matrix().transpose()
+            * (j.matrix() * j.matrix().transpose()).try_inverse().unwrap()
+            * j.matrix()
+            * da;
+        assert!((projected - da).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_rank_deficient_jacobian_is_not_inverted() {
+        // The lateral row is a multiple of the length row: one direction cannot be corrected.
+        let j = Jacobian::of(SMatrix::<f64, 2, 3>::new(0.1, -0.2, 0.3, 0.2, -0.4, 0.6));
+        assert!(j.singular_values[1] < 1e-12 * j.singular_values[0]);
+        assert!(j.correction().is_none());
+        let zero = Jacobian::of(SMatrix::<f64, 2, 3>::zeros());
+        assert!(zero.correction().is_none());
+        let nan = Jacobian::of(SMatrix::<f64, 2, 3>::new(f64::NAN, 0.0, 0.0, 0.0, 1.0, 0.0));
+        assert!(nan.correction().is_none());
+    }
+
+    fn it(l: f64, y: f64) -> Iteration {
+        Iteration {
+            alpha: [0.0, 0.2, 0.2],
+            length_error: l,
+            lateral_error: y,
+        }
+    }
+
+    #[test]
+    fn divergence_is_growth_beyond_the_noise() {
+        assert_eq!(divergence(&[it(0.18, 0.0)], 0.002), None);
+        assert_eq!(divergence(&[it(0.18, 0.0), it(0.01, 0.0)], 0.002), None);
+        // Growth within the noise is not a divergence.
+        assert_eq!(
+            divergence(&[it(0.18, 0.0), it(0.001, 0.0), it(0.004, 0.003)], 0.002),
+            None
+        );
+        let d = divergence(&[it(0.18, 0.0), it(0.05, 0.0), it(0.1, 0.0)], 0.002).expect("grew");
+        assert!(d.contains("0.0500") && d.contains("0.1000"), "{d}");
+    }
+
+    #[test]
+    fn unit_noise_is_in_the_unit_interval() {
+        assert_eq!(unit(0), 0.0);
+        assert!(unit(u64::MAX) < 1.0);
+        assert!((unit(1 << 63) - 0.5).abs() < 1e-15);
+    }
+}

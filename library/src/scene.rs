@@ -1,0 +1,926 @@
+//! What the viewer draws and the messages of the live protocol, shared by the server and the
+//! browser viewer (`web`).
+//!
+//! A [`Scene`] is built from a design and its [`Plan`]: the bars, every link's predicted
+//! catenary with its tensions, every knot's plane and reference points, and every vehicle's
+//! path with its timing and a verdict per piece. The viewer never computes physics: it draws
+//! the scene and sends [`Edit`]s back.
+//!
+//! # Wire format
+//!
+//! Every WebSocket message of `GET /api/designs/{id}/live` is one **binary frame**: one byte
+//! [`WIRE_VERSION`] followed by the [postcard](https://docs.rs/postcard) encoding of a
+//! [`ServerMsg`] (server → viewer) or a [`ClientMsg`] (viewer → server); see [`encode`] and
+//! [`decode`]. Postcard writes integers as varints, strings and sequences as a varint length then
+//! the bytes or items, enums as a varint variant index then the fields, `Option` as a 0/1 byte
+//! then the value, struct fields in declaration order without names, and every `f32` as its
+//! four little-endian IEEE-754 bytes. Geometry is therefore sent as packed `f32` arrays
+//! (`points`: `x0 y0 z0 x1 y1 z1 …`, metres; `times`: seconds), not as decimal text: a
+//! 200-knot scene is a fraction of its JSON size and decodes without parsing numbers. Field
+//! order is part of the format: changing it changes [`WIRE_VERSION`].
+//!
+//! For debugging, the server also accepts a [`ClientMsg`] as a **text frame** holding its JSON
+//! (serde's externally tagged form, e.g. `{"Edit":{"seq":1,"base":"…","edit":{"DeleteBar":
+//! {"id":"b3"}}}}`); it always answers in binary.
+//!
+//! # Protocol
+//!
+//! On connect the server sends [`ServerMsg::Welcome`], then either the whole scene
+//! ([`ServerMsg::Scene`], or [`ServerMsg::Invalid`] when the file on disk does not validate)
+//! or, when the viewer resumes with the current revision (`?since=<revision>`),
+//! [`ServerMsg::UpToDate`]; then [`ServerMsg::Presence`]. Each [`ClientMsg::Edit`] names the
+//! revision it was made against (`base`); the server applies it, saves, replans and sends the
+//! new scene to every viewer, the sender included, then answers the sender with
+//! [`ServerMsg::Applied`] or [`ServerMsg::Refused`]. An edit against a stale revision is
+//! rebased when it commutes with the edits made since (they touch different ids, see
+//! [`Edit::touches`]), else refused with the reason. Scenes are coalesced per viewer: a slow
+//! viewer skips intermediate scenes and gets the latest.
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::design::{Bar, Design, DesignErrors, Knot, Rope, Vehicle};
+use crate::plan::{KnotPlan, LinkPlan, Plan, VehiclePlan};
+use crate::trajectory::{Segment, SegmentKind, Shape};
+
+/// Version byte that starts every binary frame (see the module docs).
+pub const WIRE_VERSION: u8 = 2;
+/// Path samples per second of flight on polynomial pieces.
+pub const PATH_SAMPLES_PER_S: f64 = 5.0;
+/// Fewest samples drawn for one piece (its two ends).
+const MIN_PIECE_SAMPLES: usize = 2;
+/// Most samples drawn for one polynomial piece.
+const MAX_PIECE_SAMPLES: usize = 24;
+/// Samples drawn for one cross arc (a semicircle).
+const ARC_SAMPLES: usize = 9;
+
+/// Everything the viewer draws for one revision of a design.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scene {
+    /// The revision of the design this scene shows.
+    pub revision: String,
+    /// The design's name.
+    pub name: String,
+    /// The support bars.
+    pub bars: Vec<SceneBar>,
+    /// The knots with their planes and reference points.
+    pub knots: Vec<SceneKnot>,
+    /// Every link with its predicted rope shape and tensions.
+    pub links: Vec<SceneLink>,
+    /// Every vehicle's timed path.
+    pub vehicles: Vec<ScenePath>,
+    /// True iff the plan has no violation.
+    pub feasible: bool,
+    /// Every violation, in plan order.
+    pub violations: Vec<SceneViolation>,
+}
+
+/// A support bar: a cylinder of `radius_m` around the axis `from → to` (m).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneBar {
+    /// Bar id.
+    pub id: String,
+    /// Axis start (m).
+    pub from: [f32; 3],
+    /// Axis end (m).
+    pub to: [f32; 3],
+    /// Radius (m).
+    pub radius_m: f32,
+}
+
+/// A knot: where it is, its diagram plane, and the points the vehicle visits.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneKnot {
+    /// Knot id.
+    pub id: String,
+    /// Knot type (`munter-hitch`, …).
+    pub kind: String,
+    /// The bar it is tied on.
+    pub bar: String,
+    /// The rope that ties it, if any.
+    pub rope: Option<String>,
+    /// The knot plane, when defined.
+    pub plane: Option<ScenePlane>,
+    /// The reference points N, SW, SE, S in that order (m), when defined.
+    pub points: Option<[[f32; 3]; 4]>,
+    /// Regions visited in order (`"S"`, `"N"`, …).
+    pub visits: Vec<String>,
+    /// The visited points, packed `x y z` (m).
+    pub visit_points: Vec<f32>,
+    /// False when a violation names this knot.
+    pub ok: bool,
+}
+
+/// A knot plane: origin on the bar axis (m) and its three unit axes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ScenePlane {
+    /// Knot position (m).
+    pub origin: [f32; 3],
+    /// Unit vector along the bar (the diagram's "right").
+    pub e_bar: [f32; 3],
+    /// Unit approach direction (the diagram's "up").
+    pub e_ad: [f32; 3],
+    /// Unit normal towards the diagram's viewer (the "over" side).
+    pub e_n: [f32; 3],
+}
+
+/// A link's rope between two knots.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneLink {
+    /// `"<from>-><to>"`.
+    pub id: String,
+    /// The rope it belongs to.
+    pub rope: String,
+    /// Start knot id.
+    pub from: String,
+    /// End knot id.
+    pub to: String,
+    /// Rope length (m).
+    pub length_m: f32,
+    /// Straight distance between the knots (m).
+    pub chord_m: f32,
+    /// The predicted shape, absent when the rope cannot span the chord.
+    pub catenary: Option<SceneCatenary>,
+    /// False when a violation names this link.
+    pub ok: bool,
+}
+
+/// A predicted catenary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneCatenary {
+    /// The shape from `from` to `to`, packed `x y z` (m).
+    pub points: Vec<f32>,
+    /// Tension at the `from` knot (N).
+    pub tension_from_n: f32,
+    /// Tension at the `to` knot (N).
+    pub tension_to_n: f32,
+    /// Horizontal tension H (N).
+    pub horizontal_tension_n: f32,
+    /// Largest vertical drop below the chord (m).
+    pub sag_m: f32,
+}
+
+/// A vehicle's path: samples in time, cut into pieces.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScenePath {
+    /// Vehicle id.
+    pub id: String,
+    /// Total flight time (s).
+    pub duration_s: f32,
+    /// Sample times from take-off (s), non-decreasing.
+    pub times: Vec<f32>,
+    /// Sample positions, packed `x y z` (m): three per entry of `times`.
+    pub points: Vec<f32>,
+    /// The pieces, in time order.
+    pub pieces: Vec<ScenePiece>,
+    /// The rope's pull on the vehicle at each sample (N), one per entry of `times`.
+    pub rope_force_n: Vec<f32>,
+}
+
+/// One piece of a vehicle's path and its verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScenePiece {
+    /// What the piece is for.
+    pub kind: SegmentKind,
+    /// Start time (s).
+    pub t_start: f32,
+    /// End time (s).
+    pub t_end: f32,
+    /// Index in `times` of the piece's first sample; its samples run to the next piece's.
+    pub first_sample: u32,
+    /// The knot the piece ties or approaches, if any.
+    pub knot: Option<String>,
+    /// False when a violation of this vehicle falls within the piece.
+    pub ok: bool,
+}
+
+/// One violation of the plan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneViolation {
+    /// Stable code (`vehicle-thrust-high`, …).
+    pub code: String,
+    /// One clear sentence.
+    pub message: String,
+    /// The vehicle concerned, if any.
+    pub vehicle: Option<String>,
+    /// The knot concerned, if any.
+    pub knot: Option<String>,
+    /// The link concerned, if any.
+    pub link: Option<String>,
+    /// Time on the vehicle's timeline (s), if any.
+    pub t: Option<f32>,
+}
+
+/// A problem that makes a design invalid: its JSON path and the reason.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Problem {
+    /// JSON path (`knots[3].bar`), empty for the whole document.
+    pub path: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+impl Problem {
+    /// The problems of a rejected design.
+    pub fn list(errors: &DesignErrors) -> Vec<Problem> {
+        errors
+            .0
+            .iter()
+            .map(|e| Problem {
+                path: e.path.clone(),
+                reason: e.reason.clone(),
+            })
+            .collect()
+    }
+}
+
+impl Scene {
+    /// The scene of `design` at `revision`, drawn from its plan.
+    ///
+    /// Cost: linear in the plan's size (knots, catenary points, path samples).
+    pub fn build(revision: &str, design: &Design, plan: &Plan) -> Scene {
+        let violations: Vec<SceneViolation> = plan
+            .feasibility
+            .violations
+            .iter()
+            .map(|v| SceneViolation {
+                code: serde_json::to_value(v.code)
+                    .ok()
+                    .and_then(|c| c.as_str().map(str::to_owned))
+                    .unwrap_or_default(),
+                message: v.message.clone(),
+                vehicle: v.vehicle.clone(),
+                knot: v.knot.clone(),
+                link: v.link.clone(),
+                t: v.t.map(|t| t as f32),
+            })
+            .collect();
+        let named = |pick: fn(&SceneViolation) -> Option<&String>, id: &str| {
+            violations.iter().any(|v| pick(v).is_some_and(|x| x == id))
+        };
+        let knot_ids: Vec<&str> = plan.knots.iter().map(|k| k.id.as_str()).collect();
+        Scene {
+            revision: revision.to_owned(),
+            name: plan.name.clone(),
+            bars: design.bars.iter().map(scene_bar).collect(),
+            knots: plan
+                .knots
+                .iter()
+                .map(|k| scene_knot(k, !named(|v| v.knot.as_ref(), &k.id)))
+                .collect(),
+            links: plan
+                .links
+                .iter()
+                .map(|l| scene_link(l, !named(|v| v.link.as_ref(), &l.id)))
+                .collect(),
+            vehicles: plan
+                .vehicles
+                .iter()
+                .map(|v| scene_path(v, &violations, &knot_ids))
+                .collect(),
+            feasible: plan.feasibility.ok,
+            violations,
+        }
+    }
+}
+
+fn f32x3(p: [f64; 3]) -> [f32; 3] {
+    p.map(|x| x as f32)
+}
+
+fn vec3(v: &nalgebra::Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn packed<'a>(points: impl IntoIterator<Item = &'a [f64; 3]>) -> Vec<f32> {
+    points.into_iter().flat_map(|p| f32x3(*p)).collect()
+}
+
+fn scene_bar(b: &Bar) -> SceneBar {
+    SceneBar {
+        id: b.id.clone(),
+        from: f32x3(b.from),
+        to: f32x3(b.to),
+        radius_m: b.radius_m as f32,
+    }
+}
+
+fn scene_knot(k: &KnotPlan, ok: bool) -> SceneKnot {
+    SceneKnot {
+        id: k.id.clone(),
+        kind: k.kind.clone(),
+        bar: k.bar.clone(),
+        rope: k.rope.clone(),
+        plane: k.plane.map(|p| ScenePlane {
+            origin: vec3(&p.origin.coords),
+            e_bar: vec3(&p.e_bar),
+            e_ad: vec3(&p.e_ad),
+            e_n: vec3(&p.e_n),
+        }),
+        points: k.points.map(|p| [p.N, p.SW, p.SE, p.S].map(f32x3)),
+        visits: k.visits.iter().map(|&v| v.to_owned()).collect(),
+        visit_points: packed(&k.visit_points),
+        ok,
+    }
+}
+
+fn scene_link(l: &LinkPlan, ok: bool) -> SceneLink {
+    SceneLink {
+        id: l.id.clone(),
+        rope: l.rope.clone(),
+        from: l.from.clone(),
+        to: l.to.clone(),
+        length_m: l.length as f32,
+        chord_m: l.chord as f32,
+        catenary: l.catenary.as_ref().map(|c| SceneCatenary {
+            points: packed(&c.points),
+            tension_from_n: c.tension_from as f32,
+            tension_to_n: c.tension_to as f32,
+            horizontal_tension_n: c.horizontal_tension as f32,
+            sag_m: c.sag as f32,
+        }),
+        ok,
+    }
+}
+
+/// Samples drawn for a piece: a fixed count for arcs, about [`PATH_SAMPLES_PER_S`] otherwise.
+fn piece_samples(s: &Segment) -> usize {
+    match s.shape {
+        Shape::Arc(_) => ARC_SAMPLES,
+        Shape::Polynomial(_) => {
+            let n = (s.duration() * PATH_SAMPLES_PER_S).ceil();
+            if n.is_finite() && n > 0.0 {
+                (n as usize + 1).clamp(MIN_PIECE_SAMPLES, MAX_PIECE_SAMPLES)
+            } else {
+                MIN_PIECE_SAMPLES
+            }
+        }
+    }
+}
+
+fn scene_path(v: &VehiclePlan, violations: &[SceneViolation], knot_ids: &[&str]) -> ScenePath {
+    let mut times = Vec::new();
+    let mut points = Vec::new();
+    let mut rope_force_n = Vec::new();
+    let mut pieces = Vec::with_capacity(v.trajectory.segments.len());
+    let mine: Vec<f64> = violations
+        .iter()
+        .filter(|x| x.vehicle.as_deref() == Some(v.id.as_str()))
+        .filter_map(|x| x.t.map(f64::from))
+        .collect();
+    for s in &v.trajectory.segments {
+        let first_sample = u32::try_from(times.len()).unwrap_or(u32::MAX);
+        let n = piece_samples(s);
+        for i in 0..n {
+            let local = s.duration() * i as f64 / (n - 1) as f64;
+            let state = s.state_local(local);
+            times.push((s.t_start + local) as f32);
+            points.extend(vec3(&state.pos));
+            rope_force_n.push(s.rope_force.at(&state.pos) as f32);
+        }
+        // Times are rounded to f32 for the wire but compared in f64 here.
+        let ok = !mine.iter().any(|&t| t >= s.t_start && t <= s.t_end);
+        pieces.push(ScenePiece {
+            kind: s.kind,
+            t_start: s.t_start as f32,
+            t_end: s.t_end as f32,
+            first_sample,
+            knot: s
+                .knot
+                .and_then(|i| knot_ids.get(i))
+                .map(|&id| id.to_owned()),
+            ok,
+        });
+    }
+    ScenePath {
+        id: v.id.clone(),
+        duration_s: v.duration as f32,
+        times,
+        points,
+        pieces,
+        rope_force_n,
+    }
+}
+
+/// A viewer of a design, as listed in [`ServerMsg::Presence`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Viewer {
+    /// Connection id, unique while the server runs.
+    pub id: u64,
+    /// The name the viewer gave (`?name=`), or `viewer-<id>`.
+    pub name: String,
+}
+
+/// A message from the server to a viewer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ServerMsg {
+    /// First message: who this viewer is and the design's current revision.
+    Welcome {
+        /// This connection's viewer id.
+        viewer: u64,
+        /// The design's current revision.
+        revision: String,
+    },
+    /// The whole scene of a revision (replaces any earlier one).
+    Scene(Scene),
+    /// The design file at `revision` does not validate: no scene until it is fixed.
+    Invalid {
+        /// The revision on disk.
+        revision: String,
+        /// Every problem.
+        problems: Vec<Problem>,
+    },
+    /// The viewer resumed at the current revision: its scene is up to date.
+    UpToDate {
+        /// The current revision.
+        revision: String,
+    },
+    /// Who is viewing the design now.
+    Presence {
+        /// Every viewer, this one included.
+        viewers: Vec<Viewer>,
+    },
+    /// The edit `seq` of this viewer was applied and saved as `revision`.
+    Applied {
+        /// The viewer's sequence number of the edit.
+        seq: u64,
+        /// The revision it produced.
+        revision: String,
+        /// True if it was made against an older revision and rebased.
+        rebased: bool,
+    },
+    /// The edit `seq` of this viewer was not applied; nothing changed.
+    Refused {
+        /// The viewer's sequence number of the edit.
+        seq: u64,
+        /// Why, in one sentence or one line per problem.
+        reason: String,
+    },
+    /// The design file was deleted.
+    Deleted,
+    /// A message the server could not read; the connection stays open.
+    Error {
+        /// Stable code (`bad-message`).
+        code: String,
+        /// What was wrong.
+        message: String,
+    },
+    /// The server is closing this connection (`rate-limited`, `too-large`, `slow-viewer`,
+    /// `shutting-down`).
+    Closing {
+        /// Stable code.
+        code: String,
+        /// Why.
+        message: String,
+    },
+}
+
+/// A message from a viewer to the server.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ClientMsg {
+    /// Apply `edit` to the design at revision `base`.
+    Edit {
+        /// The viewer's sequence number, echoed in the answer.
+        seq: u64,
+        /// The revision the edit was made against.
+        base: String,
+        /// The change.
+        edit: Edit,
+    },
+    /// Change the name shown to other viewers.
+    Name(String),
+}
+
+/// A vehicle to add (every field of the design's vehicle, the optional ones as `Option`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VehicleSpec {
+    /// Unique vehicle id.
+    pub id: String,
+    /// Mass including spool and rope (kg).
+    pub mass_kg: f64,
+    /// Minimum collective thrust (N).
+    pub thrust_min_n: f64,
+    /// Maximum collective thrust (N).
+    pub thrust_max_n: f64,
+    /// Maximum body rate (rad/s).
+    pub body_rate_max: f64,
+    /// Maximum speed (m/s).
+    pub speed_max: f64,
+    /// Rope on the spool (m).
+    pub spool_m: f64,
+    /// Take-off and landing position (m).
+    pub home: [f64; 3],
+    /// Minimum distance to any other vehicle (m).
+    pub separation_m: f64,
+    /// Heading slew-rate limit (rad/s), if not the default.
+    pub yaw_rate_max: Option<f64>,
+}
+
+/// One change a viewer makes to a design. Lengths in metres, points in world coordinates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Edit {
+    /// Add a bar.
+    AddBar(Bar),
+    /// Move a bar's two ends.
+    MoveBar {
+        /// Bar id.
+        id: String,
+        /// New axis start (m).
+        from: [f64; 3],
+        /// New axis end (m).
+        to: [f64; 3],
+    },
+    /// Delete a bar (refused while knots are on it).
+    DeleteBar {
+        /// Bar id.
+        id: String,
+    },
+    /// Place a new knot on a bar.
+    PlaceKnot {
+        /// New knot id.
+        id: String,
+        /// The bar.
+        bar: String,
+        /// Distance along the bar from its `from` end (m).
+        at_m: f64,
+        /// Knot type.
+        kind: String,
+    },
+    /// Move a knot along its bar or to another bar.
+    MoveKnot {
+        /// Knot id.
+        id: String,
+        /// The bar it is now on.
+        bar: String,
+        /// Distance along that bar (m).
+        at_m: f64,
+    },
+    /// Change a knot's type (`pdata` only for `custom`).
+    RetypeKnot {
+        /// Knot id.
+        id: String,
+        /// New type.
+        kind: String,
+        /// P-data rows for a `custom` knot.
+        pdata: Option<Vec<Vec<i64>>>,
+    },
+    /// Change the rope length of the link of `rope` that ends at knot `to`.
+    SetLinkLength {
+        /// Rope id.
+        rope: String,
+        /// The knot the link ends at.
+        to: String,
+        /// New length (m).
+        length_m: f64,
+    },
+    /// Add a rope.
+    AddRope(Rope),
+    /// Add a vehicle.
+    AddVehicle(VehicleSpec),
+    /// Undo the last live edit of this design.
+    Undo,
+    /// Redo the last undone edit.
+    Redo,
+}
+
+/// Why an edit cannot be applied.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EditError {
+    /// The edit names something the design does not have.
+    #[error("unknown {what} \"{id}\"")]
+    Unknown {
+        /// `bar`, `knot`, `rope` or `link`.
+        what: &'static str,
+        /// The id it names.
+        id: String,
+    },
+    /// The edit adds something whose id is taken.
+    #[error("a {what} \"{id}\" already exists")]
+    Duplicate {
+        /// `bar`, `knot`, `rope` or `vehicle`.
+        what: &'static str,
+        /// The id.
+        id: String,
+    },
+    /// The edited design does not validate.
+    #[error("the edit makes the design invalid:\n{0}")]
+    Invalid(DesignErrors),
+    /// Undo and redo act on the edit history, not on a design.
+    #[error("undo and redo act on the history of the design, not on its content")]
+    History,
+}
+
+/// What an edit reads or writes, for deciding whether two edits commute.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Touch {
+    /// A bar, by id.
+    Bar(String),
+    /// A knot, by id.
+    Knot(String),
+    /// A rope, by id.
+    Rope(String),
+    /// A vehicle, by id.
+    Vehicle(String),
+    /// The whole design (undo, redo, a save from outside the live session).
+    All,
+}
+
+impl Touch {
+    /// Whether two touches may refer to the same element.
+    pub fn overlaps(&self, other: &Touch) -> bool {
+        matches!((self, other), (Touch::All, _) | (_, Touch::All)) || self == other
+    }
+}
+
+impl Edit {
+    /// Every element this edit reads or writes. Two edits commute (either order gives the same
+    /// design) when no touch of one overlaps a touch of the other.
+    pub fn touches(&self) -> Vec<Touch> {
+        match self {
+            Edit::AddBar(b) => vec![Touch::Bar(b.id.clone())],
+            Edit::MoveBar { id, .. } | Edit::DeleteBar { id } => vec![Touch::Bar(id.clone())],
+            Edit::PlaceKnot { id, bar, .. } | Edit::MoveKnot { id, bar, .. } => {
+                vec![Touch::Knot(id.clone()), Touch::Bar(bar.clone())]
+            }
+            Edit::RetypeKnot { id, .. } => vec![Touch::Knot(id.clone())],
+            Edit::SetLinkLength { rope, to, .. } => {
+                vec![Touch::Rope(rope.clone()), Touch::Knot(to.clone())]
+            }
+            Edit::AddRope(r) => {
+                let mut t = vec![
+                    Touch::Rope(r.id.clone()),
+                    Touch::Vehicle(r.vehicle.clone()),
+                    Touch::Knot(r.start.clone()),
+                ];
+                t.extend(r.links.iter().map(|l| Touch::Knot(l.to.clone())));
+                t
+            }
+            Edit::AddVehicle(v) => vec![Touch::Vehicle(v.id.clone())],
+            Edit::Undo | Edit::Redo => vec![Touch::All],
+        }
+    }
+
+    /// Applies the edit to `design` and validates the result; on error `design` may be
+    /// partly changed, so apply to a copy.
+    pub fn apply(&self, design: &mut Design) -> Result<(), EditError> {
+        match self {
+            Edit::AddBar(b) => {
+                fresh("bar", &b.id, design.bars.iter().map(|x| &x.id))?;
+                design.bars.push(b.clone());
+            }
+            Edit::MoveBar { id, from, to } => {
+                let bar = find_mut("bar", id, &mut design.bars, |b| &b.id)?;
+                bar.from = *from;
+                bar.to = *to;
+            }
+            Edit::DeleteBar { id } => {
+                find_mut("bar", id, &mut design.bars, |b| &b.id)?;
+                design.bars.retain(|b| &b.id != id);
+            }
+            Edit::PlaceKnot {
+                id,
+                bar,
+                at_m,
+                kind,
+            } => {
+                fresh("knot", id, design.knots.iter().map(|x| &x.id))?;
+                design.knots.push(Knot {
+                    id: id.clone(),
+                    bar: bar.clone(),
+                    at_m: *at_m,
+                    kind: kind.clone(),
+                    pdata: None,
+                    clearance_m: None,
+                    approach: None,
+                    arc_speed: None,
+                    alpha: None,
+                    learning: None,
+                });
+            }
+            Edit::MoveKnot { id, bar, at_m } => {
+                let knot = find_mut("knot", id, &mut design.knots, |k| &k.id)?;
+                knot.bar = bar.clone();
+                knot.at_m = *at_m;
+            }
+            Edit::RetypeKnot { id, kind, pdata } => {
+                let knot = find_mut("knot", id, &mut design.knots, |k| &k.id)?;
+                knot.kind = kind.clone();
+                knot.pdata = pdata.clone();
+            }
+            Edit::SetLinkLength { rope, to, length_m } => {
+                let r = find_mut("rope", rope, &mut design.ropes, |r| &r.id)?;
+                let link =
+                    r.links
+                        .iter_mut()
+                        .find(|l| &l.to == to)
+                        .ok_or_else(|| EditError::Unknown {
+                            what: "link",
+                            id: format!("{rope}->{to}"),
+                        })?;
+                link.length_m = *length_m;
+            }
+            Edit::AddRope(r) => {
+                fresh("rope", &r.id, design.ropes.iter().map(|x| &x.id))?;
+                design.ropes.push(r.clone());
+            }
+            Edit::AddVehicle(v) => {
+                fresh("vehicle", &v.id, design.vehicles.iter().map(|x| &x.id))?;
+                design.vehicles.push(Vehicle {
+                    id: v.id.clone(),
+                    mass_kg: v.mass_kg,
+                    thrust_min_n: v.thrust_min_n,
+                    thrust_max_n: v.thrust_max_n,
+                    body_rate_max: v.body_rate_max,
+                    speed_max: v.speed_max,
+                    spool_m: v.spool_m,
+                    home: v.home,
+                    separation_m: v.separation_m,
+                    yaw_rate_max: v.yaw_rate_max,
+                });
+            }
+            Edit::Undo | Edit::Redo => return Err(EditError::History),
+        }
+        design.validate().map_err(EditError::Invalid)
+    }
+}
+
+/// Refuses an id already in use.
+fn fresh<'a>(
+    what: &'static str,
+    id: &str,
+    mut ids: impl Iterator<Item = &'a String>,
+) -> Result<(), EditError> {
+    if ids.any(|x| x == id) {
+        Err(EditError::Duplicate {
+            what,
+            id: id.to_owned(),
+        })
+    } else {
+        Ok(())
+    }
+}
+
+/// The element with id `id`, or an [`EditError::Unknown`].
+fn find_mut<'a, T>(
+    what: &'static str,
+    id: &str,
+    items: &'a mut [T],
+    key: impl Fn(&T) -> &String,
+) -> Result<&'a mut T, EditError> {
+    items
+        .iter_mut()
+        .find(|x| key(x) == id)
+        .ok_or_else(|| EditError::Unknown {
+            what,
+            id: id.to_owned(),
+        })
+}
+
+/// Why a frame cannot be encoded or decoded.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WireError {
+    /// An empty frame.
+    #[error("empty frame")]
+    Empty,
+    /// The first byte is not [`WIRE_VERSION`].
+    #[error("wire version {found} is not the supported version {WIRE_VERSION}")]
+    Version {
+        /// The version byte found.
+        found: u8,
+    },
+    /// The body is not a valid postcard encoding of the expected message.
+    #[error("malformed message: {0}")]
+    Postcard(String),
+}
+
+/// Encodes a message as one binary frame: [`WIRE_VERSION`] then postcard.
+pub fn encode<T: Serialize>(msg: &T) -> Result<Vec<u8>, WireError> {
+    postcard::to_extend(msg, vec![WIRE_VERSION]).map_err(|e| WireError::Postcard(e.to_string()))
+}
+
+/// Decodes one binary frame made by [`encode`].
+pub fn decode<T: DeserializeOwned>(frame: &[u8]) -> Result<T, WireError> {
+    match frame.split_first() {
+        None => Err(WireError::Empty),
+        Some((&WIRE_VERSION, body)) => {
+            postcard::from_bytes(body).map_err(|e| WireError::Postcard(e.to_string()))
+        }
+        Some((&found, _)) => Err(WireError::Version { found }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn design() -> Design {
+        let text = include_str!("../../designs/munter-hitch-experiment.json");
+        Design::from_json(text).unwrap()
+    }
+
+    #[test]
+    fn scene_round_trips_through_the_wire() {
+        let d = design();
+        let plan = crate::plan(&d).unwrap();
+        let scene = Scene::build("rev1", &d, &plan);
+        assert_eq!(scene.bars.len(), 2);
+        assert_eq!(scene.links.len(), 1);
+        let path = &scene.vehicles[0];
+        assert_eq!(path.points.len(), path.times.len() * 3);
+        assert_eq!(path.rope_force_n.len(), path.times.len());
+        assert!(path.times.windows(2).all(|w| w[0] <= w[1]));
+        let msg = ServerMsg::Scene(scene);
+        let frame = encode(&msg).unwrap();
+        assert_eq!(frame[0], WIRE_VERSION);
+        assert_eq!(decode::<ServerMsg>(&frame).unwrap(), msg);
+    }
+
+    #[test]
+    fn decode_refuses_bad_frames() {
+        assert_eq!(decode::<ClientMsg>(&[]), Err(WireError::Empty));
+        assert_eq!(
+            decode::<ClientMsg>(&[9, 0]),
+            Err(WireError::Version { found: 9 })
+        );
+        assert!(matches!(
+            decode::<ClientMsg>(&[WIRE_VERSION, 0xff, 0xff]),
+            Err(WireError::Postcard(_))
+        ));
+    }
+
+    #[test]
+    fn edits_apply_and_validate() {
+        let mut d = design();
+        Edit::SetLinkLength {
+            rope: "r1".into(),
+            to: "k1".into(),
+            length_m: 6.5,
+        }
+        .apply(&mut d)
+        .unwrap();
+        assert_eq!(d.ropes[0].links[0].length_m, 6.5);
+        let bad = Edit::DeleteBar { id: "b1".into() }.apply(&mut d.clone());
+        assert!(matches!(bad, Err(EditError::Invalid(_))), "{bad:?}");
+        let unknown = Edit::MoveKnot {
+            id: "nope".into(),
+            bar: "b0".into(),
+            at_m: 0.5,
+        }
+        .apply(&mut d.clone());
+        assert!(matches!(
+            unknown,
+            Err(EditError::Unknown { what: "knot", .. })
+        ));
+        let dup = Edit::PlaceKnot {
+            id: "k0".into(),
+            bar: "b0".into(),
+            at_m: 0.5,
+            kind: "over-bar".into(),
+        }
+        .apply(&mut d.clone());
+        assert!(matches!(dup, Err(EditError::Duplicate { .. })));
+    }
+
+    #[test]
+    fn touches_decide_commutation() {
+        let a = Edit::MoveBar {
+            id: "b0".into(),
+            from: [0.0; 3],
+            to: [1.0; 3],
+        };
+        let b = Edit::RetypeKnot {
+            id: "k1".into(),
+            kind: "half-hitch".into(),
+            pdata: None,
+        };
+        let c = Edit::MoveKnot {
+            id: "k0".into(),
+            bar: "b0".into(),
+            at_m: 0.2,
+        };
+        let overlap = |x: &Edit, y: &Edit| {
+            x.touches()
+                .iter()
+                .any(|t| y.touches().iter().any(|u| t.overlaps(u)))
+        };
+        assert!(!overlap(&a, &b));
+        assert!(overlap(&a, &c));
+        assert!(overlap(&Edit::Undo, &b));
+    }
+
+    #[test]
+    fn client_messages_read_as_json_too() {
+        let text = r#"{"Edit":{"seq":1,"base":"r","edit":{"DeleteBar":{"id":"b3"}}}}"#;
+        let msg: ClientMsg = serde_json::from_str(text).unwrap();
+        assert_eq!(
+            msg,
+            ClientMsg::Edit {
+                seq: 1,
+                base: "r".into(),
+                edit: Edit::DeleteBar { id: "b3".into() }
+            }
+        );
+        let frame = encode(&msg).unwrap();
+        assert_eq!(decode::<ClientMsg>(&frame).unwrap(), msg);
+    }
+}

@@ -1,0 +1,142 @@
+//! `flyknot learn`: one learning step of a knot from the errors measured after a trial
+//! (§IV-A, eq. 4), or a learning run against a simulated plant.
+//!
+//! Exit codes: 0 done, 1 the simulated learning diverged (reported on standard error),
+//! 2 invalid input (the design file is then left untouched).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use flyknot::learning::{self, Measurement, Outcome, Plant, Simulation};
+
+use crate::cli::{UserError, load_design, write_atomic};
+
+/// Arguments of `flyknot learn`.
+#[derive(Debug, Args)]
+pub struct LearnArgs {
+    /// The design file (JSON).
+    design: PathBuf,
+    /// The id of the knot to learn.
+    #[arg(long)]
+    knot: String,
+    /// Measured length error of the link before the knot, l − l_design (m).
+    #[arg(
+        long,
+        value_name = "M",
+        allow_negative_numbers = true,
+        required_unless_present = "simulate"
+    )]
+    length_error: Option<f64>,
+    /// Measured lateral error of the knot along its bar, towards the bar's `to` end (m).
+    #[arg(
+        long,
+        value_name = "M",
+        allow_negative_numbers = true,
+        required_unless_present = "simulate"
+    )]
+    lateral_error: Option<f64>,
+    /// Step size σ of the update, in (0, 4]; below 2 converges with an exact model.
+    #[arg(long, value_name = "S", default_value_t = learning::DEFAULT_STEP)]
+    step: f64,
+    /// Save the new parameters and the iteration in the design file.
+    #[arg(long, conflicts_with = "simulate")]
+    write: bool,
+    /// Run N iterations against a simulated plant instead of using measured errors.
+    #[arg(long, value_name = "N", conflicts_with_all = ["length_error", "lateral_error"])]
+    simulate: Option<usize>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `flyknot learn`.
+pub fn run(args: LearnArgs) -> Result<ExitCode, UserError> {
+    let mut design = load_design(&args.design)?;
+    let path = args.design.display();
+    if let Some(n) = args.simulate {
+        let sim = learning::simulate(&design, &args.knot, n, args.step, &Plant::default())
+            .map_err(|e| format!("{path}: {e}"))?;
+        print_simulation(&sim, args.json);
+        return Ok(match &sim.diverged {
+            Some(d) => {
+                eprintln!(
+                    "{path}: the learning of knot {} diverged at iteration {}: {}",
+                    args.knot, d.iteration, d.reason
+                );
+                ExitCode::from(1)
+            }
+            None => ExitCode::SUCCESS,
+        });
+    }
+    // Both are present unless simulating (clap enforces it).
+    let measured = Measurement {
+        length_error_m: args.length_error.unwrap_or(f64::NAN),
+        lateral_error_m: args.lateral_error.unwrap_or(f64::NAN),
+    };
+    let outcome = learning::step(&design, &args.knot, measured, args.step)
+        .map_err(|e| format!("{path}: {e}"))?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&outcome).map_err(|e| e.to_string())?
+        );
+    } else {
+        print_outcome(&outcome);
+    }
+    if args.write {
+        learning::apply(&mut design, &outcome).map_err(|e| format!("{path}: {e}"))?;
+        let text = design.to_json_pretty() + "\n";
+        write_atomic(&args.design, text.as_bytes()).map_err(|e| format!("{e:#}"))?;
+        if !args.json {
+            println!("wrote {path}");
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn alpha_text(a: &[f64; 3]) -> String {
+    format!(
+        "α0 = {:+.4} m, α1 = {:.4} N, α2 = {:.4} N",
+        a[0], a[1], a[2]
+    )
+}
+
+fn print_outcome(o: &Outcome) {
+    println!(
+        "knot {}: measured length error {:+.4} m, lateral error {:+.4} m (step σ = {})",
+        o.knot, o.measured.length_error_m, o.measured.lateral_error_m, o.step
+    );
+    println!("  before: {}", alpha_text(&o.alpha_before));
+    println!("  after:  {}", alpha_text(&o.alpha_after));
+    println!(
+        "  predicted error: length {:+.4} m, lateral {:+.4} m",
+        o.predicted.length_error_m, o.predicted.lateral_error_m
+    );
+    if !o.clamped.is_empty() {
+        println!("  held at a bound: {}", o.clamped.join(", "));
+    }
+    if let Some(g) = o.error_growth.filter(|g| *g > 1.0) {
+        println!(
+            "  warning: the error grew {g:.2} times since the last iteration; a smaller --step may be needed"
+        );
+    }
+}
+
+fn print_simulation(sim: &Simulation, json: bool) {
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(sim).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+        );
+        return;
+    }
+    for (i, it) in sim.iterations.iter().enumerate() {
+        println!(
+            "iteration {i}: {}: length error {:+.4} m, lateral error {:+.4} m",
+            alpha_text(&it.alpha),
+            it.length_error,
+            it.lateral_error
+        );
+    }
+}

@@ -1,0 +1,391 @@
+//! The HTTP API (design brief §4): designs with revisions, plans, exports, the live socket
+//! and the browser editor.
+
+use std::io::Write as _;
+use std::path::Path as FsPath;
+use std::sync::Arc;
+use std::time::Instant;
+
+use axum::body::Bytes;
+use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
+use axum::extract::ws::WebSocketUpgrade;
+use axum::extract::ws::rejection::WebSocketUpgradeRejection;
+use axum::extract::{DefaultBodyLimit, Path, Query, Request, State};
+use axum::http::header::{AUTHORIZATION, CONTENT_DISPOSITION, CONTENT_TYPE, ETAG, IF_MATCH};
+use axum::http::{HeaderMap, HeaderValue, StatusCode};
+use axum::middleware::{self, Next};
+use axum::response::{Html, IntoResponse, Response};
+use axum::routing::{any, get, post};
+use axum::{Json, Router};
+use flyknot::{Design, export, knots};
+use serde::Deserialize;
+use tokio::sync::watch;
+use tower_http::services::ServeDir;
+
+use super::Limits;
+use super::compute::{Compute, Outcome, run_blocking};
+use super::error::ApiError;
+use super::live::{self, LiveQuery};
+use super::room::Hub;
+use super::store::{DesignId, IfMatch, Store};
+
+/// What every handler shares.
+#[derive(Debug, Clone)]
+pub struct AppState {
+    /// The designs folder.
+    pub store: Arc<Store>,
+    /// The plan cache.
+    pub compute: Arc<Compute>,
+    /// The live sessions.
+    pub hub: Arc<Hub>,
+    /// The token `/api` requests must carry, if any.
+    pub token: Option<Arc<str>>,
+    /// Size and rate limits.
+    pub limits: Limits,
+    /// Becomes true when the server shuts down.
+    pub shutdown: watch::Receiver<bool>,
+}
+
+/// The whole application: `/api` routes (token-checked) and the editor at `/`.
+pub fn router(state: AppState, web_dir: &FsPath) -> Router {
+    let api = Router::new()
+        .route("/api/knots", get(list_knots))
+        .route("/api/designs", get(list_designs))
+        .route(
+            "/api/designs/{id}",
+            get(get_design).put(put_design).delete(delete_design),
+        )
+        .route("/api/designs/{id}/plan", get(plan_design))
+        .route("/api/designs/{id}/export", get(export_design))
+        .route("/api/designs/{id}/recording.rrd", get(recording))
+        .route("/api/designs/{id}/live", get(live_socket))
+        .route("/api/plan", post(plan_posted))
+        .route("/api/{*rest}", any(no_such_route))
+        .layer(middleware::from_fn_with_state(state.clone(), check_token))
+        .layer(DefaultBodyLimit::max(state.limits.body_bytes));
+    let app = if web_dir.join("index.html").is_file() {
+        api.fallback_service(ServeDir::new(web_dir).precompressed_gzip())
+    } else {
+        api.route("/", get(editor_missing)).fallback(no_such_route)
+    };
+    app.layer(middleware::from_fn(log_request))
+        .with_state(state)
+}
+
+/// One log line per request: method, path, status, duration.
+async fn log_request(request: Request, next: Next) -> Response {
+    let start = Instant::now();
+    let method = request.method().clone();
+    let path = request.uri().path().to_owned();
+    let response = next.run(request).await;
+    tracing::info!(
+        %method,
+        %path,
+        status = response.status().as_u16(),
+        ms = start.elapsed().as_secs_f64() * 1e3,
+        "request"
+    );
+    response
+}
+
+/// Refuses `/api` requests without the server's token (`Authorization: Bearer <token>` or
+/// `?token=<token>`, the latter for browsers' WebSockets), when it has one.
+async fn check_token(State(state): State<AppState>, request: Request, next: Next) -> Response {
+    let Some(token) = &state.token else {
+        return next.run(request).await;
+    };
+    let bearer = request
+        .headers()
+        .get(AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.strip_prefix("Bearer "));
+    let query = request.uri().query().and_then(|q| {
+        q.split('&')
+            .find_map(|kv| kv.strip_prefix("token="))
+            .map(str::to_owned)
+    });
+    let given = bearer.map(str::to_owned).or(query);
+    if given.as_deref() == Some(&**token) {
+        next.run(request).await
+    } else {
+        ApiError::new(
+            StatusCode::UNAUTHORIZED,
+            "unauthorized",
+            "this server needs its token: send Authorization: Bearer <token>",
+        )
+        .into_response()
+    }
+}
+
+async fn editor_missing() -> Html<&'static str> {
+    Html(concat!(
+        "<!doctype html><html><head><meta charset=\"utf-8\"><title>Flyknot</title></head>",
+        "<body><h1>Flyknot</h1><p>The browser editor is not built (no <code>web/dist</code>).",
+        " The API is here: <a href=\"/api/designs\">/api/designs</a>,",
+        " <a href=\"/api/knots\">/api/knots</a>.</p></body></html>"
+    ))
+}
+
+async fn no_such_route() -> ApiError {
+    ApiError::new(StatusCode::NOT_FOUND, "no-route", "no such route")
+}
+
+async fn list_knots() -> Json<Vec<knots::KnotListing>> {
+    Json(knots::listing())
+}
+
+async fn list_designs(State(state): State<AppState>) -> Result<Response, ApiError> {
+    Ok(Json(state.store.list().await?).into_response())
+}
+
+fn design_id(path: Result<Path<String>, PathRejection>) -> Result<DesignId, ApiError> {
+    let Path(id) = path.map_err(|e| ApiError::malformed(e.body_text()))?;
+    Ok(DesignId::parse(&id)?)
+}
+
+fn etag(revision: &str) -> HeaderValue {
+    HeaderValue::from_str(&format!("\"{revision}\"")).unwrap_or(HeaderValue::from_static("\"\""))
+}
+
+fn if_match(headers: &HeaderMap) -> Result<Option<IfMatch>, ApiError> {
+    headers
+        .get(IF_MATCH)
+        .map(|v| {
+            v.to_str()
+                .map(IfMatch::parse)
+                .map_err(|_| ApiError::malformed("If-Match is not ASCII text"))
+        })
+        .transpose()
+}
+
+/// The body as text, 413 over the limit, 400 if it is not UTF-8.
+fn body_text(body: Result<Bytes, BytesRejection>) -> Result<String, ApiError> {
+    let bytes = body.map_err(|e| {
+        if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            ApiError::new(
+                StatusCode::PAYLOAD_TOO_LARGE,
+                "too-large",
+                "the body is larger than this server accepts",
+            )
+        } else {
+            ApiError::malformed(e.body_text())
+        }
+    })?;
+    String::from_utf8(bytes.to_vec()).map_err(|_| ApiError::malformed("the body is not UTF-8"))
+}
+
+/// A posted design: 400 if the body is not JSON, 422 with every problem if it is not a
+/// valid design.
+fn parse_design(text: &str) -> Result<Design, ApiError> {
+    serde_json::from_str::<serde::de::IgnoredAny>(text)
+        .map_err(|e| ApiError::malformed(format!("the body is not JSON: {e}")))?;
+    Design::from_json(text).map_err(|e| ApiError::invalid(&e))
+}
+
+async fn get_design(
+    State(state): State<AppState>,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Response, ApiError> {
+    let stored = state.store.get(&design_id(id)?).await?;
+    Ok((
+        [
+            (CONTENT_TYPE, HeaderValue::from_static("application/json")),
+            (ETAG, etag(&stored.revision)),
+        ],
+        stored.text,
+    )
+        .into_response())
+}
+
+async fn put_design(
+    State(state): State<AppState>,
+    id: Result<Path<String>, PathRejection>,
+    headers: HeaderMap,
+    body: Result<Bytes, BytesRejection>,
+) -> Result<Response, ApiError> {
+    let id = design_id(id)?;
+    let text = body_text(body)?;
+    parse_design(&text)?;
+    let saved = state.store.save(&id, text, if_match(&headers)?).await?;
+    let status = if saved.created {
+        StatusCode::CREATED
+    } else {
+        StatusCode::OK
+    };
+    Ok((
+        status,
+        [(ETAG, etag(&saved.revision))],
+        Json(serde_json::json!({ "id": id.as_str(), "revision": saved.revision })),
+    )
+        .into_response())
+}
+
+async fn delete_design(
+    State(state): State<AppState>,
+    id: Result<Path<String>, PathRejection>,
+    headers: HeaderMap,
+) -> Result<StatusCode, ApiError> {
+    state
+        .store
+        .delete(&design_id(id)?, if_match(&headers)?)
+        .await?;
+    Ok(StatusCode::NO_CONTENT)
+}
+
+/// The plan of a stored design, with the design's revision as ETag.
+async fn planned(
+    state: &AppState,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<(String, Outcome), ApiError> {
+    let stored = state.store.get(&design_id(id)?).await?;
+    let outcome = state.compute.plan(&stored.revision, stored.text).await?;
+    Ok((stored.revision, outcome))
+}
+
+async fn plan_design(
+    State(state): State<AppState>,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Response, ApiError> {
+    let (revision, outcome) = planned(&state, id).await?;
+    let json = run_blocking(move || match &*outcome {
+        Ok(p) => serde_json::to_vec_pretty(&p.plan).map_err(|e| ApiError::internal(e.to_string())),
+        Err(errors) => Err(ApiError::invalid(errors)),
+    })
+    .await??;
+    Ok((
+        [
+            (CONTENT_TYPE, HeaderValue::from_static("application/json")),
+            (ETAG, etag(&revision)),
+        ],
+        json,
+    )
+        .into_response())
+}
+
+/// Query of the export endpoint.
+#[derive(Debug, Deserialize)]
+struct ExportQuery {
+    /// `csv` (default), `poly` or `json`.
+    format: Option<String>,
+    /// Setpoint rate (Hz).
+    rate: Option<f64>,
+    /// `enu` (default) or `ned`.
+    frame: Option<String>,
+}
+
+async fn export_design(
+    State(state): State<AppState>,
+    id: Result<Path<String>, PathRejection>,
+    query: Result<Query<ExportQuery>, QueryRejection>,
+) -> Result<Response, ApiError> {
+    let Query(query) = query.map_err(|e| ApiError::malformed(e.body_text()))?;
+    let bad = |e: export::ExportError| ApiError::malformed(e.to_string());
+    let defaults = export::Options::default();
+    let options = export::Options {
+        format: query
+            .format
+            .as_deref()
+            .map_or(Ok(defaults.format), str::parse)
+            .map_err(bad)?,
+        rate: query.rate.unwrap_or(defaults.rate),
+        frame: query
+            .frame
+            .as_deref()
+            .map_or(Ok(defaults.frame), str::parse)
+            .map_err(bad)?,
+    };
+    let (revision, outcome) = planned(&state, id).await?;
+    let zip = run_blocking(move || match &*outcome {
+        Ok(p) => zip_files(&export::files(&p.plan, &options).map_err(bad)?),
+        Err(errors) => Err(ApiError::invalid(errors)),
+    })
+    .await??;
+    Ok((
+        [
+            (CONTENT_TYPE, HeaderValue::from_static("application/zip")),
+            (
+                CONTENT_DISPOSITION,
+                HeaderValue::from_static("attachment; filename=\"flight-plans.zip\""),
+            ),
+            (ETAG, etag(&revision)),
+        ],
+        zip,
+    )
+        .into_response())
+}
+
+/// A zip of the per-vehicle files, deflated.
+fn zip_files(files: &[export::File]) -> Result<Vec<u8>, ApiError> {
+    let options = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated);
+    let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+    let failed = |e: &dyn std::fmt::Display| ApiError::internal(format!("cannot zip: {e}"));
+    for f in files {
+        zip.start_file(f.name.as_str(), options)
+            .map_err(|e| failed(&e))?;
+        zip.write_all(f.text.as_bytes()).map_err(|e| failed(&e))?;
+    }
+    Ok(zip.finish().map_err(|e| failed(&e))?.into_inner())
+}
+
+async fn recording(
+    State(state): State<AppState>,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Response, ApiError> {
+    let (revision, outcome) = planned(&state, id).await?;
+    let rrd = run_blocking(move || match &*outcome {
+        Ok(p) => crate::record::to_bytes(&p.design, &p.plan)
+            .map_err(|e| ApiError::internal(format!("{e:#}"))),
+        Err(errors) => Err(ApiError::invalid(errors)),
+    })
+    .await??;
+    Ok((
+        [
+            (
+                CONTENT_TYPE,
+                HeaderValue::from_static("application/vnd.rerun.rrd"),
+            ),
+            (
+                CONTENT_DISPOSITION,
+                HeaderValue::from_static("attachment; filename=\"recording.rrd\""),
+            ),
+            (ETAG, etag(&revision)),
+        ],
+        rrd,
+    )
+        .into_response())
+}
+
+async fn plan_posted(body: Result<Bytes, BytesRejection>) -> Result<Response, ApiError> {
+    let design = parse_design(&body_text(body)?)?;
+    let json = run_blocking(move || {
+        let plan = flyknot::plan(&design).map_err(|e| ApiError::invalid(&e))?;
+        serde_json::to_vec_pretty(&plan).map_err(|e| ApiError::internal(e.to_string()))
+    })
+    .await??;
+    Ok((
+        [(CONTENT_TYPE, HeaderValue::from_static("application/json"))],
+        json,
+    )
+        .into_response())
+}
+
+async fn live_socket(
+    State(state): State<AppState>,
+    id: Result<Path<String>, PathRejection>,
+    query: Result<Query<LiveQuery>, QueryRejection>,
+    ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
+) -> Result<Response, ApiError> {
+    let id = design_id(id)?;
+    let Query(query) = query.map_err(|e| ApiError::malformed(e.body_text()))?;
+    state.store.get(&id).await?;
+    let ws = ws.map_err(|e| ApiError::malformed(e.body_text()))?;
+    Ok(live::upgrade(
+        ws,
+        state.hub.clone(),
+        id,
+        query,
+        state.limits,
+        state.shutdown.clone(),
+    ))
+}

@@ -1,0 +1,206 @@
+//! `flyknot serve`: the editor server. It keeps the designs of one folder ([`store`]), plans
+//! them on request ([`compute`]), answers the HTTP API of the design brief §4 ([`api`]) and
+//! streams each design's scene to every viewer that has it open ([`room`], [`live`]).
+//!
+//! It binds 127.0.0.1 unless told otherwise and refuses a non-loopback address without a
+//! token. On Ctrl-C it stops accepting, closes the live sockets, and waits for the saves in
+//! flight before exiting.
+
+pub mod api;
+pub mod compute;
+pub mod error;
+pub mod live;
+pub mod room;
+pub mod store;
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::Context as _;
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
+
+use self::api::AppState;
+use self::compute::Compute;
+use self::room::Hub;
+use self::store::Store;
+
+/// Size and rate limits of the API.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Largest request body (bytes); larger bodies get 413.
+    pub body_bytes: usize,
+    /// Largest live message from a viewer (bytes).
+    pub ws_message_bytes: usize,
+    /// Live messages per second a viewer may send on average.
+    pub ws_messages_per_s: f64,
+    /// Live messages a viewer may send in one burst.
+    pub ws_burst: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Limits {
+        Limits {
+            body_bytes: 4 << 20,
+            ws_message_bytes: 64 << 10,
+            ws_messages_per_s: 100.0,
+            ws_burst: 200.0,
+        }
+    }
+}
+
+/// How to run the server.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// The designs folder.
+    pub dir: PathBuf,
+    /// Address to bind (port 0 picks a free one).
+    pub addr: SocketAddr,
+    /// The token `/api` requests must carry; required when `addr` is not loopback.
+    pub token: Option<String>,
+    /// Open the editor in a browser once listening.
+    pub open: bool,
+    /// The built browser editor, served at `/` when it has an `index.html`.
+    pub web_dir: PathBuf,
+    /// How often the folder is checked for files edited by hand.
+    pub poll_interval: Duration,
+    /// Size and rate limits.
+    pub limits: Limits,
+}
+
+impl Default for Options {
+    fn default() -> Options {
+        Options {
+            dir: PathBuf::from("designs"),
+            addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
+            token: None,
+            open: false,
+            web_dir: PathBuf::from("web/dist"),
+            poll_interval: Duration::from_millis(500),
+            limits: Limits::default(),
+        }
+    }
+}
+
+/// A running server.
+#[derive(Debug)]
+pub struct Server {
+    addr: SocketAddr,
+    shutdown: watch::Sender<bool>,
+    task: JoinHandle<std::io::Result<()>>,
+    poller: JoinHandle<()>,
+    store: Arc<Store>,
+}
+
+impl Server {
+    /// Opens the folder, binds and starts serving.
+    pub async fn start(options: Options) -> anyhow::Result<Server> {
+        let token = options.token.filter(|t| !t.is_empty());
+        if !options.addr.ip().is_loopback() && token.is_none() {
+            anyhow::bail!(
+                "{} is not a loopback address: serving it needs a token (--token or FLYKNOT_TOKEN)",
+                options.addr
+            );
+        }
+        let store = Arc::new(Store::open(&options.dir)?);
+        let compute = Arc::new(Compute::default());
+        let hub = Arc::new(Hub::new(store.clone(), compute.clone()));
+        let (shutdown, stopped) = watch::channel(false);
+        let state = AppState {
+            store: store.clone(),
+            compute,
+            hub,
+            token: token.map(Arc::from),
+            limits: options.limits,
+            shutdown: stopped.clone(),
+        };
+        let app = api::router(state, &options.web_dir);
+        let listener = tokio::net::TcpListener::bind(options.addr)
+            .await
+            .with_context(|| format!("cannot listen on {}", options.addr))?;
+        let addr = listener.local_addr()?;
+        let mut until = stopped.clone();
+        let task = tokio::spawn(async move {
+            axum::serve(listener, app)
+                .with_graceful_shutdown(async move {
+                    let _ = until.wait_for(|&s| s).await;
+                })
+                .await
+        });
+        let poller = tokio::spawn(poll(store.clone(), options.poll_interval, stopped));
+        tracing::info!(%addr, dir = %options.dir.display(), "listening");
+        Ok(Server {
+            addr,
+            shutdown,
+            task,
+            poller,
+            store,
+        })
+    }
+
+    /// The address it listens on.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Stops: no new connections, live sockets closed, saves in flight finished.
+    pub async fn stop(self) -> anyhow::Result<()> {
+        self.shutdown.send_replace(true);
+        let served = self.task.await;
+        let _ = self.poller.await;
+        self.store.close().await;
+        tracing::info!("stopped");
+        served.context("the server task failed")??;
+        Ok(())
+    }
+}
+
+/// Checks the folder for hand edits every `interval` until shutdown.
+async fn poll(store: Arc<Store>, interval: Duration, mut stopped: watch::Receiver<bool>) {
+    let mut tick = tokio::time::interval(interval);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tokio::select! {
+            _ = stopped.changed() => return,
+            _ = tick.tick() => {
+                if let Err(e) = store.poll().await {
+                    tracing::warn!(error = %e, "cannot check the designs folder");
+                }
+            }
+        }
+    }
+}
+
+/// Runs `flyknot serve` until Ctrl-C: logs to stderr (`RUST_LOG` filters, default `info`),
+/// prints `listening on http://<addr>/` on stdout, and opens the browser if asked.
+pub fn run(options: Options) -> anyhow::Result<()> {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .try_init();
+    let runtime = tokio::runtime::Runtime::new().context("cannot start the async runtime")?;
+    runtime.block_on(async {
+        let open = options.open;
+        let server = Server::start(options).await?;
+        let url = format!("http://{}/", server.addr());
+        println!("listening on {url}");
+        if open {
+            // A machine without a browser still serves: the failure is ignored.
+            let _ = std::process::Command::new("xdg-open")
+                .arg(&url)
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn();
+        }
+        tokio::signal::ctrl_c()
+            .await
+            .context("cannot wait for Ctrl-C")?;
+        tracing::info!("shutting down");
+        server.stop().await
+    })
+}

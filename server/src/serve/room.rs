@@ -1,0 +1,513 @@
+//! One live session per design: the task that owns the design's current state, applies
+//! viewers' edits one at a time (validate → apply → save → replan → broadcast), rebases stale
+//! edits that commute, keeps undo/redo, and follows saves made outside the session.
+//!
+//! Broadcasting is by `tokio::sync::watch`: the room replaces one encoded scene frame and each
+//! viewer's writer sends the latest one when it is ready, so a slow viewer coalesces updates
+//! (latest scene wins) and never holds back the room or the other viewers. Per-viewer answers
+//! go through a small bounded queue; a viewer that lets it fill up is dropped.
+
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
+
+use axum::body::Bytes;
+use flyknot::scene::{self, Edit, Problem, Scene, ServerMsg, Touch, Viewer};
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
+
+use super::compute::{Compute, Outcome, run_blocking};
+use super::store::{Change, DesignId, IfMatch, Store, StoreError, revision_of};
+
+/// Applied edits remembered for rebasing.
+const LOG_SIZE: usize = 256;
+/// Undo steps kept.
+const UNDO_SIZE: usize = 100;
+
+/// A command to a room.
+#[derive(Debug)]
+pub enum Cmd {
+    /// A viewer joins; the room answers with its channels.
+    Join {
+        /// Viewer id.
+        viewer: u64,
+        /// Shown name.
+        name: String,
+        /// Where the room sends this viewer's answers.
+        replies: mpsc::Sender<Bytes>,
+        /// The room's answer.
+        answer: oneshot::Sender<Joined>,
+    },
+    /// A viewer leaves.
+    Leave {
+        /// Viewer id.
+        viewer: u64,
+    },
+    /// A viewer renames itself.
+    Name {
+        /// Viewer id.
+        viewer: u64,
+        /// New name.
+        name: String,
+    },
+    /// A viewer's edit.
+    Edit {
+        /// Viewer id.
+        viewer: u64,
+        /// The viewer's sequence number.
+        seq: u64,
+        /// The revision the edit was made against.
+        base: String,
+        /// The change.
+        edit: Edit,
+    },
+}
+
+/// What a viewer gets on joining.
+#[derive(Debug)]
+pub struct Joined {
+    /// The design's revision now.
+    pub revision: String,
+    /// The latest scene frame (or `Invalid`/`Deleted` frame).
+    pub scene: watch::Receiver<Bytes>,
+    /// The latest presence frame.
+    pub presence: watch::Receiver<Bytes>,
+}
+
+/// Why a viewer could not join.
+#[derive(Debug, thiserror::Error)]
+pub enum JoinError {
+    /// The design could not be loaded.
+    #[error("design \"{0}\" cannot be opened")]
+    Unavailable(DesignId),
+}
+
+/// Every live room, by design.
+#[derive(Debug)]
+pub struct Hub {
+    rooms: Mutex<HashMap<DesignId, mpsc::UnboundedSender<Cmd>>>,
+    store: Arc<Store>,
+    compute: Arc<Compute>,
+    next_viewer: AtomicU64,
+}
+
+impl Hub {
+    /// A hub over a store.
+    pub fn new(store: Arc<Store>, compute: Arc<Compute>) -> Hub {
+        Hub {
+            rooms: Mutex::default(),
+            store,
+            compute,
+            next_viewer: AtomicU64::new(1),
+        }
+    }
+
+    /// A fresh viewer id.
+    pub fn viewer_id(&self) -> u64 {
+        self.next_viewer.fetch_add(1, Ordering::Relaxed)
+    }
+
+    /// Joins the room of design `id` (starting it if needed); returns the room's command
+    /// channel and the viewer's channels.
+    pub async fn join(
+        self: &Arc<Self>,
+        id: &DesignId,
+        viewer: u64,
+        name: String,
+        replies: mpsc::Sender<Bytes>,
+    ) -> Result<(mpsc::UnboundedSender<Cmd>, Joined), JoinError> {
+        let (answer, joined) = oneshot::channel();
+        let cmd = Cmd::Join {
+            viewer,
+            name,
+            replies,
+            answer,
+        };
+        let room = {
+            let mut rooms = self.rooms.lock().unwrap_or_else(PoisonError::into_inner);
+            let running = match rooms.get(id) {
+                Some(tx) => tx
+                    .send(cmd)
+                    .map(|()| tx.clone())
+                    .map_err(|mpsc::error::SendError(c)| c),
+                None => Err(cmd),
+            };
+            running.unwrap_or_else(|cmd| {
+                let (tx, rx) = mpsc::unbounded_channel();
+                // A fresh channel whose receiver is alive cannot be closed.
+                let _ = tx.send(cmd);
+                rooms.insert(id.clone(), tx.clone());
+                tokio::spawn(Room::run(self.clone(), id.clone(), rx));
+                tx
+            })
+        };
+        self.joined(room, joined, id).await
+    }
+
+    async fn joined(
+        &self,
+        room: mpsc::UnboundedSender<Cmd>,
+        joined: oneshot::Receiver<Joined>,
+        id: &DesignId,
+    ) -> Result<(mpsc::UnboundedSender<Cmd>, Joined), JoinError> {
+        joined
+            .await
+            .map(|j| (room, j))
+            .map_err(|_| JoinError::Unavailable(id.clone()))
+    }
+
+    /// Removes the room of `id` if it has no pending command; returns whether it did.
+    fn retire(&self, id: &DesignId, cmds: &mpsc::UnboundedReceiver<Cmd>) -> bool {
+        let mut rooms = self.rooms.lock().unwrap_or_else(PoisonError::into_inner);
+        if cmds.is_empty() {
+            rooms.remove(id);
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// A viewer in a room.
+#[derive(Debug)]
+struct Member {
+    name: String,
+    replies: mpsc::Sender<Bytes>,
+}
+
+/// An applied change, for rebasing: the revision it replaced and what it touched.
+#[derive(Debug)]
+struct Logged {
+    base: String,
+    touches: Vec<Touch>,
+}
+
+/// The design as the room holds it.
+#[derive(Debug, Default)]
+struct Current {
+    /// Revision on disk (empty when the file is gone).
+    revision: String,
+    /// The file's text.
+    text: String,
+    /// The validated design, if the file is valid.
+    design: Option<flyknot::Design>,
+}
+
+struct Room {
+    hub: Arc<Hub>,
+    id: DesignId,
+    current: Current,
+    members: BTreeMap<u64, Member>,
+    log: VecDeque<Logged>,
+    undo: Vec<String>,
+    redo: Vec<String>,
+    scene: watch::Sender<Bytes>,
+    presence: watch::Sender<Bytes>,
+}
+
+/// Encodes a server message; the message types always encode.
+fn frame(msg: &ServerMsg) -> Bytes {
+    Bytes::from(scene::encode(msg).unwrap_or_default())
+}
+
+impl Room {
+    async fn run(hub: Arc<Hub>, id: DesignId, mut cmds: mpsc::UnboundedReceiver<Cmd>) {
+        let mut changes = hub.store.subscribe();
+        let mut room = Room {
+            hub: hub.clone(),
+            id: id.clone(),
+            current: Current::default(),
+            members: BTreeMap::new(),
+            log: VecDeque::new(),
+            undo: Vec::new(),
+            redo: Vec::new(),
+            scene: watch::channel(Bytes::new()).0,
+            presence: watch::channel(Bytes::new()).0,
+        };
+        match hub.store.get(&id).await {
+            Ok(stored) => room.show(stored.revision, stored.text).await,
+            Err(e) => {
+                tracing::warn!(id = %id, error = %e, "live session cannot open the design");
+                // Pending joins see their answer dropped.
+                hub.retire(&id, &cmds);
+                return;
+            }
+        }
+        tracing::info!(id = %id, "live session opened");
+        loop {
+            tokio::select! {
+                cmd = cmds.recv() => match cmd {
+                    Some(cmd) => room.handle(cmd).await,
+                    None => break,
+                },
+                change = changes.recv() => room.on_change(change).await,
+            }
+            if room.members.is_empty() && hub.retire(&id, &cmds) {
+                break;
+            }
+        }
+        tracing::info!(id = %id, "live session closed");
+    }
+
+    async fn handle(&mut self, cmd: Cmd) {
+        match cmd {
+            Cmd::Join {
+                viewer,
+                name,
+                replies,
+                answer,
+            } => {
+                self.members.insert(viewer, Member { name, replies });
+                self.update_presence();
+                let _ = answer.send(Joined {
+                    revision: self.current.revision.clone(),
+                    scene: self.scene.subscribe(),
+                    presence: self.presence.subscribe(),
+                });
+            }
+            Cmd::Leave { viewer } => {
+                if self.members.remove(&viewer).is_some() {
+                    self.update_presence();
+                }
+            }
+            Cmd::Name { viewer, name } => {
+                if let Some(m) = self.members.get_mut(&viewer) {
+                    m.name = name;
+                    self.update_presence();
+                }
+            }
+            Cmd::Edit {
+                viewer,
+                seq,
+                base,
+                edit,
+            } => {
+                let reply = match self.apply(&base, &edit).await {
+                    Ok((revision, rebased)) => ServerMsg::Applied {
+                        seq,
+                        revision,
+                        rebased,
+                    },
+                    Err(reason) => {
+                        tracing::info!(id = %self.id, viewer, seq, %reason, "edit refused");
+                        ServerMsg::Refused { seq, reason }
+                    }
+                };
+                self.reply(viewer, &reply);
+            }
+        }
+    }
+
+    /// Sends an answer to one viewer, dropping the viewer if its queue is full.
+    fn reply(&mut self, viewer: u64, msg: &ServerMsg) {
+        let Some(m) = self.members.get(&viewer) else {
+            return;
+        };
+        if m.replies.try_send(frame(msg)).is_err() {
+            tracing::warn!(id = %self.id, viewer, "viewer dropped: its queue is full");
+            self.members.remove(&viewer);
+            self.update_presence();
+        }
+    }
+
+    fn update_presence(&self) {
+        let viewers = self
+            .members
+            .iter()
+            .map(|(&id, m)| Viewer {
+                id,
+                name: m.name.clone(),
+            })
+            .collect();
+        self.presence
+            .send_replace(frame(&ServerMsg::Presence { viewers }));
+    }
+
+    /// Applies one edit; returns the new revision and whether the edit was rebased, or why
+    /// it was refused (then nothing changed).
+    async fn apply(&mut self, base: &str, edit: &Edit) -> Result<(String, bool), String> {
+        let rebased = base != self.current.revision;
+        if rebased {
+            self.check_commutes(base, edit)?;
+        }
+        let text = match edit {
+            Edit::Undo => self.undo.last().cloned().ok_or("nothing to undo")?,
+            Edit::Redo => self.redo.last().cloned().ok_or("nothing to redo")?,
+            _ => {
+                let mut design = self
+                    .current
+                    .design
+                    .clone()
+                    .ok_or("the design file does not validate: fix it first")?;
+                edit.apply(&mut design).map_err(|e| e.to_string())?;
+                design.to_json_pretty() + "\n"
+            }
+        };
+        // Saving (disk) and planning (CPU) run at once on the blocking pool.
+        let started = std::time::Instant::now();
+        let revision = revision_of(text.as_bytes());
+        let if_match = IfMatch::revision(&self.current.revision);
+        let (saved, planned) = tokio::join!(
+            self.hub.store.save(&self.id, text.clone(), Some(if_match)),
+            self.hub.compute.plan(&revision, text.clone())
+        );
+        let saved = saved.map_err(|e| match e {
+            StoreError::Stale { .. } => {
+                "the design changed on disk at the same time: retry on the new scene".to_owned()
+            }
+            other => other.to_string(),
+        })?;
+        let old_text = self.current.text.clone();
+        match edit {
+            Edit::Undo => {
+                self.undo.pop();
+                self.redo.push(old_text);
+            }
+            Edit::Redo => {
+                self.redo.pop();
+                push_bounded(&mut self.undo, old_text);
+            }
+            _ => {
+                push_bounded(&mut self.undo, old_text);
+                self.redo.clear();
+            }
+        }
+        self.record(edit.touches());
+        match planned {
+            Ok(outcome) => self.present(saved.revision.clone(), text, outcome).await,
+            Err(e) => tracing::error!(id = %self.id, error = %e, "planning failed"),
+        }
+        tracing::info!(
+            id = %self.id,
+            revision = %saved.revision,
+            rebased,
+            ms = started.elapsed().as_secs_f64() * 1e3,
+            "edit applied"
+        );
+        Ok((saved.revision, rebased))
+    }
+
+    /// Refuses an edit made against `base` unless it commutes with every change since.
+    fn check_commutes(&self, base: &str, edit: &Edit) -> Result<(), String> {
+        let since = self
+            .log
+            .iter()
+            .rposition(|l| l.base == base)
+            .ok_or_else(|| {
+                format!("revision {base} is not one of the recent revisions of this design: reload")
+            })?;
+        let touches = edit.touches();
+        for later in self.log.iter().skip(since) {
+            if let Some(t) = later
+                .touches
+                .iter()
+                .find(|t| touches.iter().any(|u| u.overlaps(t)))
+            {
+                return Err(format!(
+                    "the design changed since revision {base} ({}): the edit conflicts; redo it on revision {}",
+                    describe(t),
+                    self.current.revision
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn record(&mut self, touches: Vec<Touch>) {
+        if self.log.len() >= LOG_SIZE {
+            self.log.pop_front();
+        }
+        self.log.push_back(Logged {
+            base: self.current.revision.clone(),
+            touches,
+        });
+    }
+
+    /// A change of the design file: the room's own saves (seen again), saves from outside
+    /// the session (HTTP, a hand edit), or a lagging change feed. The file on disk decides.
+    async fn on_change(&mut self, change: Result<Change, broadcast::error::RecvError>) {
+        match change {
+            Ok(c) if c.id != self.id => return,
+            Ok(c) if c.revision.as_deref() == Some(self.current.revision.as_str()) => return,
+            Ok(_) | Err(broadcast::error::RecvError::Lagged(_)) => {}
+            Err(broadcast::error::RecvError::Closed) => return,
+        }
+        match self.hub.store.get(&self.id).await {
+            Ok(stored) if stored.revision == self.current.revision => {}
+            Ok(stored) => {
+                self.replaced_outside();
+                self.show(stored.revision, stored.text).await;
+            }
+            Err(StoreError::NotFound(_)) => {
+                if !self.current.revision.is_empty() {
+                    self.replaced_outside();
+                    self.current = Current::default();
+                    self.scene.send_replace(frame(&ServerMsg::Deleted));
+                }
+            }
+            Err(e) => tracing::warn!(id = %self.id, error = %e, "cannot reload the design"),
+        }
+    }
+
+    /// The design was replaced outside the session: nothing before it can be undone or
+    /// rebased over it.
+    fn replaced_outside(&mut self) {
+        self.undo.clear();
+        self.redo.clear();
+        self.record(vec![Touch::All]);
+    }
+
+    /// Plans `text` at `revision`, makes it current and broadcasts its scene.
+    async fn show(&mut self, revision: String, text: String) {
+        match self.hub.compute.plan(&revision, text.clone()).await {
+            Ok(outcome) => self.present(revision, text, outcome).await,
+            Err(e) => tracing::error!(id = %self.id, error = %e, "planning failed"),
+        }
+    }
+
+    /// Makes `text` at `revision` current and broadcasts the scene of its plan.
+    async fn present(&mut self, revision: String, text: String, outcome: Outcome) {
+        let rev = revision.clone();
+        let built = run_blocking(move || match &*outcome {
+            Ok(p) => (
+                Some(p.design.clone()),
+                frame(&ServerMsg::Scene(Scene::build(&rev, &p.design, &p.plan))),
+            ),
+            Err(errors) => (
+                None,
+                frame(&ServerMsg::Invalid {
+                    revision: rev,
+                    problems: Problem::list(errors),
+                }),
+            ),
+        })
+        .await;
+        match built {
+            Ok((design, bytes)) => {
+                self.current = Current {
+                    revision,
+                    text,
+                    design,
+                };
+                self.scene.send_replace(bytes);
+            }
+            Err(e) => tracing::error!(id = %self.id, error = %e, "building the scene failed"),
+        }
+    }
+}
+
+fn push_bounded(stack: &mut Vec<String>, text: String) {
+    if stack.len() >= UNDO_SIZE {
+        stack.remove(0);
+    }
+    stack.push(text);
+}
+
+fn describe(t: &Touch) -> String {
+    match t {
+        Touch::Bar(id) => format!("bar {id} was changed"),
+        Touch::Knot(id) => format!("knot {id} was changed"),
+        Touch::Rope(id) => format!("rope {id} was changed"),
+        Touch::Vehicle(id) => format!("vehicle {id} was changed"),
+        Touch::All => "the whole design was replaced or undone".to_owned(),
+    }
+}

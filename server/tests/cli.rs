@@ -1,0 +1,251 @@
+//! The `flyknot` command line as a user runs it: exit codes, output formats, and one clear
+//! line per problem for invalid input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_flyknot");
+
+fn designs() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../designs")
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("flyknot-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+#[test]
+fn check_exit_codes_follow_the_verdict() {
+    let ok = run(&[
+        "check",
+        designs()
+            .join("munter-hitch-experiment.json")
+            .to_str()
+            .expect("utf-8"),
+    ]);
+    assert_eq!(ok.status.code(), Some(0), "{}", text(&ok.stderr));
+    let bad = run(&[
+        "check",
+        designs()
+            .join("infeasible-demo.json")
+            .to_str()
+            .expect("utf-8"),
+        "--json",
+    ]);
+    assert_eq!(bad.status.code(), Some(1));
+    let verdict: serde_json::Value = serde_json::from_slice(&bad.stdout).expect("JSON verdict");
+    assert_eq!(verdict["ok"], false);
+    let codes: Vec<&str> = verdict["violations"]
+        .as_array()
+        .expect("violations")
+        .iter()
+        .filter_map(|v| v["code"].as_str())
+        .collect();
+    for code in [
+        "link-too-short",
+        "knot-unrealizable",
+        "vehicle-cannot-hover",
+        "spool-capacity",
+        "knot-unused",
+    ] {
+        assert!(codes.contains(&code), "{code} missing from {codes:?}");
+    }
+}
+
+#[test]
+fn invalid_designs_exit_2_with_one_line_per_problem() {
+    let dir = temp_dir("invalid");
+    let text_in =
+        std::fs::read_to_string(designs().join("munter-hitch-experiment.json")).expect("example");
+    let mut d: serde_json::Value = serde_json::from_str(&text_in).expect("JSON");
+    d["knots"][1]["bar"] = "b9".into();
+    d["bars"][0]["to"] = d["bars"][0]["from"].clone();
+    d["ropes"][0]["links"][0]["length_m"] = (-2.0).into();
+    d["vehicles"][0]["id"] = "q1".into();
+    d["knots"][0]["id"] = "k1".into();
+    let path = dir.join("bad.json");
+    std::fs::write(&path, d.to_string()).expect("write");
+    let out = run(&["check", path.to_str().expect("utf-8")]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    let lines: Vec<&str> = err.lines().collect();
+    for needle in [
+        "knots[1].bar: unknown bar \"b9\"",
+        "bars[0].to: bar has zero length",
+        "ropes[0].links[0].length_m: must be positive",
+        "knots[1].id: duplicate knot id \"k1\"",
+    ] {
+        assert!(
+            lines.iter().any(|l| l.contains(needle)),
+            "{needle} not in:\n{err}"
+        );
+    }
+    assert!(
+        lines
+            .iter()
+            .all(|l| l.starts_with(path.to_str().expect("utf-8"))),
+        "every line names the file:\n{err}"
+    );
+
+    std::fs::write(&path, "{\"format\": ").expect("write");
+    let out = run(&["plan", path.to_str().expect("utf-8")]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("malformed JSON"));
+
+    let out = run(&["check", dir.join("missing.json").to_str().expect("utf-8")]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("cannot read the design"));
+}
+
+#[test]
+fn plan_json_carries_the_contract_fields() {
+    let out = run(&[
+        "plan",
+        designs()
+            .join("munter-hitch-experiment.json")
+            .to_str()
+            .expect("utf-8"),
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let plan: serde_json::Value = serde_json::from_slice(&out.stdout).expect("plan JSON");
+    let knot = &plan["knots"][1];
+    assert_eq!(knot["type"], "munter-hitch");
+    assert_eq!(
+        knot["pdata"],
+        serde_json::json!([[1, 2, 3, 4, 5], [4, 0, 0, 1, 0], [-1, 2, -3, 2, -1]])
+    );
+    assert_eq!(knot["cross_moves"].as_array().map(Vec::len), Some(4));
+    for p in ["origin", "e_bar", "e_ad", "e_n"] {
+        assert!(knot["plane"][p].is_array(), "plane.{p}");
+    }
+    for p in ["N", "SW", "SE", "S"] {
+        assert!(knot["points"][p].is_array(), "points.{p}");
+    }
+    assert_eq!(knot["plane"]["e_bar"], serde_json::json!([0.0, -1.0, 0.0]));
+    assert_eq!(knot["plane"]["e_ad"], serde_json::json!([1.0, 0.0, 0.0]));
+    let c = &plan["links"][0]["catenary"];
+    for f in [
+        "a",
+        "horizontal_tension",
+        "tension_from",
+        "tension_to",
+        "sag",
+        "points",
+    ] {
+        assert!(!c[f].is_null(), "catenary.{f}");
+    }
+    let segments = plan["vehicles"][0]["segments"]
+        .as_array()
+        .expect("segments");
+    let kinds: Vec<&str> = segments.iter().filter_map(|s| s["kind"].as_str()).collect();
+    for k in ["transit", "approach", "cross", "join"] {
+        assert!(kinds.contains(&k), "{k} missing from {kinds:?}");
+    }
+    assert!(
+        segments
+            .iter()
+            .filter(|s| s["kind"] != "cross")
+            .all(|s| s["coefficients"].as_array().map(Vec::len) == Some(3))
+    );
+    assert_eq!(plan["feasibility"]["ok"], true);
+}
+
+#[test]
+fn export_writes_one_csv_per_vehicle_and_refuses_bad_rates() {
+    let dir = temp_dir("export");
+    let design = designs().join("footbridge.json");
+    let out = run(&[
+        "export",
+        design.to_str().expect("utf-8"),
+        "--out",
+        dir.to_str().expect("utf-8"),
+        "--rate",
+        "20",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    for v in ["q1", "q2", "q3"] {
+        let csv = std::fs::read_to_string(dir.join(format!("{v}.csv"))).expect("a CSV per vehicle");
+        let mut lines = csv.lines();
+        assert_eq!(
+            lines.next(),
+            Some("t,x,y,z,vx,vy,vz,ax,ay,az,yaw,yaw_rate,rope_force")
+        );
+        let times: Vec<f64> = lines
+            .map(|l| {
+                l.split(',')
+                    .next()
+                    .and_then(|t| t.parse().ok())
+                    .expect("time")
+            })
+            .collect();
+        assert!(times.windows(2).all(|w| w[1] > w[0]), "times increase");
+        assert!(
+            times
+                .windows(2)
+                .take(10)
+                .all(|w| (w[1] - w[0] - 0.05).abs() < 1e-9),
+            "20 Hz"
+        );
+    }
+    for rate in ["0", "NaN", "-5", "inf"] {
+        let empty = temp_dir("bad-rate");
+        let out = run(&[
+            "export",
+            design.to_str().expect("utf-8"),
+            "--out",
+            empty.to_str().expect("utf-8"),
+            "--rate",
+            rate,
+        ]);
+        assert_eq!(out.status.code(), Some(2), "rate {rate}");
+        assert!(
+            text(&out.stderr).contains("--rate"),
+            "rate {rate}: {}",
+            text(&out.stderr)
+        );
+        assert_eq!(
+            std::fs::read_dir(&empty).expect("dir").count(),
+            0,
+            "nothing written for rate {rate}"
+        );
+    }
+}
+
+#[test]
+fn knots_lists_the_library() {
+    let out = run(&["knots", "--json"]);
+    assert_eq!(out.status.code(), Some(0));
+    let list: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let names: Vec<&str> = list
+        .as_array()
+        .expect("list")
+        .iter()
+        .filter_map(|k| k["name"].as_str())
+        .collect();
+    for n in [
+        "anchor",
+        "over-bar",
+        "half-hitch",
+        "munter-hitch",
+        "clove-hitch",
+        "round-turn",
+        "girth-hitch",
+    ] {
+        assert!(names.contains(&n), "{n}");
+    }
+}

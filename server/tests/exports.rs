@@ -1,0 +1,392 @@
+//! The exported flight plans read back by independent code: the polynomial pieces agree with
+//! the setpoints, add up to the plan and join continuously; a crossing pair of vehicles is
+//! delayed until it keeps its separation; bad requests leave no files behind.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_flyknot");
+/// The position tolerance the poly format states for fitted arcs (m).
+const ARC_TOLERANCE_M: f64 = 0.001;
+/// Minimum-jerk pieces are exact: only the CSV's nine decimals round.
+const EXACT_M: f64 = 1e-9;
+/// The yaw tolerance the poly format states (rad).
+const YAW_TOLERANCE_RAD: f64 = 0.01;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn crossing() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/crossing-pair.json")
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("flyknot-exports-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn export(design: &Path, dir: &Path, format: &str) {
+    let out = run(&[
+        "export",
+        design.to_str().expect("utf-8"),
+        "--out",
+        dir.to_str().expect("utf-8"),
+        "--format",
+        format,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Rows of a CSV file by column name.
+fn read_csv(path: &Path) -> Vec<HashMap<String, f64>> {
+    let text = std::fs::read_to_string(path).expect("the file exists");
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .expect("a header")
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    lines
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(|x| x.parse::<f64>().expect("a number")))
+                .collect()
+        })
+        .collect()
+}
+
+/// A piece of the poly file: start time, duration, and 8 coefficients per x, y, z, yaw.
+struct Piece {
+    start: f64,
+    duration: f64,
+    c: [[f64; 8]; 4],
+}
+
+fn read_poly(path: &Path) -> Vec<Piece> {
+    let text = std::fs::read_to_string(path).expect("the file exists");
+    let mut lines = text.lines();
+    let header = lines.next().expect("a header");
+    let mut expected = vec!["Duration".to_owned()];
+    for axis in ["x", "y", "z", "yaw"] {
+        expected.extend((0..8).map(|k| format!("{axis}^{k}")));
+    }
+    assert_eq!(header, expected.join(","));
+    let mut start = 0.0;
+    lines
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().expect("a number")).collect();
+            assert_eq!(v.len(), 33, "Duration and 32 coefficients");
+            let mut c = [[0.0; 8]; 4];
+            for (a, axis) in c.iter_mut().enumerate() {
+                axis.copy_from_slice(&v[1 + 8 * a..9 + 8 * a]);
+            }
+            let p = Piece {
+                start,
+                duration: v[0],
+                c,
+            };
+            start += v[0];
+            p
+        })
+        .collect()
+}
+
+fn horner(c: &[f64; 8], s: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, &k| acc * s + k)
+}
+
+fn derivative(c: &[f64; 8], s: f64) -> f64 {
+    (1..8).rev().fold(0.0, |acc, k| acc * s + k as f64 * c[k])
+}
+
+impl Piece {
+    fn at(&self, t: f64) -> [f64; 4] {
+        let s = t - self.start;
+        [0, 1, 2, 3].map(|a| horner(&self.c[a], s))
+    }
+}
+
+/// The piece active at `t`: the last one starting at or before it.
+fn piece_at(pieces: &[Piece], t: f64) -> &Piece {
+    let i = pieces.partition_point(|p| p.start <= t);
+    &pieces[i.saturating_sub(1)]
+}
+
+fn wrap(a: f64) -> f64 {
+    let a = a.rem_euclid(std::f64::consts::TAU);
+    if a > std::f64::consts::PI {
+        a - std::f64::consts::TAU
+    } else {
+        a
+    }
+}
+
+#[test]
+fn poly_pieces_agree_with_the_setpoints_add_up_to_the_plan_and_join_continuously() {
+    for design in [root().join("designs/canopy.json"), crossing()] {
+        let dir = temp_dir(design.file_stem().and_then(|s| s.to_str()).expect("name"));
+        for format in ["csv", "poly", "json"] {
+            export(&design, &dir, format);
+        }
+        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .expect("the folder")
+            .map(|e| e.expect("an entry").path())
+            .filter(|p| p.to_string_lossy().ends_with(".poly.csv"))
+            .collect();
+        files.sort();
+        assert!(!files.is_empty());
+        for poly in files {
+            let id = poly
+                .file_name()
+                .and_then(|n| n.to_str())
+                .expect("name")
+                .trim_end_matches(".poly.csv")
+                .to_owned();
+            let pieces = read_poly(&poly);
+            let rows = read_csv(&dir.join(format!("{id}.csv")));
+            let plan: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(dir.join(format!("{id}.json"))).expect("json"),
+            )
+            .expect("JSON");
+            assert_eq!(plan["frame"], "enu");
+            let duration = plan["duration"].as_f64().expect("duration");
+            let total: f64 = pieces.iter().map(|p| p.duration).sum();
+            assert!(
+                (total - duration).abs() < 1e-9,
+                "{id}: pieces last {total} s, the plan {duration} s"
+            );
+            // Segment kinds by time, from the JSON export.
+            let segments: Vec<(f64, f64, String)> = plan["segments"]
+                .as_array()
+                .expect("segments")
+                .iter()
+                .map(|s| {
+                    (
+                        s["t_start"].as_f64().expect("t"),
+                        s["t_end"].as_f64().expect("t"),
+                        s["kind"].as_str().expect("kind").to_owned(),
+                    )
+                })
+                .collect();
+            let (mut exact_worst, mut arc_worst, mut yaw_worst) = (0.0f64, 0.0f64, 0.0f64);
+            for row in &rows {
+                let t = row["t"];
+                let [x, y, z, yaw] = piece_at(&pieces, t).at(t);
+                let err =
+                    ((x - row["x"]).powi(2) + (y - row["y"]).powi(2) + (z - row["z"]).powi(2))
+                        .sqrt();
+                // Near a boundary both neighbours count; a time inside a cross arc is fitted.
+                let in_arc = segments
+                    .iter()
+                    .any(|(a, b, k)| k == "cross" && t >= a - 1e-9 && t <= b + 1e-9);
+                if in_arc {
+                    arc_worst = arc_worst.max(err);
+                } else {
+                    exact_worst = exact_worst.max(err);
+                }
+                yaw_worst = yaw_worst.max(wrap(yaw - row["yaw"]).abs());
+            }
+            assert!(
+                exact_worst <= EXACT_M,
+                "{id}: minimum-jerk pieces differ from the CSV by {exact_worst} m"
+            );
+            assert!(
+                arc_worst <= ARC_TOLERANCE_M,
+                "{id}: fitted arcs differ from the CSV by {arc_worst} m"
+            );
+            assert!(
+                yaw_worst <= YAW_TOLERANCE_RAD + 1e-9,
+                "{id}: yaw differs by {yaw_worst} rad"
+            );
+            for w in pieces.windows(2) {
+                let (a, b) = (&w[0], &w[1]);
+                let end = a.at(a.start + a.duration);
+                let start = b.at(b.start);
+                for axis in 0..4 {
+                    assert!(
+                        (end[axis] - start[axis]).abs() < 1e-9,
+                        "{id}: axis {axis} jumps at t = {}",
+                        b.start
+                    );
+                }
+                for axis in 0..3 {
+                    let v0 = derivative(&a.c[axis], a.duration);
+                    let v1 = derivative(&b.c[axis], 0.0);
+                    assert!(
+                        (v0 - v1).abs() < 1e-6,
+                        "{id}: velocity {axis} jumps at t = {}",
+                        b.start
+                    );
+                }
+            }
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[test]
+fn a_crossing_pair_is_delayed_until_the_exported_setpoints_keep_their_separation() {
+    let dir = temp_dir("separation");
+    export(&crossing(), &dir, "csv");
+    export(&crossing(), &dir, "json");
+    let design: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(crossing()).expect("fixture")).expect("JSON");
+    let separation = design["vehicles"][0]["separation_m"]
+        .as_f64()
+        .expect("separation");
+    let q1 = read_csv(&dir.join("q1.csv"));
+    let q2 = read_csv(&dir.join("q2.csv"));
+    let plan2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("q2.json")).expect("json"))
+            .expect("JSON");
+    let delays = plan2["delays"].as_array().expect("delays");
+    assert!(!delays.is_empty(), "q2 gives way to q1");
+    assert_eq!(delays[0]["gives_way_to"], "q1");
+    assert!(
+        delays[0]["reason"]
+            .as_str()
+            .expect("reason")
+            .contains("give way to vehicle q1")
+    );
+    // Positions at a time; each vehicle stays where it landed after its end.
+    let at = |rows: &[HashMap<String, f64>], i: usize| {
+        let r = rows.get(i).or(rows.last()).expect("rows");
+        [r["x"], r["y"], r["z"]]
+    };
+    let min_distance = |a: &[HashMap<String, f64>], b: &[HashMap<String, f64>]| {
+        (0..a.len().max(b.len()))
+            .map(|i| {
+                let (p, q) = (at(a, i), at(b, i));
+                ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let scheduled = min_distance(&q1, &q2);
+    assert!(
+        scheduled >= separation,
+        "the vehicles come within {scheduled} m; they need {separation} m"
+    );
+    // Without its holds (the rows inside them dropped), q2 would collide with q1.
+    let holds: Vec<(f64, f64)> = delays
+        .iter()
+        .map(|d| {
+            (
+                d["t"].as_f64().expect("t"),
+                d["duration"].as_f64().expect("duration"),
+            )
+        })
+        .collect();
+    let plain: Vec<HashMap<String, f64>> = q2
+        .iter()
+        .filter(|r| {
+            !holds
+                .iter()
+                .any(|(t, h)| r["t"] > *t + 1e-9 && r["t"] < t + h - 1e-9)
+        })
+        .cloned()
+        .collect();
+    let unscheduled = min_distance(&q1, &plain);
+    assert!(
+        unscheduled < separation,
+        "the plain schedule keeps {unscheduled} m: the test design must collide"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn ned_swaps_east_and_north_and_flips_height_and_heading() {
+    let enu = temp_dir("enu");
+    let ned = temp_dir("ned");
+    let design = root().join("designs/munter-hitch-experiment.json");
+    export(&design, &enu, "csv");
+    let out = run(&[
+        "export",
+        design.to_str().expect("utf-8"),
+        "--out",
+        ned.to_str().expect("utf-8"),
+        "--frame",
+        "ned",
+    ]);
+    assert!(out.status.success());
+    let (a, b) = (read_csv(&enu.join("q1.csv")), read_csv(&ned.join("q1.csv")));
+    assert_eq!(a.len(), b.len());
+    for (e, n) in a.iter().zip(&b) {
+        assert_eq!((n["x"], n["y"], n["z"]), (e["y"], e["x"], -e["z"]));
+        assert_eq!((n["vx"], n["vz"]), (e["vy"], -e["vz"]));
+        assert!(wrap(n["yaw"] - (std::f64::consts::FRAC_PI_2 - e["yaw"])).abs() < 1e-8);
+        assert_eq!(n["yaw_rate"], -e["yaw_rate"]);
+    }
+    for d in [enu, ned] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn bad_requests_get_one_clear_error_and_leave_no_files() {
+    let design = root().join("designs/canopy.json");
+    let design = design.to_str().expect("utf-8");
+    let dir = temp_dir("bad");
+    let d = dir.to_str().expect("utf-8");
+    for (args, needle) in [
+        (vec!["--format", "xml"], "unknown export format \"xml\""),
+        (vec!["--rate", "0"], "found 0"),
+        (vec!["--rate", "NaN"], "found NaN"),
+        (vec!["--frame", "ecef"], "unknown frame \"ecef\""),
+    ] {
+        let mut all = vec!["export", design, "--out", d];
+        all.extend(args);
+        let out = run(&all);
+        assert_eq!(out.status.code(), Some(2), "{all:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(needle),
+            "{all:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(!dir.exists(), "{all:?} created the output folder");
+    }
+    // An output folder that cannot be created (a file is in the way).
+    std::fs::create_dir_all(&dir).expect("dir");
+    let blocker = dir.join("file");
+    std::fs::write(&blocker, "x").expect("write");
+    let inside = blocker.join("out");
+    let out = run(&["export", design, "--out", inside.to_str().expect("utf-8")]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot create the output folder"));
+    // A file that cannot be written (a folder has its name): nothing temporary is left.
+    let target = dir.join("set");
+    std::fs::create_dir_all(target.join("q2.poly.csv")).expect("dir");
+    let out = run(&[
+        "export",
+        design,
+        "--out",
+        target.to_str().expect("utf-8"),
+        "--format",
+        "poly",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("q2.poly.csv: cannot write"));
+    let left: Vec<String> = std::fs::read_dir(&target)
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp"))
+        .collect();
+    assert!(left.is_empty(), "temporary files left: {left:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,200 @@
+//! `flyknot learn` as a user runs it: the simulated learning as JSON, a step written to the
+//! design, and bad inputs that leave the design file untouched.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn experiment() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../designs/munter-hitch-experiment.json")
+}
+
+fn flyknot(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flyknot"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+/// A copy of the experiment design in a fresh folder.
+fn copy() -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let path = dir.path().join("munter.json");
+    std::fs::copy(experiment(), &path).expect("copied");
+    (dir, path)
+}
+
+#[test]
+fn simulate_prints_the_iterations_as_json() {
+    let design = experiment();
+    let out = flyknot(&[
+        "learn",
+        design.to_str().unwrap(),
+        "--knot",
+        "k1",
+        "--simulate",
+        "5",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let its = json["iterations"].as_array().expect("an iterations array");
+    assert_eq!(its.len(), 5);
+    for it in its {
+        let alpha = it["alpha"].as_array().expect("alpha");
+        assert_eq!(alpha.len(), 3);
+        assert!(alpha[1].as_f64().unwrap() > 0.0 && alpha[2].as_f64().unwrap() > 0.0);
+        assert!(it["length_error"].as_f64().unwrap().is_finite());
+        assert!(it["lateral_error"].as_f64().unwrap().is_finite());
+    }
+    let length = |i: usize| its[i]["length_error"].as_f64().unwrap().abs();
+    assert!(length(0) > 0.15, "the paper's initial error scale");
+    assert!(length(4) < 0.02, "learned within four iterations");
+    assert!(json.get("diverged").is_none());
+}
+
+#[test]
+fn a_measured_step_is_written_to_the_design() {
+    let (_dir, path) = copy();
+    let p = path.to_str().unwrap();
+    let out = flyknot(&[
+        "learn",
+        p,
+        "--knot",
+        "k1",
+        "--length-error",
+        "0.18",
+        "--lateral-error",
+        "-0.02",
+        "--write",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("after:") && text.contains("predicted error"),
+        "{text}"
+    );
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let knot = &saved["knots"][1];
+    assert!(
+        knot["alpha"][1].as_f64().unwrap() > 0.2127,
+        "pulls harder: {knot}"
+    );
+    let history = knot["learning"].as_array().expect("a history");
+    assert_eq!(history.len(), 1);
+    assert_eq!(history[0]["length_error_m"], 0.18);
+    assert_eq!(history[0]["alpha_after"], knot["alpha"]);
+    // The saved design is valid and learning goes on from it.
+    let again = flyknot(&[
+        "learn",
+        p,
+        "--knot",
+        "k1",
+        "--length-error",
+        "0.01",
+        "--lateral-error",
+        "0",
+        "--json",
+    ]);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    let o: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(o["alpha_before"], knot["alpha"]);
+}
+
+#[test]
+fn bad_input_exits_2_and_leaves_the_file_byte_identical() {
+    let (_dir, path) = copy();
+    let p = path.to_str().unwrap();
+    let before = std::fs::read(&path).unwrap();
+    let cases: [(&[&str], &str); 6] = [
+        (
+            &[
+                "--knot",
+                "k9",
+                "--length-error",
+                "0.1",
+                "--lateral-error",
+                "0",
+            ],
+            "no knot \"k9\"",
+        ),
+        (
+            &[
+                "--knot",
+                "k0",
+                "--length-error",
+                "0.1",
+                "--lateral-error",
+                "0",
+            ],
+            "anchor",
+        ),
+        (
+            &[
+                "--knot",
+                "k1",
+                "--length-error",
+                "NaN",
+                "--lateral-error",
+                "0",
+            ],
+            "length error",
+        ),
+        (
+            &[
+                "--knot",
+                "k1",
+                "--length-error",
+                "0.1",
+                "--lateral-error",
+                "-7",
+            ],
+            "lateral error",
+        ),
+        (
+            &[
+                "--knot",
+                "k1",
+                "--length-error",
+                "0.1",
+                "--lateral-error",
+                "0",
+                "--step",
+                "0",
+            ],
+            "step size",
+        ),
+        (
+            &["--knot", "k1", "--length-error", "0.1"],
+            "--lateral-error",
+        ),
+    ];
+    for (args, says) in cases {
+        let mut all = vec!["learn", p];
+        all.extend_from_slice(args);
+        all.push("--write");
+        let out = flyknot(&all);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert_eq!(
+            std::fs::read(&path).unwrap(),
+            before,
+            "{args:?} changed the file"
+        );
+    }
+    let leftovers = std::fs::read_dir(path.parent().unwrap()).unwrap().count();
+    assert_eq!(leftovers, 1, "no temporary file is left behind");
+}

@@ -1,0 +1,138 @@
+//! Edit → scene at every viewer, over real WebSockets on loopback, for a 200-knot design with
+//! 1 and 10 viewers: p50 and p99 latency, and the size of the scene frame (binary) next to the
+//! plan's JSON. Run with `cargo bench -p flyknot-tests --bench live`.
+
+use std::time::{Duration, Instant};
+
+use flyknot::Design;
+use flyknot::scene::{ClientMsg, Edit, ServerMsg};
+use flyknot_server::serve::{Limits, Options, Server};
+use flyknot_tests::{Live, folder, grid_text, options};
+
+const EDITS: usize = 100;
+const KNOTS: usize = 200;
+
+fn percentile(sorted: &[Duration], p: f64) -> Duration {
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted.get(i).copied().unwrap_or_default()
+}
+
+async fn run(viewers: usize) -> anyhow::Result<()> {
+    let text = grid_text(KNOTS);
+    let design = Design::from_json(&text)?;
+    let dir = folder(&[("grid", &text)])?;
+    // The edits come back to back: lift the rate limit, which is not what is measured.
+    let server = Server::start(Options {
+        limits: Limits {
+            ws_messages_per_s: 1e6,
+            ws_burst: 1e6,
+            ..Limits::default()
+        },
+        ..options(dir.path())
+    })
+    .await?;
+    let mut lives = Vec::new();
+    let mut revision = String::new();
+    for i in 0..viewers {
+        let mut live = Live::connect(server.addr(), "grid", &format!("name=b{i}")).await?;
+        revision = live.first_scene().await?.revision;
+        lives.push(live);
+    }
+    let scene_bytes = lives.first().map_or(0, |l| l.last_frame_len);
+    let parts = breakdown(&text)?;
+    let plan_json = reqwest::get(format!("http://{}/api/designs/grid/plan", server.addr()))
+        .await?
+        .bytes()
+        .await?
+        .len();
+    let bar = design
+        .bars
+        .get(1)
+        .ok_or_else(|| anyhow::anyhow!("no bar"))?;
+    let mut latencies = Vec::with_capacity(EDITS);
+    for n in 0..EDITS {
+        // A new height each time: every edit is a new revision, never a plan-cache hit.
+        let dz = (n + 1) as f64 * 1e-4;
+        let up = |p: [f64; 3]| [p[0], p[1], p[2] + dz];
+        let edit = ClientMsg::Edit {
+            seq: n as u64,
+            base: revision.clone(),
+            edit: Edit::MoveBar {
+                id: bar.id.clone(),
+                from: up(bar.from),
+                to: up(bar.to),
+            },
+        };
+        let before = revision.clone();
+        let sent = Instant::now();
+        lives[0].send(&edit).await?;
+        let mut slowest = Duration::ZERO;
+        for live in &mut lives {
+            let rev = live
+                .until(|m| match m {
+                    ServerMsg::Scene(s) if s.revision != before => Some(s.revision.clone()),
+                    ServerMsg::Refused { reason, .. } => panic!("refused: {reason}"),
+                    _ => None,
+                })
+                .await?;
+            slowest = slowest.max(sent.elapsed());
+            if live.last_frame_len == 0 {
+                anyhow::bail!("empty frame");
+            }
+            revision = rev;
+        }
+        latencies.push(slowest);
+    }
+    latencies.sort();
+    println!(
+        "live/{KNOTS}-knots/{viewers}-viewers: edit -> scene at all viewers p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms over {EDITS} edits; scene frame {scene_bytes} bytes ({parts}; plan JSON {plan_json} bytes)",
+        percentile(&latencies, 0.5).as_secs_f64() * 1e3,
+        percentile(&latencies, 0.99).as_secs_f64() * 1e3,
+        latencies.last().copied().unwrap_or_default().as_secs_f64() * 1e3,
+    );
+    drop(lives);
+    server.stop().await
+}
+
+/// Bytes of a value on the wire.
+fn wire_len<T: serde::Serialize>(value: &T) -> anyhow::Result<usize> {
+    Ok(flyknot::scene::encode(value)?.len())
+}
+
+/// Bytes of each part of the scene of `text` on the wire.
+fn breakdown(text: &str) -> anyhow::Result<String> {
+    let design = Design::from_json(text)?;
+    let mut plan_times = Vec::new();
+    let mut plan = flyknot::plan(&design)?;
+    for _ in 0..20 {
+        let t = Instant::now();
+        plan = flyknot::plan(&design)?;
+        plan_times.push(t.elapsed());
+    }
+    plan_times.sort();
+    let t = Instant::now();
+    let scene = flyknot::scene::Scene::build("r", &design, &plan);
+    let frame = flyknot::scene::encode(&scene)?;
+    let build = t.elapsed();
+    let samples: usize = scene.vehicles.iter().map(|v| v.times.len()).sum();
+    let pieces: usize = scene.vehicles.iter().map(|v| v.pieces.len()).sum();
+    Ok(format!(
+        "plan alone p50 {:.2} ms, scene build+encode {:.2} ms for {} bytes; bars {}, knots {}, links {}, paths {} ({pieces} pieces, {samples} samples), violations {}",
+        percentile(&plan_times, 0.5).as_secs_f64() * 1e3,
+        build.as_secs_f64() * 1e3,
+        frame.len(),
+        wire_len(&scene.bars)?,
+        wire_len(&scene.knots)?,
+        wire_len(&scene.links)?,
+        wire_len(&scene.vehicles)?,
+        wire_len(&scene.violations)?
+    ))
+}
+
+#[tokio::main]
+async fn main() -> anyhow::Result<()> {
+    for viewers in [1, 10] {
+        run(viewers).await?;
+    }
+    Ok(())
+}

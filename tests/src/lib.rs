@@ -1,0 +1,145 @@
+//! Helpers for Flyknot's end-to-end tests: a real server on an ephemeral loopback port over a
+//! temporary designs folder, an HTTP client, and a live (WebSocket) client speaking the binary
+//! protocol of [`flyknot::scene`].
+
+use std::path::Path;
+use std::time::Duration;
+
+use anyhow::{Context as _, bail};
+use flyknot::scene::{self, ClientMsg, ServerMsg};
+use flyknot_server::serve::{Limits, Options, Server};
+use futures_util::{SinkExt as _, StreamExt as _};
+use tokio::net::TcpStream;
+use tokio_tungstenite::tungstenite::Message;
+use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
+
+/// Synthetic designs of any size (shared with the library's benchmarks).
+#[path = "../../library/benches/synthetic.rs"]
+pub mod synthetic;
+
+/// The paper's experiment, as shipped in `designs/`.
+pub const MUNTER: &str = include_str!("../../designs/munter-hitch-experiment.json");
+
+/// How long a test waits for one message before failing.
+pub const TIMEOUT: Duration = Duration::from_secs(30);
+
+/// A temporary designs folder holding `designs` (`(id, text)` pairs).
+pub fn folder(designs: &[(&str, &str)]) -> anyhow::Result<tempfile::TempDir> {
+    let dir = tempfile::tempdir()?;
+    for (id, text) in designs {
+        std::fs::write(dir.path().join(format!("{id}.json")), text)?;
+    }
+    Ok(dir)
+}
+
+/// Options for a test server over `dir`: an ephemeral loopback port, a fast poll.
+pub fn options(dir: &Path) -> Options {
+    Options {
+        dir: dir.to_owned(),
+        addr: "127.0.0.1:0".parse().unwrap_or(Options::default().addr),
+        poll_interval: Duration::from_millis(50),
+        limits: Limits::default(),
+        ..Options::default()
+    }
+}
+
+/// The base URL of a server.
+pub fn base(server: &Server) -> String {
+    format!("http://{}", server.addr())
+}
+
+/// A design's JSON text from a synthetic grid of about `knots` knots.
+pub fn grid_text(knots: usize) -> String {
+    synthetic::grid(knots).to_json_pretty()
+}
+
+/// A live viewer connection.
+pub struct Live {
+    ws: WebSocketStream<MaybeTlsStream<TcpStream>>,
+    /// Size of the last binary frame received (bytes).
+    pub last_frame_len: usize,
+}
+
+impl Live {
+    /// Connects to `/api/designs/{id}/live` with an optional query (`since=…&name=…`).
+    pub async fn connect(
+        addr: std::net::SocketAddr,
+        id: &str,
+        query: &str,
+    ) -> anyhow::Result<Live> {
+        let url = format!("ws://{addr}/api/designs/{id}/live?{query}");
+        let (ws, _) = tokio_tungstenite::connect_async(url).await?;
+        Ok(Live {
+            ws,
+            last_frame_len: 0,
+        })
+    }
+
+    /// Sends a message as a binary frame.
+    pub async fn send(&mut self, msg: &ClientMsg) -> anyhow::Result<()> {
+        self.ws
+            .send(Message::Binary(scene::encode(msg)?.into()))
+            .await?;
+        Ok(())
+    }
+
+    /// Sends a raw frame.
+    pub async fn send_raw(&mut self, msg: Message) -> anyhow::Result<()> {
+        self.ws.send(msg).await?;
+        Ok(())
+    }
+
+    /// The next server message; `None` when the server closed the connection.
+    pub async fn next(&mut self) -> anyhow::Result<Option<ServerMsg>> {
+        loop {
+            let msg = tokio::time::timeout(TIMEOUT, self.ws.next())
+                .await
+                .context("no message from the server in time")?;
+            match msg {
+                None | Some(Ok(Message::Close(_))) => return Ok(None),
+                Some(Ok(Message::Binary(b))) => {
+                    self.last_frame_len = b.len();
+                    return Ok(Some(scene::decode(&b)?));
+                }
+                Some(Ok(Message::Text(t))) => bail!("unexpected text frame {t}"),
+                Some(Ok(_)) => continue,
+                Some(Err(e)) => return Err(e.into()),
+            }
+        }
+    }
+
+    /// Reads messages until `pick` returns something.
+    pub async fn until<T>(
+        &mut self,
+        mut pick: impl FnMut(&ServerMsg) -> Option<T>,
+    ) -> anyhow::Result<T> {
+        loop {
+            match self.next().await? {
+                Some(msg) => {
+                    if let Some(t) = pick(&msg) {
+                        return Ok(t);
+                    }
+                }
+                None => bail!("the server closed the connection"),
+            }
+        }
+    }
+
+    /// Reads until the scene of `revision` arrives and returns it.
+    pub async fn scene_of(&mut self, revision: &str) -> anyhow::Result<scene::Scene> {
+        self.until(|m| match m {
+            ServerMsg::Scene(s) if s.revision == revision => Some(s.clone()),
+            _ => None,
+        })
+        .await
+    }
+
+    /// Reads the greeting (`Welcome` and the first scene) and returns the scene.
+    pub async fn first_scene(&mut self) -> anyhow::Result<scene::Scene> {
+        self.until(|m| match m {
+            ServerMsg::Scene(s) => Some(s.clone()),
+            _ => None,
+        })
+        .await
+    }
+}

@@ -1,0 +1,396 @@
+//! The HTTP API of `flyknot serve` over real HTTP on an ephemeral port: designs with
+//! revisions and 412s, compute endpoints, every bad input and its status, the token.
+
+use flyknot_server::serve::{Limits, Options, Server};
+use flyknot_tests::{MUNTER, base, folder, options};
+use reqwest::{Client, StatusCode};
+use serde_json::Value;
+
+const ID: &str = "munter-hitch-experiment";
+
+async fn error_code(r: reqwest::Response) -> (StatusCode, Value) {
+    let status = r.status();
+    let body: Value = r.json().await.unwrap();
+    (status, body["error"].clone())
+}
+
+fn etag(r: &reqwest::Response) -> String {
+    r.headers()["etag"].to_str().unwrap().to_owned()
+}
+
+/// The status code of a GET of `path` sent byte for byte.
+async fn raw_get(addr: std::net::SocketAddr, path: &str) -> String {
+    use tokio::io::{AsyncReadExt as _, AsyncWriteExt as _};
+    let mut tcp = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let request = format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+    tcp.write_all(request.as_bytes()).await.unwrap();
+    let mut answer = String::new();
+    tcp.read_to_string(&mut answer).await.unwrap();
+    answer.split(' ').nth(1).unwrap_or_default().to_owned()
+}
+
+#[tokio::test]
+async fn designs_have_revisions_and_stale_saves_are_refused() {
+    let dir = folder(&[]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let url = format!("{}/api/designs/{ID}", base(&server));
+    let http = Client::new();
+
+    let created = http.put(&url).body(MUNTER).send().await.unwrap();
+    assert_eq!(created.status(), StatusCode::CREATED);
+    let rev1 = etag(&created);
+
+    let got = http.get(&url).send().await.unwrap();
+    assert_eq!(got.status(), StatusCode::OK);
+    assert_eq!(etag(&got), rev1);
+    assert_eq!(got.text().await.unwrap(), MUNTER);
+
+    // Overwriting needs If-Match, and the current revision.
+    let edited = MUNTER.replace("Munter hitch experiment", "Edited");
+    let (status, err) = error_code(http.put(&url).body(edited.clone()).send().await.unwrap()).await;
+    assert_eq!(
+        (status, err["code"].as_str()),
+        (StatusCode::PRECONDITION_FAILED, Some("if-match-required"))
+    );
+    let (status, err) = error_code(
+        http.put(&url)
+            .header("If-Match", "\"0000\"")
+            .body(edited.clone())
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, err["code"].as_str()),
+        (StatusCode::PRECONDITION_FAILED, Some("stale-revision"))
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join(format!("{ID}.json"))).unwrap(),
+        MUNTER,
+        "a refused save changes nothing"
+    );
+
+    let saved = http
+        .put(&url)
+        .header("If-Match", &rev1)
+        .body(edited.clone())
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(saved.status(), StatusCode::OK);
+    let rev2 = etag(&saved);
+    assert_ne!(rev1, rev2);
+    // The previous revision is kept in the history folder.
+    let kept = dir
+        .path()
+        .join(".history")
+        .join(ID)
+        .join(format!("{}.json", rev1.trim_matches('"')));
+    assert_eq!(std::fs::read_to_string(kept).unwrap(), MUNTER);
+
+    let list: Value = http
+        .get(format!("{}/api/designs", base(&server)))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(list[0]["id"], ID);
+    assert_eq!(list[0]["name"], "Edited (§V-C)");
+    assert_eq!(
+        format!("\"{}\"", list[0]["revision"].as_str().unwrap()),
+        rev2
+    );
+
+    // Deleting needs the current revision too.
+    let stale = http
+        .delete(&url)
+        .header("If-Match", &rev1)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(stale.status(), StatusCode::PRECONDITION_FAILED);
+    let deleted = http
+        .delete(&url)
+        .header("If-Match", &rev2)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(deleted.status(), StatusCode::NO_CONTENT);
+    assert_eq!(
+        http.get(&url).send().await.unwrap().status(),
+        StatusCode::NOT_FOUND
+    );
+    server.stop().await.unwrap();
+}
+
+#[tokio::test]
+async fn plans_exports_and_the_editor_page() {
+    let dir = folder(&[(ID, MUNTER)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let api = format!("{}/api", base(&server));
+    let http = Client::new();
+
+    let plan: Value = http
+        .get(format!("{api}/designs/{ID}/plan"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert!(plan["links"][0]["catenary"]["sag"].as_f64().unwrap() > 0.0);
+    assert!(plan["feasibility"]["ok"].is_boolean());
+
+    let posted = http
+        .post(format!("{api}/plan"))
+        .body(MUNTER)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(posted.status(), StatusCode::OK);
+    let posted: Value = posted.json().await.unwrap();
+    assert_eq!(posted["links"], plan["links"]);
+
+    let zip = http
+        .get(format!("{api}/designs/{ID}/export?format=csv"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(zip.status(), StatusCode::OK);
+    assert_eq!(zip.headers()["content-type"], "application/zip");
+    let bytes = zip.bytes().await.unwrap();
+    // A zip starts with a local file header and names q1.csv.
+    assert_eq!(&bytes[..4], b"PK\x03\x04");
+    assert!(bytes.windows(6).any(|w| w == b"q1.csv"));
+
+    let knots: Value = http
+        .get(format!("{api}/knots"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert!(knots.as_array().unwrap().len() > 3);
+
+    let page = http.get(base(&server)).send().await.unwrap();
+    assert_eq!(page.status(), StatusCode::OK);
+    assert!(page.text().await.unwrap().contains("/api/designs"));
+    server.stop().await.unwrap();
+}
+
+#[tokio::test]
+async fn every_bad_input_gets_its_status() {
+    let dir = folder(&[(ID, MUNTER)]).unwrap();
+    let server = Server::start(Options {
+        limits: Limits {
+            body_bytes: 64 << 10,
+            ..Limits::default()
+        },
+        ..options(dir.path())
+    })
+    .await
+    .unwrap();
+    let api = format!("{}/api", base(&server));
+    let http = Client::new();
+    let put = |id: &str, body: String| http.put(format!("{api}/designs/{id}")).body(body).send();
+
+    let (status, err) = error_code(put("new", "{ not json".into()).await.unwrap()).await;
+    assert_eq!(
+        (status, err["code"].as_str()),
+        (StatusCode::BAD_REQUEST, Some("malformed"))
+    );
+
+    let invalid = MUNTER.replace("\"bar\": \"b1\"", "\"bar\": \"nope\"");
+    let (status, err) = error_code(put("new", invalid.clone()).await.unwrap()).await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(err["path"], "knots[1].bar");
+    assert!(err["message"].as_str().unwrap().contains("unknown bar"));
+    let (status, _) = error_code(
+        http.post(format!("{api}/plan"))
+            .body(invalid)
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY);
+
+    let huge = format!("{{\"name\": \"{}\"}}", "x".repeat(100 << 10));
+    let (status, err) = error_code(put("new", huge).await.unwrap()).await;
+    assert_eq!(
+        (status, err["code"].as_str()),
+        (StatusCode::PAYLOAD_TOO_LARGE, Some("too-large"))
+    );
+
+    for path in [
+        "designs/unknown",
+        "designs/unknown/plan",
+        "designs/unknown/export",
+        "designs/unknown/live",
+        "designs/unknown/recording.rrd",
+        "nothing-here",
+    ] {
+        let (status, err) =
+            error_code(http.get(format!("{api}/{path}")).send().await.unwrap()).await;
+        assert_eq!(status, StatusCode::NOT_FOUND, "{path}: {err}");
+    }
+
+    // Ids that try to leave the folder, or are not ids, are refused before any file access.
+    for id in [
+        "..%2F..%2Fetc%2Fpasswd",
+        "%2E%2E%2Fx",
+        ".history",
+        "Upper",
+        "a.json",
+        "-x",
+        "a%00b",
+        &"a".repeat(65),
+    ] {
+        let (status, err) = error_code(
+            http.get(format!("{api}/designs/{id}"))
+                .send()
+                .await
+                .unwrap(),
+        )
+        .await;
+        assert_eq!(
+            (status, err["code"].as_str()),
+            (StatusCode::BAD_REQUEST, Some("invalid-id")),
+            "{id}"
+        );
+        let r = http
+            .put(format!("{api}/designs/{id}"))
+            .body(MUNTER)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), StatusCode::BAD_REQUEST, "{id}");
+    }
+    // Raw dot segments, as a client that does not normalise them sends them.
+    for path in [
+        "/api/designs/../../etc/passwd",
+        "/api/designs/%2e%2e/plan",
+        "/../Cargo.toml",
+    ] {
+        let status = raw_get(server.addr(), path).await;
+        assert!(status == "400" || status == "404", "{path}: {status}");
+    }
+    let mut names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [".history", "munter-hitch-experiment.json"],
+        "nothing else was written"
+    );
+
+    let (status, _) = error_code(
+        http.get(format!("{api}/designs/{ID}/export?format=pdf"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    let (status, _) = error_code(
+        http.get(format!("{api}/designs/{ID}/export?rate=-1"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    for (query, name) in [
+        ("format=poly", &b"q1.poly.csv"[..]),
+        ("format=json&frame=ned", &b"q1.json"[..]),
+    ] {
+        let zip = http
+            .get(format!("{api}/designs/{ID}/export?{query}"))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(zip.status(), StatusCode::OK, "{query}");
+        let bytes = zip.bytes().await.unwrap();
+        assert_eq!(&bytes[..4], b"PK\x03\x04");
+        assert!(bytes.windows(name.len()).any(|w| w == name), "{query}");
+    }
+    let (status, _) = error_code(
+        http.get(format!("{api}/designs/{ID}/export?frame=ecef"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    let rrd = http
+        .get(format!("{api}/designs/{ID}/recording.rrd"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(rrd.status(), StatusCode::OK);
+    // An .rrd file starts with Rerun's magic bytes.
+    assert_eq!(&rrd.bytes().await.unwrap()[..4], b"RRF2");
+    let (status, _) = error_code(
+        http.get(format!("{api}/designs/{ID}/live"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        status,
+        StatusCode::BAD_REQUEST,
+        "live without a WebSocket upgrade"
+    );
+
+    // A design broken by hand is reported, not planned.
+    std::fs::write(dir.path().join("broken.json"), "{\"format\": 3}").unwrap();
+    let (status, _) = error_code(
+        http.get(format!("{api}/designs/broken/plan"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY);
+    server.stop().await.unwrap();
+}
+
+#[tokio::test]
+async fn a_token_guards_the_api_and_is_required_off_loopback() {
+    let dir = folder(&[(ID, MUNTER)]).unwrap();
+    let refused = Server::start(Options {
+        addr: "0.0.0.0:0".parse().unwrap(),
+        ..options(dir.path())
+    })
+    .await;
+    assert!(refused.unwrap_err().to_string().contains("token"));
+
+    let server = Server::start(Options {
+        token: Some("s3cret".into()),
+        ..options(dir.path())
+    })
+    .await
+    .unwrap();
+    let url = format!("{}/api/designs", base(&server));
+    let http = Client::new();
+    assert_eq!(
+        http.get(&url).send().await.unwrap().status(),
+        StatusCode::UNAUTHORIZED
+    );
+    let ok = http.get(&url).bearer_auth("s3cret").send().await.unwrap();
+    assert_eq!(ok.status(), StatusCode::OK);
+    let ok = http
+        .get(format!("{url}?token=s3cret"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(ok.status(), StatusCode::OK);
+    server.stop().await.unwrap();
+}

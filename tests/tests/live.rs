@@ -1,0 +1,358 @@
+//! The live socket over real WebSockets: viewers editing one design at once converge, stale
+//! edits are rebased or refused, viewers resume, hand edits reach viewers, bad input is
+//! answered and floods are dropped.
+
+use flyknot::Design;
+use flyknot::scene::{ClientMsg, Edit, Scene, ServerMsg};
+use flyknot_server::serve::Server;
+use flyknot_tests::{Live, MUNTER, base, folder, grid_text, options};
+use tokio_tungstenite::tungstenite::Message;
+
+/// Moves bar `i` of `design` up by `dz` metres.
+fn lift_bar(design: &Design, i: usize, dz: f64) -> Edit {
+    let bar = &design.bars[i];
+    let up = |p: [f64; 3]| [p[0], p[1], p[2] + dz];
+    Edit::MoveBar {
+        id: bar.id.clone(),
+        from: up(bar.from),
+        to: up(bar.to),
+    }
+}
+
+async fn current_revision(server: &Server, id: &str) -> String {
+    let r = reqwest::get(format!("{}/api/designs/{id}", base(server)))
+        .await
+        .unwrap();
+    r.headers()["etag"]
+        .to_str()
+        .unwrap()
+        .trim_matches('"')
+        .to_owned()
+}
+
+/// Reads until the answer to edit `seq`, remembering the latest scene seen.
+async fn answer(live: &mut Live, seq: u64, latest: &mut Option<Scene>) -> ServerMsg {
+    live.until(|m| match m {
+        ServerMsg::Scene(s) => {
+            *latest = Some(s.clone());
+            None
+        }
+        ServerMsg::Applied { seq: s, .. } | ServerMsg::Refused { seq: s, .. } if *s == seq => {
+            Some(m.clone())
+        }
+        _ => None,
+    })
+    .await
+    .unwrap()
+}
+
+/// The scene of `revision`, unless `latest` already is it.
+async fn settle(live: &mut Live, latest: Option<Scene>, revision: &str) -> Scene {
+    match latest {
+        Some(s) if s.revision == revision => s,
+        _ => live.scene_of(revision).await.unwrap(),
+    }
+}
+
+fn edit(seq: u64, base: &str, edit: Edit) -> ClientMsg {
+    ClientMsg::Edit {
+        seq,
+        base: base.to_owned(),
+        edit,
+    }
+}
+
+#[tokio::test]
+async fn two_viewers_converge_rebasing_what_commutes_and_refusing_what_conflicts() {
+    let text = grid_text(20);
+    let design = Design::from_json(&text).unwrap();
+    let dir = folder(&[("grid", &text)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let mut a = Live::connect(server.addr(), "grid", "name=alice")
+        .await
+        .unwrap();
+    let mut b = Live::connect(server.addr(), "grid", "name=bob")
+        .await
+        .unwrap();
+    let rev0 = a.first_scene().await.unwrap().revision;
+    assert_eq!(b.first_scene().await.unwrap().revision, rev0);
+    let viewers = b
+        .until(|m| match m {
+            ServerMsg::Presence { viewers } if viewers.len() == 2 => Some(viewers.clone()),
+            _ => None,
+        })
+        .await
+        .unwrap();
+    assert!(viewers.iter().any(|v| v.name == "alice"));
+
+    // Both edit revision 0 at once, different bars: both apply, the later one rebased.
+    a.send(&edit(1, &rev0, lift_bar(&design, 1, 0.1)))
+        .await
+        .unwrap();
+    b.send(&edit(1, &rev0, lift_bar(&design, 2, 0.1)))
+        .await
+        .unwrap();
+    let (mut la, mut lb) = (None, None);
+    let ra = answer(&mut a, 1, &mut la).await;
+    let rb = answer(&mut b, 1, &mut lb).await;
+    let rebased: Vec<bool> = [&ra, &rb]
+        .iter()
+        .map(|m| match m {
+            ServerMsg::Applied { rebased, .. } => *rebased,
+            other => panic!("not applied: {other:?}"),
+        })
+        .collect();
+    assert_eq!(rebased.iter().filter(|&&r| r).count(), 1, "{ra:?} {rb:?}");
+
+    // Both retype the same knot from the same revision: one applies, the other is refused.
+    let rev2 = current_revision(&server, "grid").await;
+    let retype = |kind: &str| Edit::RetypeKnot {
+        id: "k0-3".into(),
+        kind: kind.into(),
+        pdata: None,
+    };
+    a.send(&edit(2, &rev2, retype("half-hitch"))).await.unwrap();
+    b.send(&edit(2, &rev2, retype("round-turn"))).await.unwrap();
+    let answers = [
+        answer(&mut a, 2, &mut la).await,
+        answer(&mut b, 2, &mut lb).await,
+    ];
+    let refused: Vec<&String> = answers
+        .iter()
+        .filter_map(|m| match m {
+            ServerMsg::Refused { reason, .. } => Some(reason),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(refused.len(), 1, "{answers:?}");
+    assert!(refused[0].contains("conflicts"), "{}", refused[0]);
+
+    let last = current_revision(&server, "grid").await;
+    let sa = settle(&mut a, la, &last).await;
+    let sb = settle(&mut b, lb, &last).await;
+    assert_eq!(sa, sb);
+    let saved =
+        Design::from_json(&std::fs::read_to_string(dir.path().join("grid.json")).unwrap()).unwrap();
+    assert_eq!(saved.bars[1].from[2], design.bars[1].from[2] + 0.1);
+    assert_eq!(saved.bars[2].from[2], design.bars[2].from[2] + 0.1);
+    server.stop().await.unwrap();
+}
+
+#[tokio::test]
+async fn twenty_viewers_editing_at_once_converge() {
+    let text = grid_text(30);
+    let design = Design::from_json(&text).unwrap();
+    assert!(design.bars.len() >= 20);
+    let dir = folder(&[("grid", &text)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let mut tasks = Vec::new();
+    for i in 0..20 {
+        let (addr, edit_i) = (server.addr(), lift_bar(&design, i, 0.05));
+        tasks.push(tokio::spawn(async move {
+            let mut live = Live::connect(addr, "grid", &format!("name=v{i}"))
+                .await
+                .unwrap();
+            let base = live.first_scene().await.unwrap().revision;
+            live.send(&edit(1, &base, edit_i)).await.unwrap();
+            let mut latest = None;
+            let answer = answer(&mut live, 1, &mut latest).await;
+            (live, latest, answer)
+        }));
+    }
+    let mut clients = Vec::new();
+    for t in tasks {
+        let (live, latest, answer) = t.await.unwrap();
+        assert!(matches!(answer, ServerMsg::Applied { .. }), "{answer:?}");
+        clients.push((live, latest));
+    }
+    let last = current_revision(&server, "grid").await;
+    let mut scenes = Vec::new();
+    for (mut live, latest) in clients {
+        scenes.push(settle(&mut live, latest, &last).await);
+    }
+    assert!(scenes.windows(2).all(|w| w[0] == w[1]));
+    let saved =
+        Design::from_json(&std::fs::read_to_string(dir.path().join("grid.json")).unwrap()).unwrap();
+    for i in 0..20 {
+        assert!(
+            (saved.bars[i].from[2] - design.bars[i].from[2] - 0.05).abs() < 1e-12,
+            "bar {i}"
+        );
+    }
+    server.stop().await.unwrap();
+}
+
+#[tokio::test]
+async fn a_viewer_resumes_from_its_revision() {
+    let dir = folder(&[("m", MUNTER)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let mut a = Live::connect(server.addr(), "m", "").await.unwrap();
+    let rev0 = a.first_scene().await.unwrap().revision;
+    drop(a);
+
+    // Back at the current revision: no scene is sent again.
+    let mut a = Live::connect(server.addr(), "m", &format!("since={rev0}"))
+        .await
+        .unwrap();
+    let up = a
+        .until(|m| match m {
+            ServerMsg::UpToDate { revision } => Some(revision.clone()),
+            ServerMsg::Scene(_) => Some(String::new()),
+            _ => None,
+        })
+        .await
+        .unwrap();
+    assert_eq!(up, rev0);
+    drop(a);
+
+    // Someone edits while it is away: on resuming it gets the new scene.
+    let mut b = Live::connect(server.addr(), "m", "").await.unwrap();
+    b.first_scene().await.unwrap();
+    let length = Edit::SetLinkLength {
+        rope: "r1".into(),
+        to: "k1".into(),
+        length_m: 6.2,
+    };
+    b.send(&edit(1, &rev0, length)).await.unwrap();
+    let mut latest = None;
+    let ServerMsg::Applied { revision: rev1, .. } = answer(&mut b, 1, &mut latest).await else {
+        panic!("edit refused");
+    };
+    let mut a = Live::connect(server.addr(), "m", &format!("since={rev0}"))
+        .await
+        .unwrap();
+    let scene = a.first_scene().await.unwrap();
+    assert_eq!(scene.revision, rev1);
+    assert!((scene.links[0].length_m - 6.2).abs() < 1e-6);
+    server.stop().await.unwrap();
+}
+
+#[tokio::test]
+async fn undo_redo_and_hand_edits_reach_every_viewer() {
+    let dir = folder(&[("m", MUNTER)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let mut a = Live::connect(server.addr(), "m", "").await.unwrap();
+    let rev0 = a.first_scene().await.unwrap().revision;
+    let mut latest = None;
+    a.send(&edit(1, &rev0, Edit::DeleteBar { id: "b9".into() }))
+        .await
+        .unwrap();
+    let refused = answer(&mut a, 1, &mut latest).await;
+    assert!(
+        matches!(&refused, ServerMsg::Refused { reason, .. } if reason.contains("unknown bar")),
+        "{refused:?}"
+    );
+
+    let move_knot = Edit::MoveKnot {
+        id: "k1".into(),
+        bar: "b1".into(),
+        at_m: 0.8,
+    };
+    a.send(&edit(2, &rev0, move_knot)).await.unwrap();
+    let ServerMsg::Applied { revision: rev1, .. } = answer(&mut a, 2, &mut latest).await else {
+        panic!("move refused");
+    };
+    a.send(&edit(3, &rev1, Edit::Undo)).await.unwrap();
+    let undone = answer(&mut a, 3, &mut latest).await;
+    assert!(
+        matches!(&undone, ServerMsg::Applied { revision, .. } if *revision == rev0),
+        "undo restores the file: {undone:?}"
+    );
+    a.send(&edit(4, &rev0, Edit::Redo)).await.unwrap();
+    let redone = answer(&mut a, 4, &mut latest).await;
+    assert!(
+        matches!(&redone, ServerMsg::Applied { revision, .. } if *revision == rev1),
+        "{redone:?}"
+    );
+
+    // A hand edit of the file while viewing: the viewer gets the new scene.
+    std::fs::write(
+        dir.path().join("m.json"),
+        MUNTER.replace("Munter hitch experiment", "By hand"),
+    )
+    .unwrap();
+    let scene = a
+        .until(|m| match m {
+            ServerMsg::Scene(s) if s.name.starts_with("By hand") => Some(s.clone()),
+            _ => None,
+        })
+        .await
+        .unwrap();
+    assert_ne!(scene.revision, rev1);
+    // An edit against the revision before the hand edit is refused: it replaced everything.
+    a.send(&edit(5, &rev1, Edit::DeleteBar { id: "b0".into() }))
+        .await
+        .unwrap();
+    let refused = answer(&mut a, 5, &mut latest).await;
+    assert!(matches!(refused, ServerMsg::Refused { .. }));
+    server.stop().await.unwrap();
+}
+
+#[tokio::test]
+async fn bad_messages_are_answered_and_floods_dropped() {
+    let dir = folder(&[("m", MUNTER)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+
+    let mut a = Live::connect(server.addr(), "m", "").await.unwrap();
+    a.first_scene().await.unwrap();
+    a.send_raw(Message::Binary(vec![1, 0xff, 0xff, 0xff].into()))
+        .await
+        .unwrap();
+    let code = a
+        .until(|m| match m {
+            ServerMsg::Error { code, .. } => Some(code.clone()),
+            _ => None,
+        })
+        .await
+        .unwrap();
+    assert_eq!(code, "bad-message");
+    a.send_raw(Message::Text("{\"Name\": \"still here\"}".into()))
+        .await
+        .unwrap();
+    a.until(|m| match m {
+        ServerMsg::Presence { viewers } if viewers.iter().any(|v| v.name == "still here") => {
+            Some(())
+        }
+        _ => None,
+    })
+    .await
+    .unwrap();
+
+    a.send_raw(Message::Binary(vec![1; 100 << 10].into()))
+        .await
+        .unwrap();
+    let closing = a
+        .until(|m| match m {
+            ServerMsg::Closing { code, .. } => Some(code.clone()),
+            _ => None,
+        })
+        .await
+        .unwrap();
+    assert_eq!(closing, "too-large");
+    assert!(a.next().await.map_or(true, |m| m.is_none()), "then closed");
+
+    let mut b = Live::connect(server.addr(), "m", "").await.unwrap();
+    b.first_scene().await.unwrap();
+    for i in 0..600 {
+        if b.send(&ClientMsg::Name(format!("n{i}"))).await.is_err() {
+            break;
+        }
+    }
+    let closing = b
+        .until(|m| match m {
+            ServerMsg::Closing { code, .. } => Some(code.clone()),
+            _ => None,
+        })
+        .await
+        .unwrap();
+    assert_eq!(closing, "rate-limited");
+
+    // The design is intact and the server still serves.
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("m.json")).unwrap(),
+        MUNTER
+    );
+    let mut c = Live::connect(server.addr(), "m", "").await.unwrap();
+    c.first_scene().await.unwrap();
+    server.stop().await.unwrap();
+}

@@ -1,0 +1,175 @@
+//! The live WebSocket of the browser (`/api/designs/{id}/live`): binary frames of
+//! [`flyknot::scene`], and reconnection with backoff that resumes from the revision shown.
+
+use std::cell::RefCell;
+use std::rc::Rc;
+
+use flyknot::scene::{self, ServerMsg};
+use wasm_bindgen::JsCast as _;
+use wasm_bindgen::prelude::Closure;
+use web_sys::{BinaryType, CloseEvent, MessageEvent, WebSocket};
+
+use crate::editor::Editor;
+
+/// Longest wait between reconnection attempts (s).
+const MAX_BACKOFF_S: f64 = 8.0;
+
+/// What the socket's callbacks report.
+enum Event {
+    Open,
+    Frame(Vec<u8>),
+    Closed(String),
+}
+
+/// Callbacks kept alive while their socket is.
+struct Handlers {
+    _open: Closure<dyn FnMut()>,
+    _message: Closure<dyn FnMut(MessageEvent)>,
+    _close: Closure<dyn FnMut(CloseEvent)>,
+}
+
+/// The connection to the server.
+pub struct Connection {
+    url: String,
+    ctx: egui::Context,
+    socket: Option<WebSocket>,
+    handlers: Option<Handlers>,
+    events: Rc<RefCell<Vec<Event>>>,
+    attempts: u32,
+    retry_at_s: Option<f64>,
+}
+
+fn now_s() -> f64 {
+    web_sys::window()
+        .and_then(|w| w.performance())
+        .map_or(0.0, |p| p.now() / 1000.0)
+}
+
+impl Connection {
+    /// A connection to the live socket at `url` (`ws://host/api/designs/{id}/live`); it opens
+    /// on the first [`Connection::poll`].
+    pub fn new(url: String, ctx: egui::Context) -> Connection {
+        Connection {
+            url,
+            ctx,
+            socket: None,
+            handlers: None,
+            events: Rc::default(),
+            attempts: 0,
+            retry_at_s: Some(0.0),
+        }
+    }
+
+    fn open(&mut self, since: Option<&str>) {
+        let url = match since {
+            Some(rev) => format!("{}?since={rev}", self.url),
+            None => self.url.clone(),
+        };
+        let socket = match WebSocket::new(&url) {
+            Ok(s) => s,
+            Err(e) => {
+                self.events
+                    .borrow_mut()
+                    .push(Event::Closed(format!("cannot open the socket: {e:?}")));
+                return;
+            }
+        };
+        socket.set_binary_type(BinaryType::Arraybuffer);
+        let (events, ctx) = (self.events.clone(), self.ctx.clone());
+        let open = Closure::<dyn FnMut()>::new(move || {
+            events.borrow_mut().push(Event::Open);
+            ctx.request_repaint();
+        });
+        let (events, ctx) = (self.events.clone(), self.ctx.clone());
+        let message = Closure::<dyn FnMut(MessageEvent)>::new(move |e: MessageEvent| {
+            if let Ok(buf) = e.data().dyn_into::<js_sys::ArrayBuffer>() {
+                events
+                    .borrow_mut()
+                    .push(Event::Frame(js_sys::Uint8Array::new(&buf).to_vec()));
+                ctx.request_repaint();
+            }
+        });
+        let (events, ctx) = (self.events.clone(), self.ctx.clone());
+        let close = Closure::<dyn FnMut(CloseEvent)>::new(move |e: CloseEvent| {
+            let reason = if e.reason().is_empty() {
+                format!("closed ({})", e.code())
+            } else {
+                e.reason()
+            };
+            events.borrow_mut().push(Event::Closed(reason));
+            ctx.request_repaint();
+        });
+        socket.set_onopen(Some(open.as_ref().unchecked_ref()));
+        socket.set_onmessage(Some(message.as_ref().unchecked_ref()));
+        socket.set_onclose(Some(close.as_ref().unchecked_ref()));
+        self.handlers = Some(Handlers {
+            _open: open,
+            _message: message,
+            _close: close,
+        });
+        self.socket = Some(socket);
+    }
+
+    /// Hands what arrived to the editor, sends its queued edits, and reconnects when due.
+    pub fn poll(&mut self, ed: &mut Editor) {
+        let events = std::mem::take(&mut *self.events.borrow_mut());
+        for ev in events {
+            match ev {
+                Event::Open => self.attempts = 0,
+                Event::Frame(frame) => match scene::decode::<ServerMsg>(&frame) {
+                    Ok(msg) => ed.receive(msg),
+                    Err(e) => ed.notice = Some(format!("unreadable message from the server: {e}")),
+                },
+                Event::Closed(reason) => {
+                    if let Some(s) = self.socket.take() {
+                        s.set_onopen(None);
+                        s.set_onmessage(None);
+                        s.set_onclose(None);
+                    }
+                    self.handlers = None;
+                    let wait = (0.5 * 2f64.powi(self.attempts.min(5) as i32)).min(MAX_BACKOFF_S);
+                    self.attempts += 1;
+                    self.retry_at_s = Some(now_s() + wait);
+                    ed.disconnected(reason, wait as f32);
+                }
+            }
+        }
+        let open = self
+            .socket
+            .as_ref()
+            .is_some_and(|s| s.ready_state() == WebSocket::OPEN);
+        if open {
+            for msg in std::mem::take(&mut ed.outbox) {
+                let sent = scene::encode(&msg)
+                    .map_err(|e| e.to_string())
+                    .and_then(|f| {
+                        self.socket
+                            .as_ref()
+                            .map_or(Err("no socket".to_owned()), |s| {
+                                s.send_with_u8_array(&f).map_err(|e| format!("{e:?}"))
+                            })
+                    });
+                if let Err(e) = sent {
+                    ed.notice = Some(format!("could not send an edit: {e}"));
+                }
+            }
+        } else if !ed.outbox.is_empty() && self.socket.is_none() {
+            ed.outbox.clear();
+            ed.disconnected("offline".to_owned(), 0.0);
+        }
+        if let Some(at) = self.retry_at_s {
+            let now = now_s();
+            if now >= at {
+                self.retry_at_s = None;
+                ed.connection = crate::editor::Connection::Connecting;
+                let since = ed.scene.as_ref().map(|s| s.revision.clone());
+                self.open(since.as_deref());
+            } else if let crate::editor::Connection::Closed { retry_in_s, .. } = &mut ed.connection
+            {
+                *retry_in_s = (at - now) as f32;
+                self.ctx
+                    .request_repaint_after(std::time::Duration::from_millis(250));
+            }
+        }
+    }
+}

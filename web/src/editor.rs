@@ -1,0 +1,313 @@
+//! The editor's state, independent of the platform: the latest scene from the server, what is
+//! selected, the edits in flight and the server's answers to them, and the messages waiting to
+//! be sent. The view follows the server: an edit changes nothing locally until the server's
+//! new scene arrives.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use flyknot::scene::{ClientMsg, Edit, Problem, Scene, ServerMsg, Viewer};
+
+use crate::camera::Camera;
+use crate::timeline::Timeline;
+
+/// The state of the connection to the server.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Connection {
+    /// Opening the socket.
+    Connecting,
+    /// Open and in sync.
+    Open,
+    /// Closed; the reason, and when the next attempt is made (seconds from now).
+    Closed {
+        /// Why it closed.
+        reason: String,
+        /// Seconds until the next attempt.
+        retry_in_s: f32,
+    },
+}
+
+/// What the user has selected.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Selection {
+    /// A bar, by id.
+    Bar(String),
+    /// A knot, by id.
+    Knot(String),
+    /// A link, by its id `"<from>-><to>"`.
+    Link(String),
+    /// A vehicle, by id.
+    Vehicle(String),
+}
+
+/// The form field an edit came from, so that a refusal is shown next to it.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Field {
+    /// The rope length of a link (by link id).
+    LinkLength(String),
+    /// A bar's end points (by bar id).
+    BarEnds(String),
+    /// A knot's type or position (by knot id).
+    Knot(String),
+    /// The "add bar" form.
+    AddBar,
+    /// Placing a knot from the palette.
+    Place,
+    /// The "add rope" form.
+    AddRope,
+    /// The "add vehicle" form.
+    AddVehicle,
+    /// Undo and redo.
+    History,
+    /// An input box of a form, by name.
+    Form(String),
+}
+
+/// An interaction mode of the 3D view.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Tool {
+    /// Orbit, select, hover, and drag knots along their bars.
+    Select,
+    /// The next click on a bar places a knot of this type there.
+    Place(String),
+}
+
+/// Everything the editor knows and shows.
+#[derive(Debug)]
+pub struct Editor {
+    /// The design's id.
+    pub design: String,
+    /// The latest scene from the server (shared: panels hold it while they edit the rest).
+    pub scene: Option<Arc<Scene>>,
+    /// Problems of a design file that does not validate.
+    pub invalid: Option<Vec<Problem>>,
+    /// The revision shown.
+    pub revision: Option<String>,
+    /// Who is viewing the design.
+    pub viewers: Vec<Viewer>,
+    /// This viewer's id.
+    pub me: Option<u64>,
+    /// The connection's state.
+    pub connection: Connection,
+    /// A note from the server (a bad message, the design deleted, …).
+    pub notice: Option<String>,
+    /// The selection.
+    pub selection: Option<Selection>,
+    /// The 3D view's camera.
+    pub camera: Camera,
+    /// Whether the camera has been framed on a scene yet.
+    pub framed: bool,
+    /// The playback state.
+    pub timeline: Timeline,
+    /// The interaction mode.
+    pub tool: Tool,
+    /// Knot types offered by the palette.
+    pub knot_types: Vec<String>,
+    /// Text being typed into fields, by field.
+    pub drafts: BTreeMap<Field, String>,
+    /// The server's reasons for refused edits, by field (cleared when the field is edited).
+    pub refusals: BTreeMap<Field, String>,
+    /// Edits sent and not yet answered: sequence number -> field.
+    pub pending: BTreeMap<u64, Field>,
+    /// Messages to send.
+    pub outbox: Vec<ClientMsg>,
+    /// Scenes received, for measuring.
+    pub scenes_received: u64,
+    /// Where each field was drawn in the last frame (points), for tests and probes.
+    pub field_rects: BTreeMap<Field, egui::Rect>,
+    next_seq: u64,
+}
+
+/// The knot types offered until the server's library has been read.
+pub const DEFAULT_KNOT_TYPES: [&str; 6] = [
+    "over-bar",
+    "half-hitch",
+    "munter-hitch",
+    "clove-hitch",
+    "round-turn",
+    "girth-hitch",
+];
+
+impl Editor {
+    /// An editor of design `design`, not yet connected.
+    pub fn new(design: &str) -> Editor {
+        Editor {
+            design: design.to_owned(),
+            scene: None,
+            invalid: None,
+            revision: None,
+            viewers: Vec::new(),
+            me: None,
+            connection: Connection::Connecting,
+            notice: None,
+            selection: None,
+            camera: Camera::default(),
+            framed: false,
+            timeline: Timeline::default(),
+            tool: Tool::Select,
+            knot_types: DEFAULT_KNOT_TYPES.iter().map(|&s| s.to_owned()).collect(),
+            drafts: BTreeMap::new(),
+            refusals: BTreeMap::new(),
+            pending: BTreeMap::new(),
+            outbox: Vec::new(),
+            scenes_received: 0,
+            field_rects: BTreeMap::new(),
+            next_seq: 1,
+        }
+    }
+
+    /// Takes in one message from the server.
+    pub fn receive(&mut self, msg: ServerMsg) {
+        match msg {
+            ServerMsg::Welcome { viewer, revision } => {
+                self.me = Some(viewer);
+                self.connection = Connection::Open;
+                self.notice = None;
+                // The scene (or `UpToDate`) that follows sets the revision shown.
+                let _ = revision;
+            }
+            ServerMsg::Scene(scene) => self.show(scene),
+            ServerMsg::Invalid { revision, problems } => {
+                self.revision = Some(revision);
+                self.invalid = Some(problems);
+                self.scene = None;
+            }
+            ServerMsg::UpToDate { revision } => self.revision = Some(revision),
+            ServerMsg::Presence { viewers } => self.viewers = viewers,
+            ServerMsg::Applied { seq, .. } => {
+                if let Some(field) = self.pending.remove(&seq) {
+                    self.refusals.remove(&field);
+                    self.drafts.remove(&field);
+                }
+            }
+            ServerMsg::Refused { seq, reason } => {
+                if let Some(field) = self.pending.remove(&seq) {
+                    self.refusals.insert(field, reason);
+                } else {
+                    self.notice = Some(reason);
+                }
+            }
+            ServerMsg::Deleted => {
+                self.notice = Some(format!("the design \"{}\" was deleted", self.design));
+                self.scene = None;
+            }
+            ServerMsg::Error { message, .. } => self.notice = Some(message),
+            ServerMsg::Closing { message, .. } => self.notice = Some(message),
+        }
+    }
+
+    /// Shows a new scene, keeping the selection when it still exists.
+    fn show(&mut self, scene: Scene) {
+        self.revision = Some(scene.revision.clone());
+        self.invalid = None;
+        self.scenes_received += 1;
+        if let Some(sel) = &self.selection {
+            let exists = match sel {
+                Selection::Bar(id) => scene.bars.iter().any(|b| &b.id == id),
+                Selection::Knot(id) => scene.knots.iter().any(|k| &k.id == id),
+                Selection::Link(id) => scene.links.iter().any(|l| &l.id == id),
+                Selection::Vehicle(id) => scene.vehicles.iter().any(|v| &v.id == id),
+            };
+            if !exists {
+                self.selection = None;
+            }
+        }
+        if let Some(t) = self.timeline.t {
+            let end = duration(&scene);
+            self.timeline.t = Some(t.min(end));
+        }
+        self.scene = Some(Arc::new(scene));
+    }
+
+    /// Queues `edit` against the revision shown, remembering the field it came from. The
+    /// same edit queued twice in one frame (egui may run a frame's UI twice) is sent once.
+    pub fn send(&mut self, field: Field, edit: Edit) {
+        let queued = self
+            .outbox
+            .iter()
+            .any(|m| matches!(m, ClientMsg::Edit { edit: e, .. } if e == &edit));
+        if queued {
+            return;
+        }
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        self.refusals.remove(&field);
+        self.pending.insert(seq, field);
+        self.outbox.push(ClientMsg::Edit {
+            seq,
+            base: self.revision.clone().unwrap_or_default(),
+            edit,
+        });
+    }
+
+    /// Called when the connection drops: edits in flight will get no answer.
+    pub fn disconnected(&mut self, reason: String, retry_in_s: f32) {
+        for (_, field) in std::mem::take(&mut self.pending) {
+            self.refusals
+                .insert(field, "not sent: the connection dropped".to_owned());
+        }
+        self.connection = Connection::Closed { reason, retry_in_s };
+    }
+
+    /// True while an edit from `field` awaits the server's answer.
+    pub fn is_pending(&self, field: &Field) -> bool {
+        self.pending.values().any(|f| f == field)
+    }
+}
+
+/// The build's total time: the longest vehicle flight (s).
+pub fn duration(scene: &Scene) -> f32 {
+    scene
+        .vehicles
+        .iter()
+        .map(|v| v.duration_s)
+        .fold(0.0, f32::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refusals_land_next_to_their_field() {
+        let mut ed = Editor::new("d");
+        ed.receive(ServerMsg::Welcome {
+            viewer: 3,
+            revision: "r1".into(),
+        });
+        assert_eq!(ed.connection, Connection::Open);
+        ed.receive(ServerMsg::UpToDate {
+            revision: "r1".into(),
+        });
+        let field = Field::LinkLength("k0->k1".into());
+        ed.send(
+            field.clone(),
+            Edit::SetLinkLength {
+                rope: "r1".into(),
+                to: "k1".into(),
+                length_m: 1.0,
+            },
+        );
+        let Some(ClientMsg::Edit { seq, base, .. }) = ed.outbox.first().cloned() else {
+            panic!("no edit queued");
+        };
+        assert_eq!(base, "r1");
+        assert!(ed.is_pending(&field));
+        ed.receive(ServerMsg::Refused {
+            seq,
+            reason: "links[0].length_m: shorter than the chord".into(),
+        });
+        assert!(!ed.is_pending(&field));
+        assert!(ed.refusals[&field].contains("chord"));
+    }
+
+    #[test]
+    fn a_dropped_connection_fails_pending_edits() {
+        let mut ed = Editor::new("d");
+        ed.send(Field::History, Edit::Undo);
+        ed.disconnected("closed".into(), 1.0);
+        assert!(ed.pending.is_empty());
+        assert!(ed.refusals.contains_key(&Field::History));
+        assert!(matches!(ed.connection, Connection::Closed { .. }));
+    }
+}

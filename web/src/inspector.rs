@@ -1,0 +1,328 @@
+//! The inspector: the selected element's values, editable with units. Every change is sent to
+//! the server as an edit; a refusal is shown under the field with the server's reason.
+
+use egui::{Color32, RichText, Ui};
+use flyknot::scene::{Edit, Scene};
+
+use crate::editor::{Editor, Field, Selection};
+
+/// Colour of a refusal.
+pub const REFUSED: Color32 = Color32::from_rgb(255, 110, 110);
+
+/// A text field of a length or coordinate in metres: returns the parsed value when the user
+/// commits it (Enter or leaving the field). The draft is kept until the server answers.
+pub fn metres_field(
+    ui: &mut Ui,
+    ed: &mut Editor,
+    field: &Field,
+    current: &str,
+    hint: &str,
+) -> Option<f64> {
+    let mut text = ed
+        .drafts
+        .get(field)
+        .cloned()
+        .unwrap_or_else(|| current.to_owned());
+    let mut committed = None;
+    ui.horizontal(|ui| {
+        let resp = ui.add(
+            egui::TextEdit::singleline(&mut text)
+                .desired_width(90.0)
+                .hint_text(hint)
+                .id_salt(field),
+        );
+        ed.field_rects.insert(field.clone(), resp.rect);
+        ui.label("m");
+        if ed.is_pending(field) {
+            ui.spinner();
+        }
+        if resp.changed() {
+            ed.refusals.remove(field);
+        }
+        if resp.lost_focus() && text != current {
+            match text.trim().parse::<f64>() {
+                Ok(v) if v.is_finite() => committed = Some(v),
+                _ => {
+                    ed.refusals.insert(
+                        field.clone(),
+                        format!("\"{text}\" is not a number of metres"),
+                    );
+                }
+            }
+        }
+    });
+    if text != current || ed.is_pending(field) || ed.refusals.contains_key(field) {
+        ed.drafts.insert(field.clone(), text);
+    } else {
+        ed.drafts.remove(field);
+    }
+    refusal(ui, ed, field);
+    committed
+}
+
+/// The server's reason for refusing the last edit of `field`, if any.
+pub fn refusal(ui: &mut Ui, ed: &Editor, field: &Field) {
+    if let Some(reason) = ed.refusals.get(field) {
+        ui.label(RichText::new(reason).color(REFUSED).small());
+    }
+}
+
+/// Shows the inspector of the selection.
+pub fn show(ui: &mut Ui, ed: &mut Editor) {
+    let Some(scene) = ed.scene.clone() else {
+        ui.label("No scene yet.");
+        return;
+    };
+    match ed.selection.clone() {
+        Some(Selection::Link(id)) => link(ui, ed, &scene, &id),
+        Some(Selection::Bar(id)) => bar(ui, ed, &scene, &id),
+        Some(Selection::Knot(id)) => knot(ui, ed, &scene, &id),
+        Some(Selection::Vehicle(id)) => vehicle(ui, &scene, &id),
+        None => overview(ui, ed, &scene),
+    }
+}
+
+fn overview(ui: &mut Ui, ed: &mut Editor, scene: &Scene) {
+    ui.label(format!(
+        "{} bars, {} knots, {} links, {} vehicles",
+        scene.bars.len(),
+        scene.knots.len(),
+        scene.links.len(),
+        scene.vehicles.len()
+    ));
+    ui.label("Click an element in the view, or pick it here.");
+    egui::ScrollArea::vertical().show(ui, |ui| {
+        egui::CollapsingHeader::new("Links")
+            .default_open(true)
+            .show(ui, |ui| {
+                for l in &scene.links {
+                    if ui
+                        .selectable_label(false, format!("{}  {:.3} m", l.id, l.length_m))
+                        .clicked()
+                    {
+                        ed.selection = Some(Selection::Link(l.id.clone()));
+                    }
+                }
+            });
+        egui::CollapsingHeader::new("Knots").show(ui, |ui| {
+            for k in &scene.knots {
+                if ui
+                    .selectable_label(false, format!("{}  {}", k.id, k.kind))
+                    .clicked()
+                {
+                    ed.selection = Some(Selection::Knot(k.id.clone()));
+                }
+            }
+        });
+        egui::CollapsingHeader::new("Bars").show(ui, |ui| {
+            for b in &scene.bars {
+                if ui.selectable_label(false, &b.id).clicked() {
+                    ed.selection = Some(Selection::Bar(b.id.clone()));
+                }
+            }
+        });
+        egui::CollapsingHeader::new("Vehicles").show(ui, |ui| {
+            for v in &scene.vehicles {
+                if ui.selectable_label(false, &v.id).clicked() {
+                    ed.selection = Some(Selection::Vehicle(v.id.clone()));
+                }
+            }
+        });
+    });
+}
+
+fn link(ui: &mut Ui, ed: &mut Editor, scene: &Scene, id: &str) {
+    let Some(l) = scene.links.iter().find(|l| l.id == id) else {
+        return;
+    };
+    ui.heading(format!("Link {}", l.id));
+    ui.label(format!("rope {}: {} -> {}", l.rope, l.from, l.to));
+    ui.label("Rope length");
+    let field = Field::LinkLength(l.id.clone());
+    let current = format!("{:.3}", l.length_m);
+    if let Some(v) = metres_field(ui, ed, &field, &current, "length") {
+        ed.send(
+            field,
+            Edit::SetLinkLength {
+                rope: l.rope.clone(),
+                to: l.to.clone(),
+                length_m: v,
+            },
+        );
+    }
+    egui::Grid::new("link values")
+        .num_columns(2)
+        .show(ui, |ui| {
+            ui.label("chord");
+            ui.label(format!("{:.3} m", l.chord_m));
+            ui.end_row();
+            match &l.catenary {
+                Some(c) => {
+                    ui.label("sag");
+                    ui.label(format!("{:.3} m", c.sag_m));
+                    ui.end_row();
+                    ui.label(format!("tension at {}", l.from));
+                    ui.label(format!("{:.2} N", c.tension_from_n));
+                    ui.end_row();
+                    ui.label(format!("tension at {}", l.to));
+                    ui.label(format!("{:.2} N", c.tension_to_n));
+                    ui.end_row();
+                    ui.label("horizontal tension");
+                    ui.label(format!("{:.2} N", c.horizontal_tension_n));
+                    ui.end_row();
+                }
+                None => {
+                    ui.label(
+                        RichText::new("no catenary: the rope does not span the chord")
+                            .color(REFUSED),
+                    );
+                    ui.end_row();
+                }
+            }
+        });
+    if !l.ok {
+        ui.label(RichText::new("A violation names this link (see Feasibility).").color(REFUSED));
+    }
+}
+
+fn bar(ui: &mut Ui, ed: &mut Editor, scene: &Scene, id: &str) {
+    let Some(b) = scene.bars.iter().find(|b| b.id == id) else {
+        return;
+    };
+    ui.heading(format!("Bar {}", b.id));
+    ui.label(format!("radius {:.3} m", b.radius_m));
+    let field = Field::BarEnds(b.id.clone());
+    let mut ends = [b.from, b.to].map(|p| p.map(f64::from));
+    let mut changed = false;
+    for (e, name) in ends.iter_mut().zip(["from", "to"]) {
+        ui.label(name);
+        ui.horizontal(|ui| {
+            for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+                let mut v = e[k];
+                let resp = ui.add(
+                    egui::DragValue::new(&mut v)
+                        .speed(0.01)
+                        .max_decimals(3)
+                        .prefix(format!("{axis} "))
+                        .suffix(" m"),
+                );
+                if resp.drag_stopped() || (resp.lost_focus() && v != e[k]) {
+                    changed = true;
+                }
+                e[k] = v;
+            }
+        });
+    }
+    if ed.is_pending(&field) {
+        ui.spinner();
+    }
+    refusal(ui, ed, &field);
+    if changed {
+        ed.send(
+            field.clone(),
+            Edit::MoveBar {
+                id: b.id.clone(),
+                from: ends[0],
+                to: ends[1],
+            },
+        );
+    }
+    if ui.button("Delete bar").clicked() {
+        ed.send(field, Edit::DeleteBar { id: b.id.clone() });
+    }
+    let on: Vec<&str> = scene
+        .knots
+        .iter()
+        .filter(|k| k.bar == b.id)
+        .map(|k| k.id.as_str())
+        .collect();
+    ui.label(format!(
+        "knots on it: {}",
+        if on.is_empty() {
+            "none".to_owned()
+        } else {
+            on.join(", ")
+        }
+    ));
+}
+
+fn knot(ui: &mut Ui, ed: &mut Editor, scene: &Scene, id: &str) {
+    let Some(k) = scene.knots.iter().find(|k| k.id == id) else {
+        return;
+    };
+    ui.heading(format!("Knot {}", k.id));
+    let field = Field::Knot(k.id.clone());
+    let mut kind = k.kind.clone();
+    egui::ComboBox::from_label("type")
+        .selected_text(&kind)
+        .show_ui(ui, |ui| {
+            for t in ed.knot_types.clone() {
+                ui.selectable_value(&mut kind, t.clone(), t);
+            }
+        });
+    if kind != k.kind {
+        ed.send(
+            field.clone(),
+            Edit::RetypeKnot {
+                id: k.id.clone(),
+                kind,
+                pdata: None,
+            },
+        );
+    }
+    ui.label(format!("on bar {} (drag it in the view to move it)", k.bar));
+    if let (Some(plane), Some(b)) = (k.plane, scene.bars.iter().find(|b| b.id == k.bar)) {
+        let d = [0, 1, 2].map(|i| plane.origin[i] - b.from[i]);
+        let at = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        ui.label("distance along the bar");
+        let pos_field = Field::Knot(format!("{}@", k.id));
+        if let Some(v) = metres_field(ui, ed, &pos_field, &format!("{at:.3}"), "at") {
+            ed.send(
+                pos_field,
+                Edit::MoveKnot {
+                    id: k.id.clone(),
+                    bar: k.bar.clone(),
+                    at_m: v,
+                },
+            );
+        }
+    }
+    if ed.is_pending(&field) {
+        ui.spinner();
+    }
+    refusal(ui, ed, &field);
+    if let Some(r) = &k.rope {
+        ui.label(format!("tied by rope {r}"));
+    }
+    ui.label(format!("visits {}", k.visits.join(" -> ")));
+    if !k.ok {
+        ui.label(RichText::new("A violation names this knot (see Feasibility).").color(REFUSED));
+    }
+}
+
+fn vehicle(ui: &mut Ui, scene: &Scene, id: &str) {
+    let Some(v) = scene.vehicles.iter().find(|v| v.id == id) else {
+        return;
+    };
+    ui.heading(format!("Vehicle {}", v.id));
+    ui.label(format!(
+        "flight time {:.2} s, {} pieces",
+        v.duration_s,
+        v.pieces.len()
+    ));
+    let bad = v.pieces.iter().filter(|p| !p.ok).count();
+    if bad > 0 {
+        ui.label(RichText::new(format!("{bad} pieces with violations")).color(REFUSED));
+    }
+    let knots: Vec<&str> =
+        v.pieces
+            .iter()
+            .filter_map(|p| p.knot.as_deref())
+            .fold(Vec::new(), |mut acc, k| {
+                if acc.last() != Some(&k) {
+                    acc.push(k);
+                }
+                acc
+            });
+    ui.label(format!("ties {}", knots.join(" -> ")));
+}

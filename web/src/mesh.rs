@@ -1,0 +1,275 @@
+//! Triangle and line geometry built on the CPU for the 3D view: cylinders for bars, tubes for
+//! ropes, small spheres for knots and vehicles, lines for the grid and flight paths.
+
+use bytemuck::{Pod, Zeroable};
+use nalgebra::Vector3;
+
+/// Sides of a bar cylinder.
+const BAR_SIDES: usize = 16;
+/// Sides of a rope tube.
+const TUBE_SIDES: usize = 8;
+
+/// One vertex: position (m), normal (zero for unlit lines) and sRGB colour.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct Vertex {
+    /// Position, world frame (m).
+    pub pos: [f32; 3],
+    /// Unit normal, or zero for geometry drawn unlit.
+    pub normal: [f32; 3],
+    /// Colour, sRGB with alpha.
+    pub color: [u8; 4],
+}
+
+/// Geometry of one frame: an indexed triangle list and a line list.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Mesh {
+    /// Triangle vertices.
+    pub tri_vertices: Vec<Vertex>,
+    /// Triangle indices, three per triangle.
+    pub tri_indices: Vec<u32>,
+    /// Line vertices, two per segment.
+    pub lines: Vec<Vertex>,
+}
+
+fn v3(p: [f32; 3]) -> Vector3<f32> {
+    Vector3::new(p[0], p[1], p[2])
+}
+
+/// Two unit vectors orthogonal to `axis` (unit) and to each other.
+fn basis(axis: &Vector3<f32>) -> (Vector3<f32>, Vector3<f32>) {
+    let helper = if axis.z.abs() < 0.9 {
+        Vector3::z()
+    } else {
+        Vector3::x()
+    };
+    let u = axis.cross(&helper).normalize();
+    let w = axis.cross(&u);
+    (u, w)
+}
+
+impl Mesh {
+    /// The index the next triangle vertex gets.
+    fn base(&self) -> u32 {
+        u32::try_from(self.tri_vertices.len()).unwrap_or(u32::MAX)
+    }
+
+    fn push_tri_vertex(&mut self, pos: Vector3<f32>, normal: Vector3<f32>, color: [u8; 4]) {
+        self.tri_vertices.push(Vertex {
+            pos: pos.into(),
+            normal: normal.into(),
+            color,
+        });
+    }
+
+    /// A line segment from `a` to `b`.
+    pub fn line(&mut self, a: [f32; 3], b: [f32; 3], color: [u8; 4]) {
+        for pos in [a, b] {
+            self.lines.push(Vertex {
+                pos,
+                normal: [0.0; 3],
+                color,
+            });
+        }
+    }
+
+    /// A polyline through `points` (packed `x y z`).
+    pub fn polyline(&mut self, points: &[f32], color: [u8; 4]) {
+        let pts: Vec<[f32; 3]> = points.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        for w in pts.windows(2) {
+            self.line(w[0], w[1], color);
+        }
+    }
+
+    /// A closed cylinder of `radius` around the axis `a -> b`.
+    pub fn cylinder(&mut self, a: [f32; 3], b: [f32; 3], radius: f32, color: [u8; 4]) {
+        let (a, b) = (v3(a), v3(b));
+        let axis = b - a;
+        let Some(dir) = axis.try_normalize(1e-9) else {
+            return;
+        };
+        let (u, w) = basis(&dir);
+        let base = self.base();
+        for i in 0..BAR_SIDES {
+            let t = i as f32 / BAR_SIDES as f32 * std::f32::consts::TAU;
+            let n = u * t.cos() + w * t.sin();
+            self.push_tri_vertex(a + n * radius, n, color);
+            self.push_tri_vertex(b + n * radius, n, color);
+        }
+        let sides = BAR_SIDES as u32;
+        for i in 0..sides {
+            let j = (i + 1) % sides;
+            let (a0, b0, a1, b1) = (
+                base + 2 * i,
+                base + 2 * i + 1,
+                base + 2 * j,
+                base + 2 * j + 1,
+            );
+            self.tri_indices.extend([a0, a1, b0, b0, a1, b1]);
+        }
+        for (end, normal) in [(a, -dir), (b, dir)] {
+            let center = self.base();
+            self.push_tri_vertex(end, normal, color);
+            for i in 0..BAR_SIDES {
+                let t = i as f32 / BAR_SIDES as f32 * std::f32::consts::TAU;
+                self.push_tri_vertex(end + (u * t.cos() + w * t.sin()) * radius, normal, color);
+            }
+            for i in 0..sides {
+                let j = (i + 1) % sides;
+                self.tri_indices
+                    .extend([center, center + 1 + i, center + 1 + j]);
+            }
+        }
+    }
+
+    /// A tube of `radius` along `points` (packed `x y z`), one colour per point.
+    pub fn tube(&mut self, points: &[f32], radius: f32, colors: &[[u8; 4]]) {
+        let pts: Vec<Vector3<f32>> = points
+            .chunks_exact(3)
+            .map(|c| Vector3::new(c[0], c[1], c[2]))
+            .collect();
+        if pts.len() < 2 {
+            return;
+        }
+        let sides = TUBE_SIDES as u32;
+        let mut prev_u: Option<Vector3<f32>> = None;
+        let mut rings = 0u32;
+        let base = self.base();
+        for (i, p) in pts.iter().enumerate() {
+            let next = pts.get(i + 1).unwrap_or(p);
+            let before = if i == 0 { p } else { &pts[i - 1] };
+            let Some(tangent) = (next - before).try_normalize(1e-9) else {
+                continue;
+            };
+            // Carry the ring's frame along the tube so it does not twist.
+            let u = match prev_u {
+                Some(pu) => (pu - tangent * pu.dot(&tangent))
+                    .try_normalize(1e-6)
+                    .unwrap_or_else(|| basis(&tangent).0),
+                None => basis(&tangent).0,
+            };
+            let w = tangent.cross(&u);
+            prev_u = Some(u);
+            let color = colors.get(i).or(colors.last()).copied().unwrap_or([255; 4]);
+            for s in 0..TUBE_SIDES {
+                let t = s as f32 / TUBE_SIDES as f32 * std::f32::consts::TAU;
+                let n = u * t.cos() + w * t.sin();
+                self.push_tri_vertex(p + n * radius, n, color);
+            }
+            rings += 1;
+        }
+        for r in 1..rings {
+            let (r0, r1) = (base + (r - 1) * sides, base + r * sides);
+            for s in 0..sides {
+                let t = (s + 1) % sides;
+                self.tri_indices
+                    .extend([r0 + s, r0 + t, r1 + s, r1 + s, r0 + t, r1 + t]);
+            }
+        }
+    }
+
+    /// An octahedral "sphere" of `radius` at `center`: cheap and readable as a marker.
+    pub fn marker(&mut self, center: [f32; 3], radius: f32, color: [u8; 4]) {
+        let c = v3(center);
+        let axes = [
+            Vector3::x(),
+            -Vector3::x(),
+            Vector3::y(),
+            -Vector3::y(),
+            Vector3::z(),
+            -Vector3::z(),
+        ];
+        // The eight faces, as indices into `axes`, counter-clockwise seen from outside.
+        let faces = [
+            [0, 2, 4],
+            [2, 1, 4],
+            [1, 3, 4],
+            [3, 0, 4],
+            [2, 0, 5],
+            [1, 2, 5],
+            [3, 1, 5],
+            [0, 3, 5],
+        ];
+        for f in faces {
+            let n = (axes[f[0]] + axes[f[1]] + axes[f[2]]).normalize();
+            let base = self.base();
+            for k in f {
+                self.push_tri_vertex(c + axes[k] * radius, n, color);
+            }
+            self.tri_indices.extend([base, base + 1, base + 2]);
+        }
+    }
+
+    /// A cone from `base` (radius `radius`) to `tip`: a vehicle's heading arrow.
+    pub fn cone(&mut self, base: [f32; 3], tip: [f32; 3], radius: f32, color: [u8; 4]) {
+        let (b, t) = (v3(base), v3(tip));
+        let Some(dir) = (t - b).try_normalize(1e-9) else {
+            return;
+        };
+        let (u, w) = basis(&dir);
+        let first = self.base();
+        self.push_tri_vertex(t, dir, color);
+        for i in 0..BAR_SIDES {
+            let a = i as f32 / BAR_SIDES as f32 * std::f32::consts::TAU;
+            let n = u * a.cos() + w * a.sin();
+            self.push_tri_vertex(b + n * radius, (n + dir * 0.5).normalize(), color);
+        }
+        let sides = BAR_SIDES as u32;
+        for i in 0..sides {
+            let j = (i + 1) % sides;
+            self.tri_indices
+                .extend([first, first + 1 + i, first + 1 + j]);
+        }
+    }
+
+    /// Grid lines on the ground plane z = 0 around `center`, every `step` m, `half` steps out.
+    pub fn grid(&mut self, center: [f32; 2], step: f32, half: i32, color: [u8; 4]) {
+        let (cx, cy) = (
+            (center[0] / step).round() * step,
+            (center[1] / step).round() * step,
+        );
+        let extent = step * half as f32;
+        for i in -half..=half {
+            let o = step * i as f32;
+            self.line(
+                [cx + o, cy - extent, 0.0],
+                [cx + o, cy + extent, 0.0],
+                color,
+            );
+            self.line(
+                [cx - extent, cy + o, 0.0],
+                [cx + extent, cy + o, 0.0],
+                color,
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn indices_stay_in_range() {
+        let mut m = Mesh::default();
+        m.cylinder([0.0; 3], [0.0, 0.0, 1.0], 0.1, [255; 4]);
+        m.tube(
+            &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, -0.5],
+            0.01,
+            &[[1; 4]],
+        );
+        m.marker([1.0; 3], 0.1, [2; 4]);
+        m.cone([0.0; 3], [1.0, 0.0, 0.0], 0.1, [3; 4]);
+        let n = m.tri_vertices.len() as u32;
+        assert!(m.tri_indices.iter().all(|&i| i < n));
+        assert_eq!(m.tri_indices.len() % 3, 0);
+    }
+
+    #[test]
+    fn degenerate_input_draws_nothing() {
+        let mut m = Mesh::default();
+        m.cylinder([1.0; 3], [1.0; 3], 0.1, [255; 4]);
+        m.tube(&[1.0, 2.0], 0.1, &[]);
+        assert!(m.tri_vertices.is_empty() && m.tri_indices.is_empty());
+    }
+}

@@ -1,0 +1,184 @@
+//! Review panels: the feasibility list (a click frames the violation), the timeline (play,
+//! pause, scrub, speed) and the plot of rope force and speed of the selected vehicle.
+
+use egui::{Align2, Color32, FontId, Pos2, RichText, Sense, Stroke, Ui, Vec2};
+use flyknot::scene::{Scene, SceneViolation};
+use nalgebra::Vector3;
+
+use crate::editor::{self, Editor, Selection};
+use crate::geometry;
+use crate::inspector::REFUSED;
+use crate::timeline::{self, SPEEDS};
+
+/// Colour of the speed curve.
+const SPEED_COLOR: Color32 = Color32::from_rgb(90, 210, 130);
+/// Colour of the rope force curve.
+const FORCE_COLOR: Color32 = Color32::from_rgb(255, 170, 40);
+
+/// The feasibility panel.
+pub fn feasibility(ui: &mut Ui, ed: &mut Editor) {
+    let Some(scene) = ed.scene.clone() else {
+        return;
+    };
+    if scene.feasible {
+        ui.label(RichText::new("Feasible: no violations").color(Color32::from_rgb(90, 210, 130)));
+        return;
+    }
+    ui.label(RichText::new(format!("{} violations", scene.violations.len())).color(REFUSED));
+    egui::ScrollArea::vertical()
+        .id_salt("violations")
+        .show(ui, |ui| {
+            for (i, v) in scene.violations.iter().enumerate() {
+                let text = format!("{}: {}", v.code, v.message);
+                if ui
+                    .add(egui::Button::selectable(false, text).wrap())
+                    .on_hover_text("frame it in the view")
+                    .clicked()
+                {
+                    frame_violation(ed, &scene, v);
+                }
+                if i + 1 < scene.violations.len() {
+                    ui.separator();
+                }
+            }
+        });
+}
+
+/// Selects what a violation names and turns the camera to it; moves the timeline to its time.
+pub fn frame_violation(ed: &mut Editor, scene: &Scene, v: &SceneViolation) {
+    let ext = geometry::extent(scene);
+    let at_time = v.vehicle.as_ref().zip(v.t).and_then(|(id, t)| {
+        let path = scene.vehicles.iter().find(|p| &p.id == id)?;
+        Some((t, timeline::sample(path, t)?.pos))
+    });
+    let target = if let Some(link) = v
+        .link
+        .as_ref()
+        .and_then(|id| scene.links.iter().find(|l| &l.id == id))
+    {
+        ed.selection = Some(Selection::Link(link.id.clone()));
+        geometry::sag_point(link).or_else(|| geometry::knot_pos(scene, &link.to))
+    } else if let Some(k) = v.knot.as_ref() {
+        ed.selection = Some(Selection::Knot(k.clone()));
+        geometry::knot_pos(scene, k)
+    } else if let Some((_, p)) = at_time {
+        if let Some(id) = &v.vehicle {
+            ed.selection = Some(Selection::Vehicle(id.clone()));
+        }
+        Some(p)
+    } else {
+        None
+    };
+    if let Some((t, _)) = at_time {
+        ed.timeline.t = Some(t);
+        ed.timeline.playing = false;
+    }
+    if let Some(p) = target {
+        ed.camera.frame(Vector3::from(p), ext.radius * 0.35);
+    }
+}
+
+/// The timeline bar: play/pause, scrub, speed, and "finished".
+pub fn timeline_bar(ui: &mut Ui, ed: &mut Editor) {
+    let Some(scene) = &ed.scene else {
+        return;
+    };
+    let duration = editor::duration(scene);
+    let dt = ui.input(|i| i.stable_dt).min(0.1);
+    ed.timeline.advance(dt, duration);
+    if ed.timeline.playing {
+        ui.ctx().request_repaint();
+    }
+    let space =
+        ui.input(|i| i.key_pressed(egui::Key::Space)) && !ui.ctx().egui_wants_keyboard_input();
+    ui.horizontal(|ui| {
+        let label = if ed.timeline.playing { "Pause" } else { "Play" };
+        if ui.button(label).on_hover_text("Space").clicked() || space {
+            if ed.timeline.playing {
+                ed.timeline.playing = false;
+            } else {
+                ed.timeline.play(duration);
+            }
+        }
+        let mut t = ed.timeline.t.unwrap_or(duration);
+        let slider = ui.add(
+            egui::Slider::new(&mut t, 0.0..=duration.max(0.01))
+                .suffix(" s")
+                .max_decimals(2)
+                .text("time"),
+        );
+        if slider.changed() {
+            ed.timeline.t = Some(t);
+        }
+        egui::ComboBox::from_label("speed")
+            .selected_text(format!("{}x", ed.timeline.speed))
+            .width(60.0)
+            .show_ui(ui, |ui| {
+                for s in SPEEDS {
+                    ui.selectable_value(&mut ed.timeline.speed, s, format!("{s}x"));
+                }
+            });
+        if ui
+            .button("Finished")
+            .on_hover_text("show the whole structure")
+            .clicked()
+        {
+            ed.timeline = timeline::Timeline {
+                speed: ed.timeline.speed,
+                ..Default::default()
+            };
+        }
+    });
+}
+
+/// The plot of rope force and speed over time for the selected vehicle (or the first).
+pub fn plot(ui: &mut Ui, ed: &Editor) {
+    let Some(scene) = &ed.scene else {
+        return;
+    };
+    let chosen = match &ed.selection {
+        Some(Selection::Vehicle(id)) => scene.vehicles.iter().find(|v| &v.id == id),
+        _ => None,
+    }
+    .or(scene.vehicles.first());
+    let Some(v) = chosen else {
+        ui.label("No vehicles.");
+        return;
+    };
+    let data = timeline::series(v);
+    let (rect, _) = ui.allocate_exact_size(Vec2::new(ui.available_width(), 110.0), Sense::hover());
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 2.0, Color32::from_gray(20));
+    let duration = v.duration_s.max(1e-3);
+    let max_speed = data.iter().map(|d| d.1).fold(0.1, f32::max);
+    let max_force = data.iter().map(|d| d.2).fold(0.1, f32::max);
+    let to_pos = |t: f32, y: f32, max: f32| {
+        Pos2::new(
+            rect.left() + t / duration * rect.width(),
+            rect.bottom() - 4.0 - y / max * (rect.height() - 20.0),
+        )
+    };
+    let speed: Vec<Pos2> = data.iter().map(|d| to_pos(d.0, d.1, max_speed)).collect();
+    let force: Vec<Pos2> = data.iter().map(|d| to_pos(d.0, d.2, max_force)).collect();
+    painter.add(egui::Shape::line(speed, Stroke::new(1.5, SPEED_COLOR)));
+    painter.add(egui::Shape::line(force, Stroke::new(1.5, FORCE_COLOR)));
+    if let Some(t) = ed.timeline.t {
+        let x = rect.left() + t / duration * rect.width();
+        painter.vline(x, rect.y_range(), Stroke::new(1.0, Color32::WHITE));
+    }
+    let font = FontId::proportional(11.0);
+    painter.text(
+        rect.left_top() + Vec2::new(4.0, 2.0),
+        Align2::LEFT_TOP,
+        format!("{}: speed (max {max_speed:.2} m/s)", v.id),
+        font.clone(),
+        SPEED_COLOR,
+    );
+    painter.text(
+        rect.right_top() + Vec2::new(-4.0, 2.0),
+        Align2::RIGHT_TOP,
+        format!("rope force (max {max_force:.2} N)"),
+        font,
+        FORCE_COLOR,
+    );
+}

@@ -1,0 +1,545 @@
+//! The 3D view widget: camera input, the paint callback, labels, the tension legend, hover
+//! values, selection, placing knots from the palette and dragging knots along their bars.
+
+use std::sync::Arc;
+
+use egui::{Align2, Color32, FontId, Pos2, Rect, Sense, Stroke, Ui, Vec2};
+use flyknot::scene::{Edit, Scene};
+use nalgebra::{Matrix4, Vector3};
+
+use crate::camera::{self, Camera};
+use crate::editor::{Editor, Field, Selection, Tool};
+use crate::geometry::{self, Look};
+use crate::mesh::Mesh;
+use crate::palette;
+use crate::pick;
+use crate::render::{Frame3d, SceneCallback};
+
+/// Pointer distance (px) within which an element is hovered.
+const PICK_PX: f32 = 10.0;
+/// Most labels drawn of one kind before only the selected one is labelled.
+const MAX_LABELS: usize = 40;
+
+/// What the mesh was built from, so it is rebuilt only when that changes.
+#[derive(Debug, Clone, PartialEq)]
+struct MeshKey {
+    revision: String,
+    selection: Option<Selection>,
+    t_bits: Option<u32>,
+    ghost: Option<[u32; 3]>,
+}
+
+/// State of the 3D view kept across frames.
+#[derive(Debug, Default)]
+pub struct View {
+    key: Option<MeshKey>,
+    mesh: Arc<Mesh>,
+    version: u64,
+    drag: Option<KnotDrag>,
+    /// Screen positions (points) of the last frame's elements, for tests and probes.
+    pub anchors: Anchors,
+}
+
+/// A knot being dragged along its bar.
+#[derive(Debug, Clone, PartialEq)]
+struct KnotDrag {
+    knot: String,
+    bar: String,
+    at_m: f32,
+}
+
+/// Where some elements were drawn in the last frame (screen points).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Anchors {
+    /// The middle sample of each rope, by link id.
+    pub rope_mid: Vec<(String, Pos2)>,
+    /// The middle of each bar, by bar id.
+    pub bar_mid: Vec<(String, Pos2)>,
+}
+
+/// An element under the pointer.
+#[derive(Debug, Clone, PartialEq)]
+enum Hit {
+    Bar { id: String, at_m: f32 },
+    Knot(String),
+    Link(String),
+}
+
+/// The projection of one frame.
+struct Projector {
+    view_proj: Matrix4<f32>,
+    rect: Rect,
+}
+
+impl Projector {
+    fn to_screen(&self, p: [f32; 3]) -> Option<Pos2> {
+        let ndc = camera::project(&self.view_proj, p)?;
+        (ndc[2] >= 0.0 && ndc[2] <= 1.0).then(|| {
+            Pos2::new(
+                self.rect.left() + (ndc[0] + 1.0) * 0.5 * self.rect.width(),
+                self.rect.top() + (1.0 - ndc[1]) * 0.5 * self.rect.height(),
+            )
+        })
+    }
+
+    fn polyline(&self, points: &[f32]) -> Vec<Pos2> {
+        points
+            .chunks_exact(3)
+            .filter_map(|p| self.to_screen([p[0], p[1], p[2]]))
+            .collect()
+    }
+
+    fn ndc(&self, p: Pos2) -> [f32; 2] {
+        [
+            (p.x - self.rect.left()) / self.rect.width() * 2.0 - 1.0,
+            1.0 - (p.y - self.rect.top()) / self.rect.height() * 2.0,
+        ]
+    }
+}
+
+/// The camera that frames a scene.
+pub fn framing(scene: &Scene) -> Camera {
+    let ext = geometry::extent(scene);
+    let mut cam = Camera::default();
+    cam.frame(Vector3::from(ext.center), ext.radius);
+    cam
+}
+
+impl View {
+    /// Draws the 3D view of the editor's scene filling `ui`, and handles its input.
+    pub fn show(&mut self, ui: &mut Ui, ed: &mut Editor) {
+        let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
+        let painter = ui.painter_at(rect);
+        let Some(scene) = ed.scene.clone() else {
+            painter.rect_filled(rect, 0.0, palette::color32(palette::BACKGROUND));
+            let text = match &ed.invalid {
+                Some(problems) => format!(
+                    "The design does not validate:\n{}",
+                    problems
+                        .iter()
+                        .map(|p| format!("{}: {}", p.path, p.reason))
+                        .collect::<Vec<_>>()
+                        .join("\n")
+                ),
+                None => "Waiting for the scene...".to_owned(),
+            };
+            painter.text(
+                rect.center(),
+                Align2::CENTER_CENTER,
+                text,
+                FontId::proportional(16.0),
+                Color32::LIGHT_GRAY,
+            );
+            return;
+        };
+        if !ed.framed {
+            ed.camera = framing(&scene);
+            ed.framed = true;
+        }
+        self.camera_input(ui, &response, ed);
+        let aspect = rect.width() / rect.height().max(1.0);
+        let proj = Projector {
+            view_proj: ed.camera.view_proj(aspect),
+            rect,
+        };
+        let hover = response
+            .hover_pos()
+            .and_then(|p| hit(&scene, &proj, &ed.camera, aspect, p));
+        self.edit_input(&response, ed, &scene, &proj, aspect, hover.as_ref());
+
+        let ghost = self.drag.as_ref().and_then(|d| {
+            let bar = scene.bars.iter().find(|b| b.id == d.bar)?;
+            Some(pick::bar_point(bar.from, bar.to, d.at_m))
+        });
+        let key = MeshKey {
+            revision: scene.revision.clone(),
+            selection: ed.selection.clone(),
+            t_bits: ed.timeline.t.map(f32::to_bits),
+            ghost: ghost.map(|g| g.map(f32::to_bits)),
+        };
+        if self.key.as_ref() != Some(&key) {
+            let look = Look {
+                selection: ed.selection.as_ref(),
+                t: ed.timeline.t,
+                ghost,
+            };
+            self.mesh = Arc::new(geometry::mesh(&scene, &look));
+            self.version += 1;
+            self.key = Some(key);
+        }
+        let frame = Frame3d {
+            mesh: self.mesh.clone(),
+            version: self.version,
+            view_proj: proj.view_proj.into(),
+            clear: palette::BACKGROUND,
+        };
+        painter.add(egui_wgpu::Callback::new_paint_callback(
+            rect,
+            SceneCallback { frame, rect },
+        ));
+        self.labels(&painter, &scene, &proj, ed);
+        legend(&painter, &scene, rect);
+        if let Some(h) = &hover {
+            let text = describe(&scene, h);
+            if !text.is_empty() {
+                response.clone().on_hover_text_at_pointer(text);
+            }
+        }
+        if let Tool::Place(kind) = &ed.tool {
+            painter.text(
+                rect.left_top() + Vec2::new(10.0, 10.0),
+                Align2::LEFT_TOP,
+                format!("Click a bar to place a {kind} (Esc to stop)"),
+                FontId::proportional(14.0),
+                palette::color32(palette::SELECTED),
+            );
+        }
+    }
+
+    fn camera_input(&mut self, ui: &Ui, response: &egui::Response, ed: &mut Editor) {
+        let h = response.rect.height().max(1.0);
+        if self.drag.is_none() && response.dragged() {
+            let d = response.drag_delta();
+            let pan = response.dragged_by(egui::PointerButton::Secondary)
+                || response.dragged_by(egui::PointerButton::Middle)
+                || ui.input(|i| i.modifiers.shift);
+            if pan {
+                ed.camera.pan(d.x / h, d.y / h);
+            } else {
+                ed.camera.orbit(-d.x * 0.008, d.y * 0.008);
+            }
+        }
+        if response.hovered() {
+            let (scroll, zoom) = ui.input(|i| (i.smooth_scroll_delta.y, i.zoom_delta()));
+            if scroll != 0.0 {
+                ed.camera.zoom((-scroll * 0.002).exp());
+            }
+            if zoom != 1.0 {
+                ed.camera.zoom(1.0 / zoom);
+            }
+        }
+        if response.double_clicked()
+            && let Some(scene) = &ed.scene
+        {
+            ed.camera = framing(scene);
+        }
+        if ui.input(|i| i.key_pressed(egui::Key::Escape)) {
+            ed.tool = Tool::Select;
+            self.drag = None;
+        }
+    }
+
+    fn edit_input(
+        &mut self,
+        response: &egui::Response,
+        ed: &mut Editor,
+        scene: &Scene,
+        proj: &Projector,
+        aspect: f32,
+        hover: Option<&Hit>,
+    ) {
+        if response.drag_started()
+            && let Some(Hit::Knot(id)) = hover
+            && let Some(k) = scene.knots.iter().find(|k| &k.id == id)
+            && k.plane.is_some()
+        {
+            self.drag = Some(KnotDrag {
+                knot: k.id.clone(),
+                bar: k.bar.clone(),
+                at_m: 0.0,
+            });
+        }
+        if let Some(drag) = &mut self.drag {
+            if let (Some(p), Some(bar)) = (
+                response.interact_pointer_pos(),
+                scene.bars.iter().find(|b| b.id == drag.bar),
+            ) {
+                let ray = ed.camera.ray(aspect, proj.ndc(p));
+                drag.at_m = pick::along_bar(&ray, bar.from, bar.to);
+            }
+            if response.drag_stopped() {
+                let field = Field::Knot(drag.knot.clone());
+                let edit = Edit::MoveKnot {
+                    id: drag.knot.clone(),
+                    bar: drag.bar.clone(),
+                    at_m: round_mm(drag.at_m),
+                };
+                ed.selection = Some(Selection::Knot(drag.knot.clone()));
+                self.drag = None;
+                ed.send(field, edit);
+            }
+            return;
+        }
+        if !response.clicked() {
+            return;
+        }
+        match (&ed.tool, hover) {
+            (Tool::Place(kind), Some(Hit::Bar { id, at_m })) => {
+                let edit = Edit::PlaceKnot {
+                    id: fresh_knot_id(scene),
+                    bar: id.clone(),
+                    at_m: round_mm(*at_m),
+                    kind: kind.clone(),
+                };
+                ed.send(Field::Place, edit);
+            }
+            (_, Some(Hit::Bar { id, .. })) => ed.selection = Some(Selection::Bar(id.clone())),
+            (_, Some(Hit::Knot(id))) => ed.selection = Some(Selection::Knot(id.clone())),
+            (_, Some(Hit::Link(id))) => ed.selection = Some(Selection::Link(id.clone())),
+            (_, None) => ed.selection = None,
+        }
+    }
+
+    fn labels(&mut self, painter: &egui::Painter, scene: &Scene, proj: &Projector, ed: &Editor) {
+        let font = FontId::proportional(12.0);
+        let text_color = Color32::from_gray(225);
+        let sel = ed.selection.as_ref();
+        let few_knots = scene.knots.len() <= MAX_LABELS;
+        for k in &scene.knots {
+            let chosen = sel == Some(&Selection::Knot(k.id.clone()));
+            if !(few_knots || chosen) {
+                continue;
+            }
+            if let Some(p) = k.plane.and_then(|pl| proj.to_screen(pl.origin)) {
+                painter.text(
+                    p + Vec2::new(8.0, -8.0),
+                    Align2::LEFT_BOTTOM,
+                    format!("{} {}", k.id, k.kind),
+                    font.clone(),
+                    text_color,
+                );
+            }
+            if chosen && let Some(points) = k.points {
+                for (name, p) in ["N", "SW", "SE", "S"].iter().zip(points) {
+                    if let Some(s) = proj.to_screen(p) {
+                        painter.text(
+                            s + Vec2::new(6.0, 0.0),
+                            Align2::LEFT_CENTER,
+                            *name,
+                            FontId::proportional(13.0),
+                            palette::color32(palette::PLANE_EDGE),
+                        );
+                    }
+                }
+            }
+        }
+        let few_links = scene.links.len() <= MAX_LABELS;
+        self.anchors = Anchors::default();
+        for l in &scene.links {
+            if let Some(c) = &l.catenary {
+                let line = proj.polyline(&c.points);
+                if let Some(&mid) = line.get(line.len() / 2) {
+                    self.anchors.rope_mid.push((l.id.clone(), mid));
+                }
+            }
+            let chosen = sel == Some(&Selection::Link(l.id.clone()));
+            if !(few_links || chosen) {
+                continue;
+            }
+            if let (Some(c), Some(p)) = (&l.catenary, geometry::sag_point(l))
+                && let Some(s) = proj.to_screen(p)
+            {
+                painter.text(
+                    s + Vec2::new(0.0, 6.0),
+                    Align2::CENTER_TOP,
+                    format!("sag {:.3} m", c.sag_m),
+                    font.clone(),
+                    text_color,
+                );
+            }
+        }
+        for b in &scene.bars {
+            let mid = [0, 1, 2].map(|k| (b.from[k] + b.to[k]) * 0.5);
+            if let Some(s) = proj.to_screen(mid) {
+                self.anchors.bar_mid.push((b.id.clone(), s));
+            }
+        }
+        if let Some(t) = ed.timeline.t {
+            for v in &scene.vehicles {
+                if let Some(s) = crate::timeline::sample(v, t).and_then(|s| proj.to_screen(s.pos)) {
+                    painter.text(
+                        s + Vec2::new(10.0, 10.0),
+                        Align2::LEFT_TOP,
+                        &v.id,
+                        font.clone(),
+                        Color32::WHITE,
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Rounds a length to whole millimetres, as a designer would type it.
+fn round_mm(x: f32) -> f64 {
+    (f64::from(x) * 1000.0).round() / 1000.0
+}
+
+/// The first knot id `k<n>` not yet used.
+fn fresh_knot_id(scene: &Scene) -> String {
+    (scene.knots.len()..)
+        .map(|n| format!("k{n}"))
+        .find(|id| !scene.knots.iter().any(|k| &k.id == id))
+        .unwrap_or_else(|| "k-new".to_owned())
+}
+
+/// The element nearest the pointer within [`PICK_PX`]: knots first, then ropes and bars.
+fn hit(scene: &Scene, proj: &Projector, cam: &Camera, aspect: f32, p: Pos2) -> Option<Hit> {
+    let knot = scene
+        .knots
+        .iter()
+        .filter_map(|k| {
+            let s = proj.to_screen(k.plane?.origin)?;
+            Some(((s - p).length(), k.id.clone()))
+        })
+        .filter(|(d, _)| *d <= PICK_PX)
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    if let Some((_, id)) = knot {
+        return Some(Hit::Knot(id));
+    }
+    let mut best: Option<(f32, Hit)> = None;
+    let mut consider = |d: f32, h: Hit| {
+        if d <= PICK_PX && best.as_ref().is_none_or(|(bd, _)| d < *bd) {
+            best = Some((d, h));
+        }
+    };
+    for l in &scene.links {
+        if let Some(c) = &l.catenary {
+            consider(
+                pick::polyline_distance(p, &proj.polyline(&c.points)),
+                Hit::Link(l.id.clone()),
+            );
+        }
+    }
+    for b in &scene.bars {
+        if let (Some(a), Some(z)) = (proj.to_screen(b.from), proj.to_screen(b.to)) {
+            let ray = cam.ray(aspect, proj.ndc(p));
+            consider(
+                pick::segment_distance(p, a, z),
+                Hit::Bar {
+                    id: b.id.clone(),
+                    at_m: pick::along_bar(&ray, b.from, b.to),
+                },
+            );
+        }
+    }
+    best.map(|(_, h)| h)
+}
+
+/// The values shown when hovering an element.
+fn describe(scene: &Scene, hit: &Hit) -> String {
+    match hit {
+        Hit::Bar { id, at_m } => scene
+            .bars
+            .iter()
+            .find(|b| &b.id == id)
+            .map(|b| {
+                let d = [0, 1, 2].map(|k| b.to[k] - b.from[k]);
+                let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                format!(
+                    "bar {id}\nlength {len:.3} m, radius {:.3} m\npointer at {at_m:.3} m",
+                    b.radius_m
+                )
+            })
+            .unwrap_or_default(),
+        Hit::Knot(id) => scene
+            .knots
+            .iter()
+            .find(|k| &k.id == id)
+            .map(|k| {
+                let clearance = k
+                    .plane
+                    .zip(k.points)
+                    .map(|(pl, pts)| {
+                        let d = [0, 1, 2].map(|i| pts[0][i] - pl.origin[i]);
+                        (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+                    })
+                    .map_or_else(String::new, |c| format!("\nN at {c:.3} m from the bar axis"));
+                format!(
+                    "knot {id}: {}\non bar {}, visits {}{}{}",
+                    k.kind,
+                    k.bar,
+                    k.visits.join(" -> "),
+                    clearance,
+                    if k.ok { "" } else { "\nhas a violation" }
+                )
+            })
+            .unwrap_or_default(),
+        Hit::Link(id) => scene
+            .links
+            .iter()
+            .find(|l| &l.id == id)
+            .map(|l| match &l.catenary {
+                Some(c) => format!(
+                    "link {id} (rope {})\nlength {:.3} m, chord {:.3} m\nsag {:.3} m\ntension {:.2} N at {}, {:.2} N at {}\nhorizontal tension {:.2} N",
+                    l.rope,
+                    l.length_m,
+                    l.chord_m,
+                    c.sag_m,
+                    c.tension_from_n,
+                    l.from,
+                    c.tension_to_n,
+                    l.to,
+                    c.horizontal_tension_n
+                ),
+                None => format!(
+                    "link {id} (rope {})\nlength {:.3} m does not span the chord {:.3} m",
+                    l.rope, l.length_m, l.chord_m
+                ),
+            })
+            .unwrap_or_default(),
+    }
+}
+
+/// The tension colour scale, bottom left of the view.
+fn legend(painter: &egui::Painter, scene: &Scene, rect: Rect) {
+    let (lo, hi) = geometry::tension_range(scene);
+    let size = Vec2::new(180.0, 12.0);
+    let origin = rect.left_bottom() + Vec2::new(12.0, -34.0);
+    let steps = 36;
+    let w = size.x / steps as f32;
+    painter.rect_filled(
+        Rect::from_min_size(
+            origin - Vec2::new(6.0, 22.0),
+            Vec2::new(size.x + 12.0, 52.0),
+        ),
+        4.0,
+        Color32::from_black_alpha(150),
+    );
+    for i in 0..steps {
+        let t = lo + (hi - lo) * (i as f32 + 0.5) / steps as f32;
+        let r = Rect::from_min_size(
+            origin + Vec2::new(i as f32 * w, 0.0),
+            Vec2::new(w + 0.5, size.y),
+        );
+        painter.rect_filled(r, 0.0, palette::color32(palette::tension(t, lo, hi)));
+    }
+    painter.rect_stroke(
+        Rect::from_min_size(origin, size),
+        0.0,
+        Stroke::new(1.0, Color32::GRAY),
+        egui::StrokeKind::Outside,
+    );
+    let font = FontId::proportional(11.0);
+    painter.text(
+        origin - Vec2::new(0.0, 4.0),
+        Align2::LEFT_BOTTOM,
+        "rope tension",
+        font.clone(),
+        Color32::LIGHT_GRAY,
+    );
+    painter.text(
+        origin + Vec2::new(0.0, size.y + 3.0),
+        Align2::LEFT_TOP,
+        format!("{lo:.2} N"),
+        font.clone(),
+        Color32::LIGHT_GRAY,
+    );
+    painter.text(
+        origin + Vec2::new(size.x, size.y + 3.0),
+        Align2::RIGHT_TOP,
+        format!("{hi:.2} N"),
+        font,
+        Color32::LIGHT_GRAY,
+    );
+}

@@ -1,0 +1,197 @@
+//! The browser entry point: picks the design (`?design=<id>`, else the first the server lists),
+//! reads the knot library for the palette, starts eframe's web runner on the page's canvas,
+//! and publishes a small probe (`probe()`: revision, timings, where ropes and fields are drawn)
+//! that the end-to-end test and the measurements read.
+
+use std::cell::RefCell;
+
+use wasm_bindgen::JsCast as _;
+use wasm_bindgen::prelude::*;
+use wasm_bindgen_futures::JsFuture;
+
+use crate::app::App;
+use crate::connection::Connection;
+use crate::editor::{Field, Selection};
+use crate::{geometry, palette, render};
+
+/// Frame intervals kept for the probe's average.
+const FRAME_WINDOW: usize = 120;
+
+thread_local! {
+    static PROBE: RefCell<String> = const { RefCell::new(String::new()) };
+}
+
+/// The editor's state for tests and measurements, as JSON.
+#[wasm_bindgen]
+pub fn probe() -> String {
+    PROBE.with(|p| p.borrow().clone())
+}
+
+async fn fetch_text(url: &str) -> Result<String, JsValue> {
+    let window = web_sys::window().ok_or("no window")?;
+    let resp: web_sys::Response = JsFuture::from(window.fetch_with_str(url))
+        .await?
+        .dyn_into()?;
+    if !resp.ok() {
+        return Err(format!("{url}: HTTP {}", resp.status()).into());
+    }
+    let text = JsFuture::from(resp.text()?).await?;
+    text.as_string().ok_or_else(|| "not text".into())
+}
+
+/// The design to open: `?design=<id>`, else the first listed by the server.
+async fn design_id() -> Result<String, JsValue> {
+    let window = web_sys::window().ok_or("no window")?;
+    let search = window.location().search()?;
+    let params = web_sys::UrlSearchParams::new_with_str(&search)?;
+    if let Some(id) = params.get("design") {
+        return Ok(id);
+    }
+    let list: serde_json::Value = serde_json::from_str(&fetch_text("/api/designs").await?)
+        .map_err(|e| JsValue::from_str(&e.to_string()))?;
+    list.as_array()
+        .and_then(|a| a.first())
+        .and_then(|d| d.get("id"))
+        .and_then(|id| id.as_str())
+        .map(str::to_owned)
+        .ok_or_else(|| "the server lists no designs".into())
+}
+
+/// Knot type names of the server's library, without the anchor.
+async fn knot_types() -> Option<Vec<String>> {
+    let text = fetch_text("/api/knots").await.ok()?;
+    let list: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let names: Vec<String> = list
+        .as_array()?
+        .iter()
+        .filter_map(|k| k.get("name")?.as_str().map(str::to_owned))
+        .filter(|n| n != "anchor")
+        .collect();
+    (!names.is_empty()).then_some(names)
+}
+
+fn now_ms() -> f64 {
+    web_sys::window()
+        .and_then(|w| w.performance())
+        .map_or(0.0, |p| p.now())
+}
+
+/// The eframe app in the browser: the editor and its connection.
+struct WebApp {
+    app: App,
+    connection: Connection,
+    first_scene_frame_ms: Option<f64>,
+    last_frame_ms: Option<f64>,
+    intervals: Vec<f64>,
+}
+
+impl eframe::App for WebApp {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        self.connection.poll(&mut self.app.editor);
+        self.app.ui(ui);
+        let now = now_ms();
+        if let Some(last) = self.last_frame_ms {
+            if self.intervals.len() == FRAME_WINDOW {
+                self.intervals.remove(0);
+            }
+            self.intervals.push(now - last);
+        }
+        self.last_frame_ms = Some(now);
+        if self.first_scene_frame_ms.is_none() && self.app.editor.scene.is_some() {
+            self.first_scene_frame_ms = Some(now);
+        }
+        self.publish(frame.info().cpu_usage);
+    }
+}
+
+impl WebApp {
+    fn publish(&self, cpu_s: Option<f32>) {
+        let ed = &self.app.editor;
+        let anchors = &self.app.view.anchors;
+        let pos = |p: &egui::Pos2| serde_json::json!([p.x, p.y]);
+        let mean = if self.intervals.is_empty() {
+            None
+        } else {
+            Some(self.intervals.iter().sum::<f64>() / self.intervals.len() as f64)
+        };
+        let field = ed.selection.as_ref().and_then(|s| match s {
+            Selection::Link(id) => ed.field_rects.get(&Field::LinkLength(id.clone())),
+            _ => None,
+        });
+        let json = serde_json::json!({
+            "design": ed.design,
+            "revision": ed.revision,
+            "connection": format!("{:?}", ed.connection),
+            "scenes": ed.scenes_received,
+            "knots": ed.scene.as_ref().map_or(0, |s| s.knots.len()),
+            "first_scene_frame_ms": self.first_scene_frame_ms,
+            "frame_interval_ms": mean,
+            "frame_cpu_ms": cpu_s.map(|s| s * 1000.0),
+            "selection": ed.selection.as_ref().map(|s| format!("{s:?}")),
+            "viewers": ed.viewers.len(),
+            "rope_mid": anchors.rope_mid.iter().map(|(id, p)| (id.clone(), pos(p))).collect::<serde_json::Map<_, _>>(),
+            "bar_mid": anchors.bar_mid.iter().map(|(id, p)| (id.clone(), pos(p))).collect::<serde_json::Map<_, _>>(),
+            "length_field": field.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
+            "links": ed.scene.as_ref().map(|s| {
+                let (lo, hi) = geometry::tension_range(s);
+                s.links.iter().map(|l| {
+                    let t = geometry::tensions_along(l);
+                    serde_json::json!({
+                        "id": l.id,
+                        "length_m": l.length_m,
+                        "sag_m": l.catenary.as_ref().map(|c| c.sag_m),
+                        "mid_color": t.get(t.len() / 2).map(|&x| palette::tension(x, lo, hi)),
+                    })
+                }).collect::<Vec<_>>()
+            }),
+            "bar_color": palette::BAR,
+            "refusals": ed.refusals.values().collect::<Vec<_>>(),
+            "playing": ed.timeline.playing,
+        });
+        PROBE.with(|p| *p.borrow_mut() = json.to_string());
+    }
+}
+
+/// Starts the editor on the canvas with id `canvas_id`.
+#[wasm_bindgen]
+pub async fn start(canvas_id: String) -> Result<(), JsValue> {
+    let window = web_sys::window().ok_or("no window")?;
+    let canvas: web_sys::HtmlCanvasElement = window
+        .document()
+        .ok_or("no document")?
+        .get_element_by_id(&canvas_id)
+        .ok_or("no canvas")?
+        .dyn_into()?;
+    let id = design_id().await?;
+    let types = knot_types().await;
+    let location = window.location();
+    let scheme = if location.protocol()? == "https:" {
+        "wss"
+    } else {
+        "ws"
+    };
+    let url = format!("{scheme}://{}/api/designs/{id}/live", location.host()?);
+    let options = eframe::WebOptions::default();
+    eframe::WebRunner::new()
+        .start(
+            canvas,
+            options,
+            Box::new(move |cc| {
+                if let Some(rs) = &cc.wgpu_render_state {
+                    render::install(rs);
+                }
+                let mut app = App::new(&id);
+                if let Some(t) = types {
+                    app.editor.knot_types = t;
+                }
+                Ok(Box::new(WebApp {
+                    app,
+                    connection: Connection::new(url, cc.egui_ctx.clone()),
+                    first_scene_frame_ms: None,
+                    last_frame_ms: None,
+                    intervals: Vec::new(),
+                }))
+            }),
+        )
+        .await
+}

@@ -1,0 +1,218 @@
+//! Rendering tests of the editor: the real UI and the real 3D renderer, drawn headless with
+//! wgpu (Mesa's lavapipe on machines without a GPU) and compared with committed snapshots
+//! (`tests/snapshots/`, `UPDATE_SNAPSHOTS=1` rewrites them). Pixel tests check the colours of
+//! known elements, so a wrong scene fails even where a snapshot would be regenerated.
+
+use egui::Vec2;
+use egui_kittest::kittest::{Queryable as _, by};
+use egui_kittest::{Harness, SnapshotOptions};
+use flyknot::Design;
+use flyknot::scene::{ClientMsg, Edit, Scene, ServerMsg, Viewer};
+use flyknot_web::app::App;
+use flyknot_web::editor::{Field, Selection};
+use flyknot_web::{geometry, palette, render};
+
+const MUNTER: &str = include_str!("../../designs/munter-hitch-experiment.json");
+const INFEASIBLE: &str = include_str!("../../designs/infeasible-demo.json");
+const SIZE: Vec2 = Vec2::new(1100.0, 700.0);
+
+fn scene_of(json: &str) -> Scene {
+    let design = Design::from_json(json).expect("example design parses");
+    let plan = flyknot::plan(&design).expect("example design plans");
+    Scene::build("rev-test", &design, &plan)
+}
+
+fn app_with(scene: Scene) -> App {
+    let mut app = App::new("munter-hitch-experiment");
+    app.editor.receive(ServerMsg::Welcome {
+        viewer: 1,
+        revision: scene.revision.clone(),
+    });
+    app.editor.receive(ServerMsg::Scene(scene));
+    app.editor.receive(ServerMsg::Presence {
+        viewers: vec![
+            Viewer {
+                id: 1,
+                name: "me".into(),
+            },
+            Viewer {
+                id: 2,
+                name: "ana".into(),
+            },
+        ],
+    });
+    app
+}
+
+fn harness(app: App) -> Harness<'static, App> {
+    let rs = egui_kittest::wgpu::create_render_state(
+        egui_kittest::wgpu::default_wgpu_setup(),
+        egui_wgpu::RendererOptions::PREDICTABLE,
+    );
+    render::install(&rs);
+    Harness::builder()
+        .with_size(SIZE)
+        .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs))
+        .build_ui_state(|ui, app: &mut App| app.ui(ui), app)
+}
+
+/// Snapshots tolerate the small differences between software rasterizers.
+fn options() -> SnapshotOptions {
+    SnapshotOptions::new().threshold(2.0).max_failed_pixels(400)
+}
+
+/// The pixel (RGB) at a point of the UI (points).
+fn pixel(img: &image::RgbaImage, p: egui::Pos2, ppp: f32) -> [u8; 3] {
+    let (x, y) = ((p.x * ppp).round() as u32, (p.y * ppp).round() as u32);
+    let px = img.get_pixel(x.min(img.width() - 1), y.min(img.height() - 1));
+    [px[0], px[1], px[2]]
+}
+
+/// True when `got` is `want` under the renderer's shading (between 0.5 and 1.0 of it), in
+/// any of the pixels around.
+fn shaded(img: &image::RgbaImage, p: egui::Pos2, ppp: f32, want: [u8; 4]) -> bool {
+    (-2..=2).any(|dx| {
+        (-2..=2).any(|dy| {
+            let got = pixel(img, p + Vec2::new(dx as f32, dy as f32), ppp);
+            (50..=100).any(|s| {
+                (0..3).all(|k| {
+                    (f32::from(got[k]) - f32::from(want[k]) * s as f32 / 100.0).abs() <= 14.0
+                })
+            })
+        })
+    })
+}
+
+#[test]
+fn the_munter_experiment_is_drawn() {
+    let mut h = harness(app_with(scene_of(MUNTER)));
+    h.run();
+    h.snapshot_options("munter_scene", &options());
+}
+
+#[test]
+fn ropes_and_bars_have_their_colours_where_they_are_drawn() {
+    let scene = scene_of(MUNTER);
+    let (lo, hi) = geometry::tension_range(&scene);
+    let link = scene.links[0].clone();
+    let mut h = harness(app_with(scene));
+    h.run();
+    let img = h.render().expect("renders");
+    let ppp = h.ctx.pixels_per_point();
+    let anchors = h.state().view.anchors.clone();
+    let (_, rope) = anchors
+        .rope_mid
+        .iter()
+        .find(|(id, _)| id == &link.id)
+        .expect("the rope is on screen");
+    let mid = geometry::tensions_along(&link)[link.catenary.as_ref().unwrap().points.len() / 6];
+    assert!(
+        shaded(&img, *rope, ppp, palette::tension(mid, lo, hi)),
+        "the rope at {rope:?} is {:?}, not its tension colour",
+        pixel(&img, *rope, ppp)
+    );
+    for (id, bar) in &anchors.bar_mid {
+        assert!(
+            shaded(&img, *bar, ppp, palette::BAR),
+            "bar {id} at {bar:?} is {:?}",
+            pixel(&img, *bar, ppp)
+        );
+    }
+    // Somewhere away from everything the background shows.
+    let view = h.state().view.anchors.bar_mid[0].1;
+    let empty = egui::Pos2::new(view.x, 80.0);
+    assert!(
+        shaded(&img, empty, ppp, palette::BACKGROUND),
+        "{:?}",
+        pixel(&img, empty, ppp)
+    );
+}
+
+#[test]
+fn the_inspector_sends_a_link_length_and_shows_a_refusal() {
+    let scene = scene_of(MUNTER);
+    let link = scene.links[0].clone();
+    let mut app = app_with(scene);
+    app.editor.selection = Some(Selection::Link(link.id.clone()));
+    let mut h = harness(app);
+    h.run();
+    let current = format!("{:.3}", link.length_m);
+    let input = || by().role(egui::accesskit::Role::TextInput).value(&current);
+    h.get(input()).focus();
+    h.run_steps(2);
+    h.key_combination_modifiers(egui::Modifiers::COMMAND, &[egui::Key::A]);
+    h.get(input()).type_text("5.9");
+    h.run_steps(2);
+    h.key_press(egui::Key::Enter);
+    h.run_steps(2);
+    let sent = h.state_mut().editor.outbox.drain(..).collect::<Vec<_>>();
+    let [ClientMsg::Edit { seq, base, edit }] = sent.as_slice() else {
+        panic!("expected one edit, got {sent:?}");
+    };
+    assert_eq!(base, "rev-test");
+    assert_eq!(
+        edit,
+        &Edit::SetLinkLength {
+            rope: link.rope.clone(),
+            to: link.to.clone(),
+            length_m: 5.9
+        }
+    );
+    h.state_mut().editor.receive(ServerMsg::Refused {
+        seq: *seq,
+        reason: "ropes[0].links[0].length_m: 5.9 m is shorter than the chord 6.03 m".into(),
+    });
+    h.run_steps(3);
+    assert!(
+        h.state()
+            .editor
+            .refusals
+            .contains_key(&Field::LinkLength(link.id.clone()))
+    );
+    h.get_by_label_contains("shorter than the chord");
+    h.snapshot_options("inspector_refusal", &options());
+}
+
+#[test]
+fn the_selected_knot_shows_its_plane_and_points() {
+    let scene = scene_of(MUNTER);
+    let knot = scene
+        .knots
+        .iter()
+        .find(|k| k.kind == "munter-hitch")
+        .unwrap()
+        .id
+        .clone();
+    let mut app = app_with(scene);
+    app.editor.selection = Some(Selection::Knot(knot));
+    let mut h = harness(app);
+    h.run();
+    h.snapshot_options("knot_selected", &options());
+}
+
+#[test]
+fn the_timeline_shows_the_vehicle_and_the_rope_behind_it() {
+    let scene = scene_of(MUNTER);
+    let half = flyknot_web::editor::duration(&scene) * 0.5;
+    let mut app = app_with(scene);
+    app.editor.timeline.t = Some(half);
+    let mut h = harness(app);
+    h.run();
+    h.snapshot_options("timeline_half", &options());
+}
+
+#[test]
+fn a_violation_click_frames_it() {
+    let scene = scene_of(INFEASIBLE);
+    assert!(!scene.feasible);
+    let first = scene.violations[0].clone();
+    let mut h = harness(app_with(scene));
+    h.run();
+    h.get_by_label_contains(&first.message).click();
+    h.run();
+    assert!(
+        h.state().editor.selection.is_some(),
+        "{first:?} selected nothing"
+    );
+    h.snapshot_options("violation_framed", &options());
+}
