@@ -394,3 +394,76 @@ async fn a_token_guards_the_api_and_is_required_off_loopback() {
     assert_eq!(ok.status(), StatusCode::OK);
     server.stop().await.unwrap();
 }
+
+#[tokio::test]
+async fn a_knot_learns_from_measured_errors_and_saves_on_request() {
+    let dir = folder(&[(ID, MUNTER)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let http = Client::new();
+    let url = format!("{}/api/designs/{ID}/knots/k1/learn", base(&server));
+
+    let answer = http
+        .post(&url)
+        .body(r#"{"length_error": 0.18, "lateral_error": 0.03}"#)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(answer.status(), StatusCode::OK);
+    let outcome: Value = answer.json().await.unwrap();
+    let alpha = outcome["alpha_after"].as_array().expect("new alpha");
+    assert_eq!(alpha.len(), 3);
+    assert!(
+        alpha[1].as_f64().unwrap() > 0.0 && alpha[2].as_f64().unwrap() > 0.0,
+        "rope forces stay positive"
+    );
+    let unchanged = std::fs::read_to_string(dir.path().join(format!("{ID}.json"))).unwrap();
+    assert_eq!(unchanged, MUNTER, "nothing is saved without write");
+
+    let (status, err) = error_code(
+        http.post(&url)
+            .body(r#"{"length_error": 99.0, "lateral_error": 0.0}"#)
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, err["code"].as_str()),
+        (StatusCode::UNPROCESSABLE_ENTITY, Some("learning"))
+    );
+    let (status, _) = error_code(
+        http.post(format!(
+            "{}/api/designs/{ID}/knots/nope/learn",
+            base(&server)
+        ))
+        .body(r#"{"length_error": 0.1, "lateral_error": 0.0}"#)
+        .send()
+        .await
+        .unwrap(),
+    )
+    .await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY);
+
+    let current = etag(
+        &http
+            .get(format!("{}/api/designs/{ID}", base(&server)))
+            .send()
+            .await
+            .unwrap(),
+    );
+    let saved = http
+        .post(&url)
+        .header("If-Match", current.clone())
+        .body(r#"{"length_error": 0.18, "lateral_error": 0.03, "write": true}"#)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(saved.status(), StatusCode::OK);
+    assert_ne!(etag(&saved), current, "a new revision");
+    let text = std::fs::read_to_string(dir.path().join(format!("{ID}.json"))).unwrap();
+    let design: Value = serde_json::from_str(&text).unwrap();
+    assert!(
+        design["knots"][1]["alpha"].is_array() && design["knots"][1]["learning"].is_array(),
+        "α and the trial are stored"
+    );
+}

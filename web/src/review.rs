@@ -93,7 +93,9 @@ pub fn timeline_bar(ui: &mut Ui, ed: &mut Editor) {
         ui.input(|i| i.key_pressed(egui::Key::Space)) && !ui.ctx().egui_wants_keyboard_input();
     ui.horizontal(|ui| {
         let label = if ed.timeline.playing { "Pause" } else { "Play" };
-        if ui.button(label).on_hover_text("Space").clicked() || space {
+        let pressed = ui.button(label).on_hover_text("Space").clicked() || space;
+        // egui may run a frame's UI twice; toggle once.
+        if pressed && ui.ctx().current_pass_index() == 0 {
             if ed.timeline.playing {
                 ed.timeline.playing = false;
             } else {

@@ -59,6 +59,10 @@ pub fn router(state: AppState, web_dir: &FsPath) -> Router {
         .route("/api/designs/{id}/export", get(export_design))
         .route("/api/designs/{id}/recording.rrd", get(recording))
         .route("/api/designs/{id}/live", get(live_socket))
+        .route(
+            "/api/designs/{id}/knots/{knot}/learn",
+            post(super::learn::learn_knot),
+        )
         .route("/api/plan", post(plan_posted))
         .route("/api/{*rest}", any(no_such_route))
         .layer(middleware::from_fn_with_state(state.clone(), check_token))
@@ -138,16 +142,16 @@ async fn list_designs(State(state): State<AppState>) -> Result<Response, ApiErro
     Ok(Json(state.store.list().await?).into_response())
 }
 
-fn design_id(path: Result<Path<String>, PathRejection>) -> Result<DesignId, ApiError> {
+pub(super) fn design_id(path: Result<Path<String>, PathRejection>) -> Result<DesignId, ApiError> {
     let Path(id) = path.map_err(|e| ApiError::malformed(e.body_text()))?;
     Ok(DesignId::parse(&id)?)
 }
 
-fn etag(revision: &str) -> HeaderValue {
+pub(super) fn etag(revision: &str) -> HeaderValue {
     HeaderValue::from_str(&format!("\"{revision}\"")).unwrap_or(HeaderValue::from_static("\"\""))
 }
 
-fn if_match(headers: &HeaderMap) -> Result<Option<IfMatch>, ApiError> {
+pub(super) fn if_match(headers: &HeaderMap) -> Result<Option<IfMatch>, ApiError> {
     headers
         .get(IF_MATCH)
         .map(|v| {
@@ -159,7 +163,7 @@ fn if_match(headers: &HeaderMap) -> Result<Option<IfMatch>, ApiError> {
 }
 
 /// The body as text, 413 over the limit, 400 if it is not UTF-8.
-fn body_text(body: Result<Bytes, BytesRejection>) -> Result<String, ApiError> {
+pub(super) fn body_text(body: Result<Bytes, BytesRejection>) -> Result<String, ApiError> {
     let bytes = body.map_err(|e| {
         if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
             ApiError::new(
@@ -176,7 +180,7 @@ fn body_text(body: Result<Bytes, BytesRejection>) -> Result<String, ApiError> {
 
 /// A posted design: 400 if the body is not JSON, 422 with every problem if it is not a
 /// valid design.
-fn parse_design(text: &str) -> Result<Design, ApiError> {
+pub(super) fn parse_design(text: &str) -> Result<Design, ApiError> {
     serde_json::from_str::<serde::de::IgnoredAny>(text)
         .map_err(|e| ApiError::malformed(format!("the body is not JSON: {e}")))?;
     Design::from_json(text).map_err(|e| ApiError::invalid(&e))

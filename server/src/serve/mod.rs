@@ -9,6 +9,7 @@
 pub mod api;
 pub mod compute;
 pub mod error;
+pub mod learn;
 pub mod live;
 pub mod room;
 pub mod store;

@@ -1,0 +1,211 @@
+// End-to-end test of the browser editor: the real `flyknot serve` over a copy of the example
+// designs on an ephemeral port, driven in Debian's headless Chromium with playwright-core.
+//
+// It checks what a person sees and does: the editor loads, the rope and the bars are drawn in
+// their colours (screenshot pixels), a link length typed into the inspector reaches the
+// server's saved design, and a second page sees the new sag. It also measures the figures the
+// issue asks for: wasm size gzipped, time to first frame, frame time of a 200-knot design.
+//
+// Environment: FLYKNOT_BIN (the flyknot binary), GRID_DESIGN (a 200-knot design JSON file, to
+// measure), CHROMIUM (default /usr/bin/chromium).
+
+import { chromium } from "playwright-core";
+import { spawn } from "node:child_process";
+import fs from "node:fs";
+import os from "node:os";
+import path from "node:path";
+import { fileURLToPath } from "node:url";
+
+const root = path.resolve(path.dirname(fileURLToPath(import.meta.url)), "../..");
+const target = process.env.CARGO_TARGET_DIR || path.join(os.homedir(), ".cache/flyknot/target");
+const bin = process.env.FLYKNOT_BIN || path.join(target, "debug/flyknot");
+const DESIGN = "munter-hitch-experiment";
+const NEW_LENGTH = 6.2;
+const FLAGS = [
+  "--no-sandbox", "--disable-quic", "--no-first-run", "--disable-background-networking",
+  "--disable-component-update", "--disable-sync",
+];
+
+let failures = 0;
+function check(ok, what) {
+  console.log(`${ok ? "ok  " : "FAIL"} ${what}`);
+  if (!ok) failures += 1;
+}
+
+/** Starts the server over a fresh copy of the designs; resolves with its base URL. */
+function serve(dir) {
+  const child = spawn(bin, ["serve", dir, "--addr", "127.0.0.1:0"], {
+    cwd: root,
+    stdio: ["ignore", "pipe", "pipe"],
+    env: { ...process.env, RUST_LOG: "warn" },
+  });
+  child.stderr.on("data", (d) => process.stderr.write(d));
+  return new Promise((resolve, reject) => {
+    let out = "";
+    child.stdout.on("data", (d) => {
+      out += d;
+      const m = out.match(/listening on (http:\/\/\S+?)\/?\s/);
+      if (m) resolve({ child, base: m[1] });
+    });
+    child.on("exit", (code) => reject(new Error(`flyknot serve exited with ${code}`)));
+  });
+}
+
+async function probe(page) {
+  return page.evaluate(() => (window.flyknotProbe ? window.flyknotProbe() : {}));
+}
+
+async function waitFor(page, what, pred, timeout = 20000) {
+  const start = Date.now();
+  for (;;) {
+    const p = await probe(page);
+    if (pred(p)) return p;
+    if (Date.now() - start > timeout) {
+      throw new Error(`timed out waiting for ${what}; last probe: ${JSON.stringify(p).slice(0, 600)}`);
+    }
+    await page.waitForTimeout(50);
+  }
+}
+
+/** The RGB pixels of a 5x5 square around (x, y) of a PNG, decoded by the browser itself. */
+async function pixels(decoder, png, x, y) {
+  return decoder.evaluate(
+    async ({ b64, x, y }) => {
+      const img = new Image();
+      img.src = `data:image/png;base64,${b64}`;
+      await img.decode();
+      const c = document.createElement("canvas");
+      c.width = img.width;
+      c.height = img.height;
+      const ctx = c.getContext("2d");
+      ctx.drawImage(img, 0, 0);
+      const d = ctx.getImageData(Math.round(x) - 2, Math.round(y) - 2, 5, 5).data;
+      const out = [];
+      for (let i = 0; i < d.length; i += 4) out.push([d[i], d[i + 1], d[i + 2]]);
+      return out;
+    },
+    { b64: png.toString("base64"), x, y },
+  );
+}
+
+/** Whether some pixel is `want` shaded by the renderer's lighting (50-100 %). */
+function shaded(px, want) {
+  return px.some((p) => {
+    for (let s = 0.5; s <= 1.0001; s += 0.01) {
+      if ([0, 1, 2].every((k) => Math.abs(p[k] - want[k] * s) <= 16)) return true;
+    }
+    return false;
+  });
+}
+
+const dir = fs.mkdtempSync(path.join(os.tmpdir(), "flyknot-e2e-"));
+const designs = path.join(dir, "designs");
+fs.mkdirSync(designs);
+for (const f of fs.readdirSync(path.join(root, "designs"))) {
+  if (f.endsWith(".json")) fs.copyFileSync(path.join(root, "designs", f), path.join(designs, f));
+}
+if (process.env.GRID_DESIGN) fs.copyFileSync(process.env.GRID_DESIGN, path.join(designs, "grid-200.json"));
+
+const { child, base } = await serve(designs);
+const context = await chromium.launchPersistentContext(path.join(dir, "profile"), {
+  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
+  headless: true,
+  args: FLAGS,
+  viewport: { width: 1280, height: 800 },
+});
+const figures = {};
+try {
+  const page = context.pages()[0] || (await context.newPage());
+  page.on("pageerror", (e) => console.error("page error:", e.message));
+  await page.goto(`${base}/?design=${DESIGN}`);
+  let p = await waitFor(page, "the scene drawn", (p) => p.scenes > 0 && Object.keys(p.rope_mid || {}).length > 0);
+  figures.first_frame_ms = Math.round(p.first_scene_frame_ms);
+  check(p.connection === "Open", `connected (${p.connection})`);
+  // Let the layout settle (panels take their sizes in the first frames), then read where
+  // things are drawn.
+  let settled = JSON.stringify(p.rope_mid);
+  for (let i = 0; i < 40; i += 1) {
+    await page.waitForTimeout(100);
+    p = await probe(page);
+    if (JSON.stringify(p.rope_mid) === settled) break;
+    settled = JSON.stringify(p.rope_mid);
+  }
+
+  // Pixels: the rope in its tension colour (as the legend maps it), bars grey.
+  const decoder = await context.newPage();
+  const shot = await page.screenshot();
+  if (process.env.E2E_SCREENSHOT) fs.writeFileSync(process.env.E2E_SCREENSHOT, shot);
+  const [linkId, rope] = Object.entries(p.rope_mid)[0];
+  const want = p.links.find((l) => l.id === linkId).mid_color;
+  check(shaded(await pixels(decoder, shot, rope[0], rope[1]), want), `rope ${linkId} drawn in its tension colour ${want} at ${rope}`);
+  for (const [id, at] of Object.entries(p.bar_mid)) {
+    check(shaded(await pixels(decoder, shot, at[0], at[1]), p.bar_color), `bar ${id} drawn grey at ${at}`);
+  }
+  const oldSag = p.links[0].sag_m;
+
+  // Select the rope by clicking it, type a new length into the inspector, press Enter.
+  await page.mouse.click(rope[0], rope[1]);
+  p = await waitFor(page, "the link selected", (p) => p.length_field);
+  const [x0, y0, x1, y1] = p.length_field;
+  await page.mouse.click((x0 + x1) / 2, (y0 + y1) / 2);
+  await page.keyboard.press("Control+A");
+  await page.keyboard.type(String(NEW_LENGTH));
+  await page.keyboard.press("Enter");
+  const before = p.revision;
+  p = await waitFor(page, "the new revision", (p) => p.revision !== before && Math.abs(p.links[0].length_m - NEW_LENGTH) < 1e-4);
+  const newSag = p.links[0].sag_m;
+  check(newSag > oldSag, `the longer rope sags more, as the server says: ${oldSag.toFixed(4)} m -> ${newSag.toFixed(4)} m`);
+
+  const saved = await (await fetch(`${base}/api/designs/${DESIGN}`)).json();
+  check(saved.ropes[0].links[0].length_m === NEW_LENGTH, `the server's design has length ${saved.ropes[0].links[0].length_m}`);
+  const onDisk = JSON.parse(fs.readFileSync(path.join(designs, `${DESIGN}.json`), "utf8"));
+  check(onDisk.ropes[0].links[0].length_m === NEW_LENGTH, "the design file on disk changed");
+
+  // A second page sees the new sag, and both see each other.
+  const second = await context.newPage();
+  await second.goto(`${base}/?design=${DESIGN}`);
+  const q = await waitFor(second, "the second page's scene", (q) => q.scenes > 0 && q.viewers >= 2);
+  check(Math.abs(q.links[0].sag_m - newSag) < 1e-6, `the second page shows sag ${q.links[0].sag_m.toFixed(4)} m`);
+  p = await waitFor(page, "presence of the second page", (p) => p.viewers >= 2);
+  check(p.viewers === 2, "presence shows two viewers");
+  await second.close();
+
+  // Figures: wasm size, and the frame time of a 200-knot design while orbiting the camera.
+  const gz = path.join(root, "web/dist/flyknot_web_bg.wasm.gz");
+  figures.wasm_gzip_bytes = fs.statSync(gz).size;
+  figures.wasm_bytes = fs.statSync(path.join(root, "web/dist/flyknot_web_bg.wasm")).size;
+  if (process.env.GRID_DESIGN) {
+    const big = await context.newPage();
+    await big.goto(`${base}/?design=grid-200`);
+    const g = await waitFor(big, "the 200-knot scene", (g) => g.scenes > 0 && g.knots > 0, 60000);
+    figures.grid_knots = g.knots;
+    figures.grid_first_frame_ms = Math.round(g.first_scene_frame_ms);
+    // Orbit the camera with the mouse for three seconds: every frame redraws the whole view.
+    await big.waitForTimeout(500);
+    await big.mouse.move(600, 300);
+    await big.mouse.down();
+    const t0 = Date.now();
+    for (let i = 0; Date.now() - t0 < 3000; i += 1) {
+      await big.mouse.move(600 + (i % 60), 300);
+      await big.waitForTimeout(16);
+    }
+    await big.mouse.up();
+    const m = await probe(big);
+    figures.grid_frame_interval_ms = Number(m.frame_interval_ms.toFixed(1));
+    figures.grid_frame_cpu_ms = m.frame_cpu_ms === null ? null : Number(m.frame_cpu_ms.toFixed(1));
+    await big.close();
+  }
+} catch (e) {
+  console.error(e);
+  failures += 1;
+} finally {
+  await context.close();
+  child.kill("SIGINT");
+  fs.rmSync(dir, { recursive: true, force: true });
+}
+console.log("figures:", JSON.stringify(figures));
+if (failures > 0) {
+  console.error(`${failures} check(s) failed`);
+  process.exit(1);
+}
+console.log("the browser test passed");
