@@ -250,13 +250,13 @@ impl Design {
             let inner = e.into_inner();
             DesignErrors(vec![DesignError {
                 path: if path == "." { String::new() } else { path },
-                reason: json_reason(&inner),
+                reason: json_reason(text, &inner),
             }])
         })?;
         de.end().map_err(|e| {
             DesignErrors(vec![DesignError {
                 path: String::new(),
-                reason: json_reason(&e),
+                reason: json_reason(text, &e),
             }])
         })?;
         design.validate()?;
@@ -524,8 +524,25 @@ pub const MIN_POSITIVE: f64 = 1e-3;
 /// Bars shorter than this are refused as zero-length (m).
 pub const MIN_BAR_LENGTH_M: f64 = 1e-6;
 
-/// Reason text of a serde_json error without its line/column suffix duplicated.
-fn json_reason(e: &serde_json::Error) -> String {
+/// Reason text of a serde_json error reading `text`; a `NaN` or `Infinity` where a number
+/// belongs (which JSON cannot express) is named as such.
+fn json_reason(text: &str, e: &serde_json::Error) -> String {
+    let at = text
+        .lines()
+        .nth(e.line().saturating_sub(1))
+        .and_then(|l| l.get(e.column().saturating_sub(1)..))
+        .unwrap_or("");
+    let token = at.trim_start_matches('-');
+    if ["NaN", "Infinity", "inf"]
+        .iter()
+        .any(|t| token.starts_with(t))
+    {
+        return format!(
+            "must be a finite number: JSON has no NaN or Infinity (line {}, column {})",
+            e.line(),
+            e.column()
+        );
+    }
     let what = match e.classify() {
         serde_json::error::Category::Syntax | serde_json::error::Category::Eof => "malformed JSON",
         serde_json::error::Category::Data => "invalid value",

@@ -138,6 +138,16 @@ fn non_finite_and_malformed_numbers_are_refused() {
         "{p:?}"
     );
 
+    for token in ["NaN", "Infinity", "-Infinity"] {
+        let text = munter().to_string().replace(
+            "\"at_m\":1.0,\"bar\":\"b1\"",
+            &format!("\"at_m\":{token},\"bar\":\"b1\""),
+        );
+        let err = Design::from_json(&text).expect_err("not a JSON number");
+        assert_eq!(err.0[0].path, "knots[1].at_m", "{token}");
+        assert!(err.0[0].reason.contains("finite number"), "{token}: {err}");
+    }
+
     let err = Design::from_json("{\"format\": \"flyknot/1\",").expect_err("truncated");
     assert!(err.0[0].reason.contains("malformed JSON"), "{err}");
 }
