@@ -39,12 +39,13 @@
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-use crate::design::{Bar, Design, DesignErrors, Knot, Rope, Vehicle};
+use crate::design::{Bar, Design, DesignErrors, Knot, LearningRecord, Rope, Vehicle};
+use crate::learning::{self, LearningError, Measurement, Outcome};
 use crate::plan::{KnotPlan, LinkPlan, Plan, VehiclePlan};
 use crate::trajectory::{Segment, SegmentKind, Shape};
 
 /// Version byte that starts every binary frame (see the module docs).
-pub const WIRE_VERSION: u8 = 2;
+pub const WIRE_VERSION: u8 = 3;
 /// Path samples per second of flight on polynomial pieces.
 pub const PATH_SAMPLES_PER_S: f64 = 5.0;
 /// Fewest samples drawn for one piece (its two ends).
@@ -67,6 +68,8 @@ pub struct Scene {
     pub knots: Vec<SceneKnot>,
     /// Every link with its predicted rope shape and tensions.
     pub links: Vec<SceneLink>,
+    /// The ropes in design order (a vehicle lays its ropes in this order).
+    pub ropes: Vec<SceneRope>,
     /// Every vehicle's timed path.
     pub vehicles: Vec<ScenePath>,
     /// True iff the plan has no violation.
@@ -107,8 +110,26 @@ pub struct SceneKnot {
     pub visits: Vec<String>,
     /// The visited points, packed `x y z` (m).
     pub visit_points: Vec<f32>,
+    /// The learned parameters in use [α0 (m), α1 (N), α2 (N)] (the design's, or the
+    /// planner's default when the knot has none).
+    pub alpha: [f32; 3],
+    /// The knot's learning history, oldest first (one record per measured trial).
+    pub learning: Vec<LearningRecord>,
     /// False when a violation names this knot.
     pub ok: bool,
+}
+
+/// A rope: which vehicle lays it and the knots it ties, in laying order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneRope {
+    /// Rope id.
+    pub id: String,
+    /// The vehicle that lays it.
+    pub vehicle: String,
+    /// The anchor knot it starts from.
+    pub start: String,
+    /// The knots its links end at, in laying order.
+    pub knots: Vec<String>,
 }
 
 /// A knot plane: origin on the bar axis (m) and its three unit axes.
@@ -266,13 +287,22 @@ impl Scene {
             knots: plan
                 .knots
                 .iter()
-                .map(|k| scene_knot(k, !named(|v| v.knot.as_ref(), &k.id)))
+                .map(|k| {
+                    let history = design
+                        .knots
+                        .iter()
+                        .find(|d| d.id == k.id)
+                        .and_then(|d| d.learning.clone())
+                        .unwrap_or_default();
+                    scene_knot(k, history, !named(|v| v.knot.as_ref(), &k.id))
+                })
                 .collect(),
             links: plan
                 .links
                 .iter()
                 .map(|l| scene_link(l, !named(|v| v.link.as_ref(), &l.id)))
                 .collect(),
+            ropes: design.ropes.iter().map(scene_rope).collect(),
             vehicles: plan
                 .vehicles
                 .iter()
@@ -305,7 +335,16 @@ fn scene_bar(b: &Bar) -> SceneBar {
     }
 }
 
-fn scene_knot(k: &KnotPlan, ok: bool) -> SceneKnot {
+fn scene_rope(r: &Rope) -> SceneRope {
+    SceneRope {
+        id: r.id.clone(),
+        vehicle: r.vehicle.clone(),
+        start: r.start.clone(),
+        knots: r.links.iter().map(|l| l.to.clone()).collect(),
+    }
+}
+
+fn scene_knot(k: &KnotPlan, learning: Vec<LearningRecord>, ok: bool) -> SceneKnot {
     SceneKnot {
         id: k.id.clone(),
         kind: k.kind.clone(),
@@ -320,6 +359,8 @@ fn scene_knot(k: &KnotPlan, ok: bool) -> SceneKnot {
         points: k.points.map(|p| [p.N, p.SW, p.SE, p.S].map(f32x3)),
         visits: k.visits.iter().map(|&v| v.to_owned()).collect(),
         visit_points: packed(&k.visit_points),
+        alpha: k.alpha.map(|a| a as f32),
+        learning,
         ok,
     }
 }
@@ -465,6 +506,14 @@ pub enum ServerMsg {
         /// What was wrong.
         message: String,
     },
+    /// The outcome of a learning step ([`ClientMsg::Preview`], or an [`Edit::Learn`] before
+    /// its [`ServerMsg::Applied`]).
+    Learned {
+        /// The sequence number of the request.
+        seq: u64,
+        /// What the step gives.
+        report: LearnReport,
+    },
     /// The server is closing this connection (`rate-limited`, `too-large`, `slow-viewer`,
     /// `shutting-down`).
     Closing {
@@ -489,6 +538,86 @@ pub enum ClientMsg {
     },
     /// Change the name shown to other viewers.
     Name(String),
+    /// Work out a learning step on the current design without saving it; answered with
+    /// [`ServerMsg::Learned`] or [`ServerMsg::Refused`].
+    Preview {
+        /// The viewer's sequence number, echoed in the answer.
+        seq: u64,
+        /// The measured trial.
+        trial: LearnTrial,
+    },
+}
+
+/// The errors measured after a trial of one knot, and the step to take (§IV, eq. 4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearnTrial {
+    /// Knot id.
+    pub knot: String,
+    /// Measured rope-length error Δl of the link before the knot (m, measured − designed).
+    pub length_error_m: f64,
+    /// Measured lateral error Δy of the knot along its bar (m).
+    pub lateral_error_m: f64,
+    /// Step size σ (dimensionless, [`learning::DEFAULT_STEP`] by default).
+    pub step: f64,
+}
+
+impl LearnTrial {
+    /// The learning step for this trial on `design` (nothing is changed).
+    ///
+    /// Cost: about fifty runs of the knot model.
+    pub fn outcome(&self, design: &Design) -> Result<Outcome, EditError> {
+        let measured = Measurement {
+            length_error_m: self.length_error_m,
+            lateral_error_m: self.lateral_error_m,
+        };
+        Ok(learning::step(design, &self.knot, measured, self.step)?)
+    }
+}
+
+/// What a learning step gives, as sent to the viewer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearnReport {
+    /// Knot id.
+    pub knot: String,
+    /// The measured rope-length error (m).
+    pub length_error_m: f64,
+    /// The measured lateral error (m).
+    pub lateral_error_m: f64,
+    /// Parameters [α0 (m), α1 (N), α2 (N)] the trial was flown with.
+    pub alpha_before: [f64; 3],
+    /// The updated parameters [α0 (m), α1 (N), α2 (N)].
+    pub alpha_after: [f64; 3],
+    /// The rope-length error the model predicts for the next trial (m).
+    pub predicted_length_error_m: f64,
+    /// The lateral error the model predicts for the next trial (m).
+    pub predicted_lateral_error_m: f64,
+    /// The step size σ used.
+    pub step: f64,
+    /// The parameters held at a bound (`"alpha[1]"`, …).
+    pub clamped: Vec<String>,
+    /// This error over the previous iteration's, when the knot has a history.
+    pub error_growth: Option<f64>,
+    /// Whether the step was saved into the design.
+    pub saved: bool,
+}
+
+impl LearnReport {
+    /// The report of `outcome`, saved or not.
+    pub fn of(outcome: &Outcome, saved: bool) -> LearnReport {
+        LearnReport {
+            knot: outcome.knot.clone(),
+            length_error_m: outcome.measured.length_error_m,
+            lateral_error_m: outcome.measured.lateral_error_m,
+            alpha_before: outcome.alpha_before,
+            alpha_after: outcome.alpha_after,
+            predicted_length_error_m: outcome.predicted.length_error_m,
+            predicted_lateral_error_m: outcome.predicted.lateral_error_m,
+            step: outcome.step,
+            clamped: outcome.clamped.iter().map(|&c| c.to_owned()).collect(),
+            error_growth: outcome.error_growth,
+            saved,
+        }
+    }
 }
 
 /// A vehicle to add (every field of the design's vehicle, the optional ones as `Option`).
@@ -577,6 +706,32 @@ pub enum Edit {
     AddRope(Rope),
     /// Add a vehicle.
     AddVehicle(VehicleSpec),
+    /// Give a rope to another vehicle. The rope keeps its place in the design order, so the
+    /// new vehicle lays it where it stands among its own ropes.
+    SetRopeVehicle {
+        /// Rope id.
+        rope: String,
+        /// The vehicle that lays it now (refused if it is not; needed for rebasing, since
+        /// the old vehicle's rope order changes too).
+        from: String,
+        /// The vehicle that lays it after the edit.
+        to: String,
+    },
+    /// Change the order in which a vehicle ties its knots: move a rope to place `index`
+    /// (0 = laid first) among the ropes of its vehicle, which lays its ropes in design order.
+    /// The order of the links within a rope is its geometry (each link starts where the
+    /// previous one ends), so it is not reordered.
+    MoveRope {
+        /// Rope id.
+        rope: String,
+        /// The rope's vehicle (refused if it is not the rope's).
+        vehicle: String,
+        /// New place among that vehicle's ropes.
+        index: u32,
+    },
+    /// One learning step for a knot from a measured trial ([`learning::step`]): the knot's α
+    /// becomes the updated one and the trial is appended to its learning history.
+    Learn(LearnTrial),
     /// Undo the last live edit of this design.
     Undo,
     /// Redo the last undone edit.
@@ -608,6 +763,12 @@ pub enum EditError {
     /// Undo and redo act on the edit history, not on a design.
     #[error("undo and redo act on the history of the design, not on its content")]
     History,
+    /// The edit expects the design to be otherwise than it is (the reason).
+    #[error("{0}")]
+    Mismatch(String),
+    /// The learning step cannot be taken.
+    #[error("the learning step cannot be taken: {0}")]
+    Learning(#[from] LearningError),
 }
 
 /// What an edit reads or writes, for deciding whether two edits commute.
@@ -656,6 +817,17 @@ impl Edit {
                 t
             }
             Edit::AddVehicle(v) => vec![Touch::Vehicle(v.id.clone())],
+            Edit::SetRopeVehicle { rope, from, to } => vec![
+                Touch::Rope(rope.clone()),
+                Touch::Vehicle(from.clone()),
+                Touch::Vehicle(to.clone()),
+            ],
+            Edit::MoveRope { rope, vehicle, .. } => {
+                vec![Touch::Rope(rope.clone()), Touch::Vehicle(vehicle.clone())]
+            }
+            // It writes the knot's α and history only; the measurement is applied to the
+            // design as it is when the step arrives.
+            Edit::Learn(t) => vec![Touch::Knot(t.knot.clone())],
             Edit::Undo | Edit::Redo => vec![Touch::All],
         }
     }
@@ -663,6 +835,12 @@ impl Edit {
     /// Applies the edit to `design` and validates the result; on error `design` may be
     /// partly changed, so apply to a copy.
     pub fn apply(&self, design: &mut Design) -> Result<(), EditError> {
+        self.apply_learning(design).map(drop)
+    }
+
+    /// [`Edit::apply`], also returning the outcome of an [`Edit::Learn`].
+    pub fn apply_learning(&self, design: &mut Design) -> Result<Option<Outcome>, EditError> {
+        let mut learned = None;
         match self {
             Edit::AddBar(b) => {
                 fresh("bar", &b.id, design.bars.iter().map(|x| &x.id))?;
@@ -738,10 +916,73 @@ impl Edit {
                     yaw_rate_max: v.yaw_rate_max,
                 });
             }
+            Edit::SetRopeVehicle { rope, from, to } => {
+                if !design.vehicles.iter().any(|v| &v.id == to) {
+                    return Err(EditError::Unknown {
+                        what: "vehicle",
+                        id: to.clone(),
+                    });
+                }
+                let r = find_mut("rope", rope, &mut design.ropes, |r| &r.id)?;
+                if &r.vehicle != from {
+                    return Err(EditError::Mismatch(format!(
+                        "rope \"{rope}\" is laid by vehicle \"{}\", not \"{from}\"",
+                        r.vehicle
+                    )));
+                }
+                r.vehicle = to.clone();
+            }
+            Edit::MoveRope {
+                rope,
+                vehicle,
+                index,
+            } => move_rope(design, rope, vehicle, *index)?,
+            Edit::Learn(t) => {
+                let outcome = t.outcome(design)?;
+                learning::apply(design, &outcome)?;
+                learned = Some(outcome);
+            }
             Edit::Undo | Edit::Redo => return Err(EditError::History),
         }
-        design.validate().map_err(EditError::Invalid)
+        design.validate().map_err(EditError::Invalid)?;
+        Ok(learned)
     }
+}
+
+/// Moves rope `rope` of `vehicle` to place `index` among that vehicle's ropes.
+fn move_rope(design: &mut Design, rope: &str, vehicle: &str, index: u32) -> Result<(), EditError> {
+    let at = design
+        .ropes
+        .iter()
+        .position(|r| r.id == rope)
+        .ok_or_else(|| EditError::Unknown {
+            what: "rope",
+            id: rope.to_owned(),
+        })?;
+    if design.ropes[at].vehicle != vehicle {
+        return Err(EditError::Mismatch(format!(
+            "rope \"{rope}\" is laid by vehicle \"{}\", not \"{vehicle}\"",
+            design.ropes[at].vehicle
+        )));
+    }
+    let moved = design.ropes.remove(at);
+    let siblings: Vec<usize> = (0..design.ropes.len())
+        .filter(|&i| design.ropes[i].vehicle == vehicle)
+        .collect();
+    let index = usize::try_from(index).unwrap_or(usize::MAX);
+    let to = match (siblings.get(index), siblings.last()) {
+        (Some(&i), _) => i,
+        (None, Some(&last)) if index == siblings.len() => last + 1,
+        (None, None) if index == 0 => at,
+        _ => {
+            return Err(EditError::Mismatch(format!(
+                "vehicle \"{vehicle}\" lays {} ropes: place {index} is out of range",
+                siblings.len() + 1
+            )));
+        }
+    };
+    design.ropes.insert(to, moved);
+    Ok(())
 }
 
 /// Refuses an id already in use.
@@ -906,6 +1147,175 @@ mod tests {
         assert!(!overlap(&a, &b));
         assert!(overlap(&a, &c));
         assert!(overlap(&Edit::Undo, &b));
+    }
+
+    fn canopy() -> Design {
+        Design::from_json(include_str!("../../designs/canopy.json")).unwrap()
+    }
+
+    fn rope_order(d: &Design) -> Vec<(&str, &str)> {
+        d.ropes
+            .iter()
+            .map(|r| (r.id.as_str(), r.vehicle.as_str()))
+            .collect()
+    }
+
+    #[test]
+    fn a_rope_changes_vehicle_and_place() {
+        let mut d = canopy();
+        let to_q1 = Edit::SetRopeVehicle {
+            rope: "east".into(),
+            from: "q2".into(),
+            to: "q1".into(),
+        };
+        to_q1.apply(&mut d).unwrap();
+        assert_eq!(rope_order(&d), [("west", "q1"), ("east", "q1")]);
+        // East is now laid first by q1.
+        Edit::MoveRope {
+            rope: "east".into(),
+            vehicle: "q1".into(),
+            index: 0,
+        }
+        .apply(&mut d)
+        .unwrap();
+        assert_eq!(rope_order(&d), [("east", "q1"), ("west", "q1")]);
+        // And last again.
+        Edit::MoveRope {
+            rope: "east".into(),
+            vehicle: "q1".into(),
+            index: 1,
+        }
+        .apply(&mut d)
+        .unwrap();
+        assert_eq!(rope_order(&d), [("west", "q1"), ("east", "q1")]);
+        let plan = crate::plan(&d).unwrap();
+        let scene = Scene::build("r", &d, &plan);
+        assert_eq!(scene.ropes[1].vehicle, "q1");
+        assert_eq!(scene.ropes[1].knots, ["n8", "s7", "n6"]);
+    }
+
+    #[test]
+    fn rope_edits_refuse_what_does_not_fit() {
+        let d = canopy();
+        let wrong_from = Edit::SetRopeVehicle {
+            rope: "east".into(),
+            from: "q1".into(),
+            to: "q1".into(),
+        }
+        .apply(&mut d.clone());
+        assert!(
+            matches!(&wrong_from, Err(EditError::Mismatch(m)) if m.contains("\"q2\"")),
+            "{wrong_from:?}"
+        );
+        let no_vehicle = Edit::SetRopeVehicle {
+            rope: "east".into(),
+            from: "q2".into(),
+            to: "q9".into(),
+        }
+        .apply(&mut d.clone());
+        assert!(matches!(
+            no_vehicle,
+            Err(EditError::Unknown {
+                what: "vehicle",
+                ..
+            })
+        ));
+        let out_of_range = Edit::MoveRope {
+            rope: "west".into(),
+            vehicle: "q1".into(),
+            index: 2,
+        }
+        .apply(&mut d.clone());
+        assert!(
+            matches!(&out_of_range, Err(EditError::Mismatch(m)) if m.contains("out of range")),
+            "{out_of_range:?}"
+        );
+        let unknown = Edit::MoveRope {
+            rope: "north".into(),
+            vehicle: "q1".into(),
+            index: 0,
+        }
+        .apply(&mut d.clone());
+        assert!(matches!(
+            unknown,
+            Err(EditError::Unknown { what: "rope", .. })
+        ));
+        // A vehicle's only rope stays where it is.
+        let mut same = d.clone();
+        Edit::MoveRope {
+            rope: "east".into(),
+            vehicle: "q2".into(),
+            index: 0,
+        }
+        .apply(&mut same)
+        .unwrap();
+        assert_eq!(same, d);
+    }
+
+    #[test]
+    fn rope_edits_conflict_with_edits_of_either_vehicle() {
+        let reassign = Edit::SetRopeVehicle {
+            rope: "east".into(),
+            from: "q2".into(),
+            to: "q1".into(),
+        };
+        let reorder_q1 = Edit::MoveRope {
+            rope: "west".into(),
+            vehicle: "q1".into(),
+            index: 0,
+        };
+        let reorder_q3 = Edit::MoveRope {
+            rope: "south".into(),
+            vehicle: "q3".into(),
+            index: 0,
+        };
+        let overlap = |x: &Edit, y: &Edit| {
+            x.touches()
+                .iter()
+                .any(|t| y.touches().iter().any(|u| t.overlaps(u)))
+        };
+        assert!(overlap(&reassign, &reorder_q1));
+        assert!(!overlap(&reassign, &reorder_q3));
+        let learn = Edit::Learn(LearnTrial {
+            knot: "n2".into(),
+            length_error_m: 0.0,
+            lateral_error_m: 0.0,
+            step: 1.0,
+        });
+        assert!(!overlap(&learn, &reassign));
+    }
+
+    #[test]
+    fn a_learning_step_is_saved_into_the_knot() {
+        let mut d = design();
+        let trial = LearnTrial {
+            knot: "k1".into(),
+            length_error_m: 0.05,
+            lateral_error_m: -0.02,
+            step: learning::DEFAULT_STEP,
+        };
+        let outcome = Edit::Learn(trial.clone())
+            .apply_learning(&mut d)
+            .unwrap()
+            .expect("a learning step has an outcome");
+        let knot = d.knots.iter().find(|k| k.id == "k1").unwrap();
+        assert_eq!(knot.alpha, Some(outcome.alpha_after));
+        let history = knot.learning.as_ref().unwrap();
+        assert_eq!(history.len(), 1);
+        assert_eq!(history[0].length_error_m, 0.05);
+        let report = LearnReport::of(&outcome, true);
+        assert_eq!(report.alpha_after, outcome.alpha_after);
+        let plan = crate::plan(&d).unwrap();
+        let scene = Scene::build("r", &d, &plan);
+        let k1 = scene.knots.iter().find(|k| k.id == "k1").unwrap();
+        assert_eq!(k1.learning, *history);
+        assert_eq!(k1.alpha, outcome.alpha_after.map(|a| a as f32));
+        let bad = Edit::Learn(LearnTrial {
+            length_error_m: f64::NAN,
+            ..trial
+        })
+        .apply(&mut d.clone());
+        assert!(matches!(&bad, Err(EditError::Learning(_))), "{bad:?}");
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! answered and floods are dropped.
 
 use flyknot::Design;
-use flyknot::scene::{ClientMsg, Edit, Scene, ServerMsg};
+use flyknot::scene::{ClientMsg, Edit, LearnTrial, Scene, ServerMsg};
 use flyknot_server::serve::Server;
 use flyknot_tests::{Live, MUNTER, base, folder, grid_text, options};
 use tokio_tungstenite::tungstenite::Message;
@@ -355,4 +355,64 @@ async fn bad_messages_are_answered_and_floods_dropped() {
     let mut c = Live::connect(server.addr(), "m", "").await.unwrap();
     c.first_scene().await.unwrap();
     server.stop().await.unwrap();
+}
+
+#[tokio::test]
+async fn a_learning_step_is_previewed_then_saved_and_broadcast() {
+    let dir = folder(&[("munter", MUNTER)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let mut live = Live::connect(server.addr(), "munter", "name=ana")
+        .await
+        .unwrap();
+    let rev0 = live.first_scene().await.unwrap().revision;
+    let trial = LearnTrial {
+        knot: "k1".into(),
+        length_error_m: 0.04,
+        lateral_error_m: -0.01,
+        step: 1.0,
+    };
+    let learned = |seq: u64| {
+        move |m: &ServerMsg| match m {
+            ServerMsg::Learned { seq: s, report } if *s == seq => Some(report.clone()),
+            ServerMsg::Refused { seq: s, reason } if *s == seq => panic!("refused: {reason}"),
+            _ => None,
+        }
+    };
+    // A preview answers with the step and saves nothing.
+    live.send(&ClientMsg::Preview {
+        seq: 1,
+        trial: trial.clone(),
+    })
+    .await
+    .unwrap();
+    let preview = live.until(learned(1)).await.unwrap();
+    assert!(!preview.saved);
+    assert_eq!(current_revision(&server, "munter").await, rev0);
+    // The edit saves the same step and broadcasts the knot's new α and history.
+    live.send(&edit(2, &rev0, Edit::Learn(trial.clone())))
+        .await
+        .unwrap();
+    let saved = live.until(learned(2)).await.unwrap();
+    assert!(saved.saved);
+    assert_eq!(saved.alpha_after, preview.alpha_after);
+    let mut latest = None;
+    let ServerMsg::Applied { revision, .. } = answer(&mut live, 2, &mut latest).await else {
+        panic!("the learning step was not applied");
+    };
+    let scene = settle(&mut live, latest, &revision).await;
+    let k1 = scene.knots.iter().find(|k| k.id == "k1").unwrap();
+    assert_eq!(k1.learning.len(), 1);
+    assert_eq!(k1.alpha, saved.alpha_after.map(|a| a as f32));
+    // A measurement larger than the link is refused with the reason.
+    let too_big = LearnTrial {
+        length_error_m: 1e3,
+        ..trial
+    };
+    live.send(&edit(3, &revision, Edit::Learn(too_big)))
+        .await
+        .unwrap();
+    let ServerMsg::Refused { reason, .. } = answer(&mut live, 3, &mut None).await else {
+        panic!("a measurement larger than the link was applied");
+    };
+    assert!(reason.contains("length error"), "{reason}");
 }

@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use flyknot::scene::{ClientMsg, Edit, Problem, Scene, ServerMsg, Viewer};
+use flyknot::scene::{ClientMsg, Edit, LearnReport, LearnTrial, Problem, Scene, ServerMsg, Viewer};
 
 use crate::camera::Camera;
 use crate::timeline::Timeline;
@@ -57,6 +57,10 @@ pub enum Field {
     AddRope,
     /// The "add vehicle" form.
     AddVehicle,
+    /// A rope's vehicle or place in its vehicle's order (by rope id).
+    Rope(String),
+    /// The learning panel of a knot (by knot id).
+    Learn(String),
     /// Undo and redo.
     History,
     /// An input box of a form, by name.
@@ -113,6 +117,8 @@ pub struct Editor {
     pub outbox: Vec<ClientMsg>,
     /// Scenes received, for measuring.
     pub scenes_received: u64,
+    /// The latest learning step the server worked out for each knot, by knot id.
+    pub learned: BTreeMap<String, LearnReport>,
     /// Where each field was drawn in the last frame (points), for tests and probes.
     pub field_rects: BTreeMap<Field, egui::Rect>,
     next_seq: u64,
@@ -151,6 +157,7 @@ impl Editor {
             pending: BTreeMap::new(),
             outbox: Vec::new(),
             scenes_received: 0,
+            learned: BTreeMap::new(),
             field_rects: BTreeMap::new(),
             next_seq: 1,
         }
@@ -186,6 +193,15 @@ impl Editor {
                 } else {
                     self.notice = Some(reason);
                 }
+            }
+            ServerMsg::Learned { seq, report } => {
+                // A saved step is answered once more, with `Applied`, after the save.
+                if !report.saved
+                    && let Some(field) = self.pending.remove(&seq)
+                {
+                    self.refusals.remove(&field);
+                }
+                self.learned.insert(report.knot.clone(), report);
             }
             ServerMsg::Deleted => {
                 self.notice = Some(format!("the design \"{}\" was deleted", self.design));
@@ -238,6 +254,23 @@ impl Editor {
             base: self.revision.clone().unwrap_or_default(),
             edit,
         });
+    }
+
+    /// Queues a learning step to be worked out without saving it (sent once per frame, like
+    /// [`Editor::send`]).
+    pub fn preview(&mut self, field: Field, trial: LearnTrial) {
+        let queued = self
+            .outbox
+            .iter()
+            .any(|m| matches!(m, ClientMsg::Preview { trial: t, .. } if t == &trial));
+        if queued {
+            return;
+        }
+        let seq = self.next_seq;
+        self.next_seq += 1;
+        self.refusals.remove(&field);
+        self.pending.insert(seq, field);
+        self.outbox.push(ClientMsg::Preview { seq, trial });
     }
 
     /// Called when the connection drops: edits in flight will get no answer.

@@ -5,6 +5,7 @@ use egui::{Color32, RichText, Ui};
 use flyknot::scene::{Edit, Scene};
 
 use crate::editor::{Editor, Field, Selection};
+use crate::learn;
 
 /// Colour of a refusal.
 pub const REFUSED: Color32 = Color32::from_rgb(255, 110, 110);
@@ -77,7 +78,7 @@ pub fn show(ui: &mut Ui, ed: &mut Editor) {
         Some(Selection::Link(id)) => link(ui, ed, &scene, &id),
         Some(Selection::Bar(id)) => bar(ui, ed, &scene, &id),
         Some(Selection::Knot(id)) => knot(ui, ed, &scene, &id),
-        Some(Selection::Vehicle(id)) => vehicle(ui, &scene, &id),
+        Some(Selection::Vehicle(id)) => vehicle(ui, ed, &scene, &id),
         None => overview(ui, ed, &scene),
     }
 }
@@ -298,9 +299,14 @@ fn knot(ui: &mut Ui, ed: &mut Editor, scene: &Scene, id: &str) {
     if !k.ok {
         ui.label(RichText::new("A violation names this knot (see Feasibility).").color(REFUSED));
     }
+    ui.separator();
+    egui::CollapsingHeader::new("Learning")
+        .id_salt(("learning", &k.id))
+        .default_open(true)
+        .show(ui, |ui| learn::panel(ui, ed, k));
 }
 
-fn vehicle(ui: &mut Ui, scene: &Scene, id: &str) {
+fn vehicle(ui: &mut Ui, ed: &mut Editor, scene: &Scene, id: &str) {
     let Some(v) = scene.vehicles.iter().find(|v| v.id == id) else {
         return;
     };
@@ -325,4 +331,73 @@ fn vehicle(ui: &mut Ui, scene: &Scene, id: &str) {
                 acc
             });
     ui.label(format!("ties {}", knots.join(" -> ")));
+    ropes(ui, ed, scene, id);
+}
+
+/// The ropes vehicle `id` lays, in order: each can move up or down the order or be given to
+/// another vehicle.
+fn ropes(ui: &mut Ui, ed: &mut Editor, scene: &Scene, id: &str) {
+    let mine: Vec<_> = scene.ropes.iter().filter(|r| r.vehicle == id).collect();
+    ui.label(format!("Ropes, in laying order ({})", mine.len()));
+    for (i, r) in mine.iter().enumerate() {
+        let field = Field::Rope(r.id.clone());
+        ui.group(|ui| {
+            ui.label(format!(
+                "{}. {}: {} -> {}",
+                i + 1,
+                r.id,
+                r.start,
+                r.knots.join(" -> ")
+            ));
+            ui.horizontal(|ui| {
+                let moved = if ui
+                    .add_enabled(i > 0, egui::Button::new("Earlier"))
+                    .on_hover_text("lay this rope before the previous one")
+                    .clicked()
+                {
+                    Some(i - 1)
+                } else if ui
+                    .add_enabled(i + 1 < mine.len(), egui::Button::new("Later"))
+                    .on_hover_text("lay this rope after the next one")
+                    .clicked()
+                {
+                    Some(i + 1)
+                } else {
+                    None
+                };
+                if let Some(index) = moved.and_then(|m| u32::try_from(m).ok()) {
+                    ed.send(
+                        field.clone(),
+                        Edit::MoveRope {
+                            rope: r.id.clone(),
+                            vehicle: id.to_owned(),
+                            index,
+                        },
+                    );
+                }
+                let mut to = r.vehicle.clone();
+                egui::ComboBox::new(("rope vehicle", &r.id), "laid by")
+                    .selected_text(to.clone())
+                    .show_ui(ui, |ui| {
+                        for v in &scene.vehicles {
+                            ui.selectable_value(&mut to, v.id.clone(), &v.id);
+                        }
+                    });
+                if to != r.vehicle {
+                    ed.send(
+                        field.clone(),
+                        Edit::SetRopeVehicle {
+                            rope: r.id.clone(),
+                            from: r.vehicle.clone(),
+                            to,
+                        },
+                    );
+                }
+                if ed.is_pending(&field) {
+                    ui.spinner();
+                }
+            });
+            refusal(ui, ed, &field);
+        });
+    }
 }

@@ -7,19 +7,24 @@ use egui::Vec2;
 use egui_kittest::kittest::{Queryable as _, by};
 use egui_kittest::{Harness, SnapshotOptions};
 use flyknot::Design;
-use flyknot::scene::{ClientMsg, Edit, Scene, ServerMsg, Viewer};
+use flyknot::scene::{ClientMsg, Edit, LearnReport, LearnTrial, Scene, ServerMsg, Viewer};
 use flyknot_web::app::App;
 use flyknot_web::editor::{Field, Selection};
-use flyknot_web::{geometry, palette, render};
+use flyknot_web::{geometry, learn, palette, render};
 
 const MUNTER: &str = include_str!("../../designs/munter-hitch-experiment.json");
 const INFEASIBLE: &str = include_str!("../../designs/infeasible-demo.json");
+const CANOPY: &str = include_str!("../../designs/canopy.json");
 const SIZE: Vec2 = Vec2::new(1100.0, 700.0);
 
 fn scene_of(json: &str) -> Scene {
     let design = Design::from_json(json).expect("example design parses");
-    let plan = flyknot::plan(&design).expect("example design plans");
-    Scene::build("rev-test", &design, &plan)
+    scene_of_design(&design)
+}
+
+fn scene_of_design(design: &Design) -> Scene {
+    let plan = flyknot::plan(design).expect("example design plans");
+    Scene::build("rev-test", design, &plan)
 }
 
 fn app_with(scene: Scene) -> App {
@@ -215,4 +220,142 @@ fn a_violation_click_frames_it() {
         "{first:?} selected nothing"
     );
     h.snapshot_options("violation_framed", &options());
+}
+
+/// Types `text` into the input labelled `label`.
+fn type_into(h: &mut Harness<'static, App>, label: &str, text: &str) {
+    h.get_by_label(label).focus();
+    h.run_steps(2);
+    h.key_combination_modifiers(egui::Modifiers::COMMAND, &[egui::Key::A]);
+    h.get_by_label(label).type_text(text);
+    h.run_steps(2);
+}
+
+#[test]
+fn the_learning_panel_sends_a_trial_and_shows_the_answers() {
+    // Two trials already recorded, so that the plot has a history.
+    let mut design = Design::from_json(MUNTER).expect("example design parses");
+    for (dl, dy) in [(0.08, -0.03), (0.03, -0.01)] {
+        Edit::Learn(LearnTrial {
+            knot: "k1".into(),
+            length_error_m: dl,
+            lateral_error_m: dy,
+            step: 1.0,
+        })
+        .apply(&mut design)
+        .expect("the example knot learns");
+    }
+    let mut app = app_with(scene_of_design(&design));
+    app.editor.selection = Some(Selection::Knot("k1".into()));
+    let mut h = harness(app);
+    h.run();
+    type_into(&mut h, learn::LENGTH_LABEL, "0.012");
+    type_into(&mut h, learn::LATERAL_LABEL, "-0.004");
+    h.get_by_label("Save trial").click();
+    h.run_steps(2);
+    let trial = LearnTrial {
+        knot: "k1".into(),
+        length_error_m: 0.012,
+        lateral_error_m: -0.004,
+        step: 1.0,
+    };
+    let sent = h.state_mut().editor.outbox.drain(..).collect::<Vec<_>>();
+    let [ClientMsg::Edit { seq, base, edit }] = sent.as_slice() else {
+        panic!("expected one edit, got {sent:?}");
+    };
+    assert_eq!(base, "rev-test");
+    assert_eq!(edit, &Edit::Learn(trial.clone()));
+    h.state_mut().editor.receive(ServerMsg::Refused {
+        seq: *seq,
+        reason:
+            "the learning step cannot be taken: knot \"k1\": the model's Jacobian is rank deficient"
+                .into(),
+    });
+    h.run_steps(3);
+    assert!(
+        h.state()
+            .editor
+            .refusals
+            .contains_key(&Field::Learn("k1".into()))
+    );
+    h.get_by_label_contains("rank deficient");
+    // A preview is answered with the step, not saved.
+    h.get_by_label("Preview").click();
+    h.run_steps(2);
+    let sent = h.state_mut().editor.outbox.drain(..).collect::<Vec<_>>();
+    let [ClientMsg::Preview { seq, trial: asked }] = sent.as_slice() else {
+        panic!("expected one preview, got {sent:?}");
+    };
+    assert_eq!(asked, &trial);
+    let outcome = trial.outcome(&design).expect("the step is taken");
+    h.state_mut().editor.receive(ServerMsg::Learned {
+        seq: *seq,
+        report: LearnReport::of(&outcome, false),
+    });
+    h.run_steps(3);
+    assert!(h.state().editor.pending.is_empty());
+    assert!(h.state().editor.refusals.is_empty());
+    h.get_by_label("updated α");
+    h.get_by_label("preview: not saved");
+    h.get_by_label_contains("Error per iteration (2 trials)");
+    h.snapshot_options("learning_panel", &options());
+}
+
+#[test]
+fn the_vehicle_inspector_reorders_and_reassigns_ropes() {
+    let mut design = Design::from_json(CANOPY).expect("example design parses");
+    Edit::SetRopeVehicle {
+        rope: "east".into(),
+        from: "q2".into(),
+        to: "q1".into(),
+    }
+    .apply(&mut design)
+    .expect("q1 can lay both ropes");
+    let mut app = app_with(scene_of_design(&design));
+    app.editor.selection = Some(Selection::Vehicle("q1".into()));
+    let mut h = harness(app);
+    h.run();
+    h.get_all_by_label("Later")
+        .next()
+        .expect("the first rope can be laid later")
+        .click();
+    h.run_steps(2);
+    let sent = h.state_mut().editor.outbox.drain(..).collect::<Vec<_>>();
+    let [ClientMsg::Edit { seq, edit, .. }] = sent.as_slice() else {
+        panic!("expected one edit, got {sent:?}");
+    };
+    assert_eq!(
+        edit,
+        &Edit::MoveRope {
+            rope: "west".into(),
+            vehicle: "q1".into(),
+            index: 1
+        }
+    );
+    h.state_mut().editor.receive(ServerMsg::Refused {
+        seq: *seq,
+        reason: "vehicle \"q1\" lays 2 ropes: place 1 is out of range".into(),
+    });
+    h.run_steps(3);
+    h.get_by_label_contains("out of range");
+    h.get_all_by_label("laid by")
+        .last()
+        .expect("the second rope has a vehicle menu")
+        .click();
+    h.run_steps(2);
+    h.get_by_label("q2").click();
+    h.run_steps(2);
+    let sent = h.state_mut().editor.outbox.drain(..).collect::<Vec<_>>();
+    let [ClientMsg::Edit { edit, .. }] = sent.as_slice() else {
+        panic!("expected one edit, got {sent:?}");
+    };
+    assert_eq!(
+        edit,
+        &Edit::SetRopeVehicle {
+            rope: "east".into(),
+            from: "q1".into(),
+            to: "q2".into()
+        }
+    );
+    h.snapshot_options("vehicle_ropes", &options());
 }

@@ -269,6 +269,7 @@ async fn read(
                 viewer,
                 name: name.chars().take(MAX_NAME).collect(),
             },
+            Ok(ClientMsg::Preview { seq, trial }) => Cmd::Preview { viewer, seq, trial },
             Err(message) => {
                 let note = encoded(&ServerMsg::Error {
                     code: "bad-message".into(),

@@ -12,7 +12,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
 use axum::body::Bytes;
-use flyknot::scene::{self, Edit, Problem, Scene, ServerMsg, Touch, Viewer};
+use flyknot::scene::{
+    self, Edit, LearnReport, LearnTrial, Problem, Scene, ServerMsg, Touch, Viewer,
+};
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 
 use super::compute::{Compute, Outcome, run_blocking};
@@ -59,6 +61,15 @@ pub enum Cmd {
         base: String,
         /// The change.
         edit: Edit,
+    },
+    /// A viewer asks for a learning step without saving it.
+    Preview {
+        /// Viewer id.
+        viewer: u64,
+        /// The viewer's sequence number.
+        seq: u64,
+        /// The measured trial.
+        trial: LearnTrial,
     },
 }
 
@@ -282,11 +293,16 @@ impl Room {
                 edit,
             } => {
                 let reply = match self.apply(&base, &edit).await {
-                    Ok((revision, rebased)) => ServerMsg::Applied {
-                        seq,
-                        revision,
-                        rebased,
-                    },
+                    Ok((revision, rebased, learned)) => {
+                        if let Some(report) = learned {
+                            self.reply(viewer, &ServerMsg::Learned { seq, report });
+                        }
+                        ServerMsg::Applied {
+                            seq,
+                            revision,
+                            rebased,
+                        }
+                    }
                     Err(reason) => {
                         tracing::info!(id = %self.id, viewer, seq, %reason, "edit refused");
                         ServerMsg::Refused { seq, reason }
@@ -294,7 +310,28 @@ impl Room {
                 };
                 self.reply(viewer, &reply);
             }
+            Cmd::Preview { viewer, seq, trial } => {
+                let reply = match self.preview(trial).await {
+                    Ok(report) => ServerMsg::Learned { seq, report },
+                    Err(reason) => ServerMsg::Refused { seq, reason },
+                };
+                self.reply(viewer, &reply);
+            }
         }
+    }
+
+    /// A learning step on the current design, not saved.
+    async fn preview(&self, trial: LearnTrial) -> Result<LearnReport, String> {
+        let design = self
+            .current
+            .design
+            .clone()
+            .ok_or("the design file does not validate: fix it first")?;
+        run_blocking(move || trial.outcome(&design))
+            .await
+            .map_err(|e| e.to_string())?
+            .map(|o| LearnReport::of(&o, false))
+            .map_err(|e| e.to_string())
     }
 
     /// Sends an answer to one viewer, dropping the viewer if its queue is full.
@@ -322,13 +359,18 @@ impl Room {
             .send_replace(frame(&ServerMsg::Presence { viewers }));
     }
 
-    /// Applies one edit; returns the new revision and whether the edit was rebased, or why
-    /// it was refused (then nothing changed).
-    async fn apply(&mut self, base: &str, edit: &Edit) -> Result<(String, bool), String> {
+    /// Applies one edit; returns the new revision, whether the edit was rebased and the
+    /// report of a learning step, or why it was refused (then nothing changed).
+    async fn apply(
+        &mut self,
+        base: &str,
+        edit: &Edit,
+    ) -> Result<(String, bool, Option<LearnReport>), String> {
         let rebased = base != self.current.revision;
         if rebased {
             self.check_commutes(base, edit)?;
         }
+        let mut learned = None;
         let text = match edit {
             Edit::Undo => self.undo.last().cloned().ok_or("nothing to undo")?,
             Edit::Redo => self.redo.last().cloned().ok_or("nothing to redo")?,
@@ -338,7 +380,17 @@ impl Room {
                     .design
                     .clone()
                     .ok_or("the design file does not validate: fix it first")?;
-                edit.apply(&mut design).map_err(|e| e.to_string())?;
+                // A learning step runs the knot model some fifty times: off the room's task.
+                let change = edit.clone();
+                let (design, outcome) = run_blocking(move || {
+                    let outcome = change.apply_learning(&mut design);
+                    (design, outcome)
+                })
+                .await
+                .map_err(|e| e.to_string())?;
+                learned = outcome
+                    .map_err(|e| e.to_string())?
+                    .map(|o| LearnReport::of(&o, true));
                 design.to_json_pretty() + "\n"
             }
         };
@@ -383,7 +435,7 @@ impl Room {
             ms = started.elapsed().as_secs_f64() * 1e3,
             "edit applied"
         );
-        Ok((saved.revision, rebased))
+        Ok((saved.revision, rebased, learned))
     }
 
     /// Refuses an edit made against `base` unless it commutes with every change since.
