@@ -406,7 +406,7 @@ impl Track {
             let Some(seg) = segs.peek() else { break };
             samples.push((
                 t,
-                Point3::from(seg.state_local(t - seg.t_start).pos),
+                Point3::from(seg.position_local(t - seg.t_start)),
                 seg.knot,
             ));
         }

@@ -79,6 +79,12 @@ impl CrossArc {
         }
     }
 
+    /// Position at local time `t` (m).
+    pub fn position(&self, t: f64) -> Vector3<f64> {
+        let (s, c) = (self.phi_start + self.omega * t).sin_cos();
+        self.center.coords + (self.e_par * c + self.e_perp * s) * self.radius
+    }
+
     /// Jerk at local time `t` (m/s³).
     pub fn jerk(&self, t: f64) -> Vector3<f64> {
         let phi = self.phi_start + self.omega * t;

@@ -208,7 +208,8 @@ impl<'a> FlightBuilder<'a> {
         let force = rope_force.at(&goal.pos).max(rope_force.at(&start.pos));
         let feasible = p.check_input_feasibility(&self.limits.input(force), &GRAVITY)
             == InputFeasibility::Feasible;
-        (feasible && p.max_speed() <= self.limits.speed).then_some(p)
+        (feasible && (p.speed_bound() <= self.limits.speed || p.max_speed() <= self.limits.speed))
+            .then_some(p)
     }
 
     /// The vehicle's limits.
@@ -264,10 +265,12 @@ impl<'a> FlightBuilder<'a> {
             };
             let verdict = p.check_input_feasibility(&input, &GRAVITY);
             // The exact speed bound costs a root search: only for pieces that pass the inputs.
-            let speed = if verdict == InputFeasibility::Feasible {
-                p.max_speed()
-            } else {
+            let speed = if verdict != InputFeasibility::Feasible {
                 f64::NAN
+            } else if p.speed_bound() <= self.limits.speed {
+                0.0 // proven within the limit without the exact maximum
+            } else {
+                p.max_speed()
             };
             if verdict == InputFeasibility::Feasible && speed <= self.limits.speed {
                 if accept(&p) {

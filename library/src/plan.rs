@@ -911,7 +911,7 @@ pub fn knot_path(trajectory: &Trajectory, plan: &KnotPlan) -> Option<Vec<Point3<
         .skip(first)
         .take_while(|s| s.t_end <= t1 + 1e-9);
     for s in window {
-        sample_into(&mut path, s.duration(), |t| s.state_local(t).pos);
+        sample_into(&mut path, s.duration(), |t| s.position_local(t));
     }
     Some(path)
 }

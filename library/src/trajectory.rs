@@ -144,6 +144,15 @@ impl Segment {
         }
     }
 
+    /// Position at local time `t` (s, clamped to the piece): cheaper than [`Self::state_local`].
+    pub fn position_local(&self, t: f64) -> Vector3<f64> {
+        let t = t.clamp(0.0, self.duration());
+        match &self.shape {
+            Shape::Polynomial(p) => p.position(t),
+            Shape::Arc(a) => a.position(t),
+        }
+    }
+
     /// Jerk at local time `t` (m/s³).
     pub fn jerk_local(&self, t: f64) -> Vector3<f64> {
         let t = t.clamp(0.0, self.duration());

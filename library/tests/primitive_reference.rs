@@ -93,6 +93,18 @@ fn matches_reference_primitives() {
             acc: row.opt("af"),
         };
         let prim = Primitive::generate(&start, &goal, row.get("T")).expect("valid case");
+        let (exact, bound) = (prim.max_speed(), prim.speed_bound());
+        let dense = (0..=10_000)
+            .map(|i| prim.velocity(row.get("T") * f64::from(i) / 1e4).norm())
+            .fold(0.0, f64::max);
+        assert!(
+            exact >= dense - 1e-9 && exact <= dense + 1e-6,
+            "case {case}: exact max speed {exact} vs sampled {dense}"
+        );
+        assert!(
+            bound >= exact - 1e-9,
+            "case {case}: the speed bound {bound} is below the maximum {exact}"
+        );
 
         for (axis, name) in prim.axes().iter().zip(["x", "y", "z"]) {
             for (got, col) in [

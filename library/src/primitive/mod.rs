@@ -548,6 +548,29 @@ impl Primitive {
         f.cross(&df).norm() / f.norm_squared()
     }
 
+    /// An upper bound on the speed over `[0, T]` (m/s), from the Bernstein coefficients of
+    /// `|v(t)|²` (a polynomial's values lie within the hull of its Bernstein coefficients).
+    /// Never below [`Primitive::max_speed`]; cheap (no root search), so a limit it meets needs
+    /// no exact maximum. Cost: a few dozen flops.
+    pub fn speed_bound(&self) -> f64 {
+        let mut speed_sq = [0.0; roots::MAX_DEGREE + 1];
+        let mut tmp = [0.0; roots::MAX_DEGREE + 1];
+        for axis in &self.axes {
+            let v = axis.velocity_coefficients();
+            roots::multiply(&v, &v, &mut tmp);
+            for (s, t) in speed_sq.iter_mut().zip(tmp.iter()) {
+                *s += t;
+            }
+        }
+        let mut hull = [0.0; roots::MAX_DEGREE + 1];
+        let n = roots::bernstein(&speed_sq[..9], self.duration, &mut hull);
+        hull.iter()
+            .take(n + 1)
+            .fold(0.0_f64, |m, &b| m.max(b))
+            .max(0.0)
+            .sqrt()
+    }
+
     /// The exact maximum speed `max |velocity(t)|` over `t ∈ [0, T]`, m/s.
     ///
     /// Evaluates the speed at both ends and at the real roots in `(0, T)` of
