@@ -229,6 +229,18 @@ pub fn check(
     links: &[LinkPlan],
     vehicles: &[VehiclePlan],
 ) -> Vec<Violation> {
+    let tracks: Vec<Track> = vehicles.iter().map(Track::sample).collect();
+    check_tracks(design, knots, links, vehicles, &tracks)
+}
+
+/// [`check`] with the vehicles' tracks already sampled (by [`Track::sample`], in order).
+pub(crate) fn check_tracks(
+    design: &Design,
+    knots: &[KnotPlan],
+    links: &[LinkPlan],
+    vehicles: &[VehiclePlan],
+    tracks: &[Track],
+) -> Vec<Violation> {
     let max_d = knots
         .iter()
         .map(|k| k.clearance_m)
@@ -266,7 +278,6 @@ pub fn check(
             .map_or(plan.clearance_m, |p| (Point3::from(p.S) - origin).norm());
         Some((origin, KNOT_ZONE * c))
     };
-    let tracks: Vec<Track> = vehicles.iter().map(Track::sample).collect();
     let mut worst = Worst::default();
     for (vi, track) in tracks.iter().enumerate() {
         for &(t, p, knot) in &track.samples {
@@ -327,7 +338,7 @@ pub fn check(
             v.with_vehicle(vid).at(t)
         })
         .collect();
-    out.extend(separation(&tracks, vehicles, design));
+    out.extend(separation(tracks, vehicles, design));
     out.sort_by(|a, b| {
         a.vehicle
             .cmp(&b.vehicle)
@@ -387,6 +398,7 @@ const CHUNK: usize = 20;
 
 /// A vehicle's positions sampled every [`SAMPLE_DT`] (the last held after landing), with the
 /// knot of each sample's piece and bounding boxes of consecutive chunks for fast pair tests.
+#[derive(Debug, Clone)]
 pub(crate) struct Track {
     samples: Vec<(f64, Point3<f64>, Option<usize>)>,
     boxes: Vec<(Vector3<f64>, Vector3<f64>)>,

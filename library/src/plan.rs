@@ -9,7 +9,7 @@ use schemars::JsonSchema;
 use serde::Serialize;
 
 use crate::catenary;
-use crate::clearance::{self, KNOT_ZONE, Obstacles};
+use crate::clearance::{self, KNOT_ZONE, Obstacles, Track};
 use crate::cross::CrossArc;
 use crate::design::{Bar, Design, DesignErrors, Knot};
 use crate::feasibility::{Code, Feasibility, Violation};
@@ -52,6 +52,9 @@ pub struct Plan {
     pub vehicles: Vec<VehiclePlan>,
     /// The verdicts.
     pub feasibility: Feasibility,
+    /// Each vehicle's sampled positions, kept for the separation schedule.
+    #[serde(skip)]
+    pub(crate) tracks: Vec<Track>,
 }
 
 /// A knot's topology, plane, points and visiting order.
@@ -275,14 +278,21 @@ impl<'a> Planner<'a> {
             l.t_done = t;
         }
         self.prove_topology(&knots, &vehicles);
-        self.violations
-            .extend(clearance::check(self.design, &knots, &links, &vehicles));
+        let tracks: Vec<Track> = vehicles.iter().map(Track::sample).collect();
+        self.violations.extend(clearance::check_tracks(
+            self.design,
+            &knots,
+            &links,
+            &vehicles,
+            &tracks,
+        ));
         Plan {
             name: self.design.name.clone(),
             knots,
             links,
             vehicles,
             feasibility: Feasibility::from_violations(self.violations),
+            tracks,
         }
     }
 

@@ -217,7 +217,13 @@ fn next_step(design: &Design, plan: &Plan, floors: &HashMap<usize, Floor>) -> St
         .iter()
         .map(|v| v.trajectory.duration())
         .fold(0.0, f64::max);
-    let tracks: Vec<Track> = plan.vehicles.iter().map(Track::sample).collect();
+    let sampled: Vec<Track>;
+    let tracks: &[Track] = if plan.tracks.len() == plan.vehicles.len() {
+        &plan.tracks
+    } else {
+        sampled = plan.vehicles.iter().map(Track::sample).collect();
+        &sampled
+    };
     for (i, v) in plan.vehicles.iter().enumerate().skip(1) {
         let Some(&(sep, speed)) = limits.get(v.id.as_str()) else {
             continue;
@@ -241,7 +247,7 @@ fn next_step(design: &Design, plan: &Plan, floors: &HashMap<usize, Floor>) -> St
         let from_sample = (from / clearance::SAMPLE_DT).floor().max(0.0) as usize;
         let first = others
             .iter()
-            .zip(&tracks)
+            .zip(tracks)
             .enumerate()
             .filter_map(|(other, (o, track))| {
                 let (s, distance) = tracks.get(i)?.first_close(track, o.need, from_sample)?;
