@@ -60,22 +60,16 @@ pub fn grid(knots: usize) -> Design {
                 radius_m: 0.02,
             });
             let id = format!("k{row}-{i}");
-            d.knots.push(Knot {
-                id: id.clone(),
+            d.knots.push(Knot::new(
+                id.clone(),
                 bar,
-                at_m: 1.0,
-                kind: if i == 0 {
-                    "anchor".into()
+                1.0,
+                if i == 0 {
+                    "anchor"
                 } else {
-                    TYPES[(row + i) % TYPES.len()].into()
+                    TYPES[(row + i) % TYPES.len()]
                 },
-                pdata: None,
-                clearance_m: None,
-                approach: None,
-                arc_speed: None,
-                alpha: None,
-                learning: None,
-            });
+            ));
             if i > 0 {
                 links.push(Link {
                     to: id,

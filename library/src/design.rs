@@ -188,6 +188,30 @@ pub struct LearningRecord {
     pub alpha_after: [f64; 3],
 }
 
+impl Knot {
+    /// A knot of type `kind` on `bar` at `at_m` metres from its `from` end, every optional
+    /// parameter at its default (no P-data, approach from the previous knot, nothing learned).
+    pub fn new(
+        id: impl Into<String>,
+        bar: impl Into<String>,
+        at_m: f64,
+        kind: impl Into<String>,
+    ) -> Knot {
+        Knot {
+            id: id.into(),
+            bar: bar.into(),
+            at_m,
+            kind: kind.into(),
+            pdata: None,
+            clearance_m: None,
+            approach: None,
+            arc_speed: None,
+            alpha: None,
+            learning: None,
+        }
+    }
+}
+
 /// A rope: laid by one vehicle from its `start` knot through each link in order.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]

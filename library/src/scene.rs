@@ -862,18 +862,9 @@ impl Edit {
                 kind,
             } => {
                 fresh("knot", id, design.knots.iter().map(|x| &x.id))?;
-                design.knots.push(Knot {
-                    id: id.clone(),
-                    bar: bar.clone(),
-                    at_m: *at_m,
-                    kind: kind.clone(),
-                    pdata: None,
-                    clearance_m: None,
-                    approach: None,
-                    arc_speed: None,
-                    alpha: None,
-                    learning: None,
-                });
+                design
+                    .knots
+                    .push(Knot::new(id.clone(), bar.clone(), *at_m, kind.clone()));
             }
             Edit::MoveKnot { id, bar, at_m } => {
                 let knot = find_mut("knot", id, &mut design.knots, |k| &k.id)?;

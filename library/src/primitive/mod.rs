@@ -548,11 +548,8 @@ impl Primitive {
         f.cross(&df).norm() / f.norm_squared()
     }
 
-    /// An upper bound on the speed over `[0, T]` (m/s), from the Bernstein coefficients of
-    /// `|v(t)|²` (a polynomial's values lie within the hull of its Bernstein coefficients).
-    /// Never below [`Primitive::max_speed`]; cheap (no root search), so a limit it meets needs
-    /// no exact maximum. Cost: a few dozen flops.
-    pub fn speed_bound(&self) -> f64 {
+    /// Monomial coefficients of `|v(t)|²` (degree 8, ascending powers of t).
+    fn speed_squared_coefficients(&self) -> [f64; roots::MAX_DEGREE + 1] {
         let mut speed_sq = [0.0; roots::MAX_DEGREE + 1];
         let mut tmp = [0.0; roots::MAX_DEGREE + 1];
         for axis in &self.axes {
@@ -562,6 +559,15 @@ impl Primitive {
                 *s += t;
             }
         }
+        speed_sq
+    }
+
+    /// An upper bound on the speed over `[0, T]` (m/s), from the Bernstein coefficients of
+    /// `|v(t)|²` (a polynomial's values lie within the hull of its Bernstein coefficients).
+    /// Never below [`Primitive::max_speed`]; cheap (no root search), so a limit it meets needs
+    /// no exact maximum. Cost: a few dozen flops.
+    pub fn speed_bound(&self) -> f64 {
+        let speed_sq = self.speed_squared_coefficients();
         let mut hull = [0.0; roots::MAX_DEGREE + 1];
         let n = roots::bernstein(&speed_sq[..9], self.duration, &mut hull);
         hull.iter()
@@ -577,15 +583,7 @@ impl Primitive {
     /// `d/dt |v|²`, a degree-7 polynomial (see [`roots::real_roots_in`]).
     /// Cost: about a microsecond; no allocation.
     pub fn max_speed(&self) -> f64 {
-        let mut speed_sq = [0.0; roots::MAX_DEGREE + 1];
-        let mut tmp = [0.0; roots::MAX_DEGREE + 1];
-        for axis in &self.axes {
-            let v = axis.velocity_coefficients();
-            roots::multiply(&v, &v, &mut tmp);
-            for (s, t) in speed_sq.iter_mut().zip(tmp.iter()) {
-                *s += t;
-            }
-        }
+        let speed_sq = self.speed_squared_coefficients();
         // d/dt |v|^2, degree 7.
         let mut deriv = [0.0; 8];
         for (k, d) in deriv.iter_mut().enumerate() {
