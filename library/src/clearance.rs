@@ -36,6 +36,17 @@ struct Capsule {
 }
 
 impl Capsule {
+    /// Whether the capsule's bounding box comes within `gap` (m) of the box `[lo, hi]`: a
+    /// cheap necessary condition for some point of the box to be within `gap` of the capsule.
+    fn near_box(&self, lo: &Vector3<f64>, hi: &Vector3<f64>, gap: f64) -> bool {
+        let grow = self.radius + gap;
+        let (clo, chi) = (
+            self.a.coords.inf(&self.b.coords),
+            self.a.coords.sup(&self.b.coords),
+        );
+        (0..3).all(|i| clo[i] - grow <= hi[i] && lo[i] - grow <= chi[i])
+    }
+
     /// Distance from `p` to the capsule's surface (m; negative inside).
     fn distance(&self, p: &Point3<f64>) -> f64 {
         let ab = self.b - self.a;
@@ -93,6 +104,34 @@ impl Grid {
                 }
             }
         }
+    }
+
+    fn item(&self, i: u32) -> Option<&Capsule> {
+        self.items.get(i as usize)
+    }
+
+    /// Appends to `out` (sorted, without repeats) the indices of the capsules that may lie
+    /// within the reach of some point of the box `[lo, hi]`. Cost: O(cells the box covers).
+    fn in_box(&self, lo: &Vector3<f64>, hi: &Vector3<f64>, out: &mut Vec<u32>) {
+        out.clear();
+        let (a, b) = (self.key(lo), self.key(hi));
+        let span = |i: usize| i128::from(b[i]) - i128::from(a[i]) + 1;
+        if span(0) * span(1) * span(2) > MAX_CELLS {
+            out.extend(0..self.items.len() as u32);
+            return;
+        }
+        for x in a[0]..=b[0] {
+            for y in a[1]..=b[1] {
+                for z in a[2]..=b[2] {
+                    if let Some(ids) = self.cells.get(&[x, y, z]) {
+                        out.extend(ids);
+                    }
+                }
+            }
+        }
+        out.extend(&self.large);
+        out.sort_unstable();
+        out.dedup();
     }
 
     /// The capsules that may lie within the reach of `p`.
@@ -184,15 +223,67 @@ impl Obstacles {
         let rope = self
             .ropes
             .near(p)
-            .filter(|c| self.done.get(&c.owner).is_some_and(|&d| d <= t))
-            .filter(|c| {
-                ignore
-                    .iter()
-                    .all(|q| (nalgebra::center(&c.a, &c.b) - q).norm() >= radius)
-            })
+            .filter(|c| self.counts(c, t, ignore, radius))
             .map(|c| c.distance(p));
         rope.fold(self.clearance(p), f64::min)
     }
+
+    /// Whether every point of `path`, at time `t`, keeps `clearance` (m, at most the indexed
+    /// reach) from every bar and laid rope, rope within `radius` of `ignore` excepted as in
+    /// [`Self::clearance_at`]. Points are tested in chunks: only obstacles whose boxes come
+    /// within `clearance` of a chunk's box are measured. Cost: O(points + cells covered).
+    pub fn path_clear(
+        &self,
+        path: &[Point3<f64>],
+        t: f64,
+        ignore: &[Point3<f64>],
+        radius: f64,
+        clearance: f64,
+    ) -> bool {
+        let (mut bars, mut ropes) = (Vec::new(), Vec::new());
+        path.chunks(CHUNK).all(|chunk| {
+            let (lo, hi) = bounds(chunk.iter().map(|p| &p.coords));
+            self.bars.in_box(&lo, &hi, &mut bars);
+            self.ropes.in_box(&lo, &hi, &mut ropes);
+            let near = |grid: &'_ Grid, ids: &mut Vec<u32>, rope: bool| {
+                ids.retain(|&i| {
+                    grid.item(i).is_some_and(|c| {
+                        c.near_box(&lo, &hi, clearance)
+                            && (!rope || self.counts(c, t, ignore, radius))
+                    })
+                });
+            };
+            near(&self.bars, &mut bars, false);
+            near(&self.ropes, &mut ropes, true);
+            let (bars, ropes) = (&bars, &ropes);
+            chunk.iter().all(|p| {
+                bars.iter()
+                    .filter_map(|&i| self.bars.item(i))
+                    .chain(ropes.iter().filter_map(|&i| self.ropes.item(i)))
+                    .all(|c| c.distance(p) >= clearance)
+            })
+        })
+    }
+
+    /// Whether rope piece `c` is an obstacle at time `t`: laid by then, and not within
+    /// `radius` of any point of `ignore`.
+    fn counts(&self, c: &Capsule, t: f64, ignore: &[Point3<f64>], radius: f64) -> bool {
+        self.done.get(&c.owner).is_some_and(|&d| d <= t)
+            && ignore
+                .iter()
+                .all(|q| (nalgebra::center(&c.a, &c.b) - q).norm() >= radius)
+    }
+}
+
+/// The bounding box `(lo, hi)` of some points (empty: lo = +∞, hi = −∞).
+fn bounds<'a>(points: impl Iterator<Item = &'a Vector3<f64>>) -> (Vector3<f64>, Vector3<f64>) {
+    points.fold(
+        (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        ),
+        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+    )
 }
 
 /// The worst (closest) approach per vehicle and obstacle, reported once.
@@ -229,91 +320,113 @@ pub fn check(
     links: &[LinkPlan],
     vehicles: &[VehiclePlan],
 ) -> Vec<Violation> {
+    let reach = knots
+        .iter()
+        .map(|k| k.clearance_m)
+        .fold(DEFAULT_CLEARANCE_M, f64::max);
+    let mut obstacles = Obstacles::new(design, reach);
+    for (i, l) in links.iter().enumerate() {
+        if let (Some(c), Some(t)) = (&l.catenary, l.t_done) {
+            obstacles.add_rope(i, &c.points, t);
+        }
+    }
     let tracks: Vec<Track> = vehicles.iter().map(Track::sample).collect();
-    check_tracks(design, knots, links, vehicles, &tracks)
+    check_tracks(design, knots, links, vehicles, &tracks, &obstacles)
 }
 
-/// [`check`] with the vehicles' tracks already sampled (by [`Track::sample`], in order).
+/// [`check`] with the vehicles' tracks already sampled (by [`Track::sample`], in order) and
+/// the obstacles indexed: every bar, and every laid link's catenary from its `t_done`, indexed
+/// for a reach of at least the largest knot clearance d.
+///
+/// Each chunk of a track is tested as a whole first: only the bars and rope pieces whose boxes
+/// come within the largest required clearance of the chunk's box are measured sample by sample.
 pub(crate) fn check_tracks(
     design: &Design,
     knots: &[KnotPlan],
     links: &[LinkPlan],
     vehicles: &[VehiclePlan],
     tracks: &[Track],
+    obstacles: &Obstacles,
 ) -> Vec<Violation> {
     let max_d = knots
         .iter()
         .map(|k| k.clearance_m)
         .fold(DEFAULT_CLEARANCE_M, f64::max);
-    let reach = max_d * CLEARANCE_FRACTION;
-    let cell = (4.0 * max_d).max(0.5);
-    let bars = Obstacles::new(design, reach);
-    let mut ropes = Grid::new(cell);
-    for (i, l) in links.iter().enumerate() {
-        let Some(c) = &l.catenary else { continue };
-        for w in c.points.windows(2) {
-            if let [a, b] = w {
-                ropes.insert(
-                    Capsule {
-                        a: Point3::from(*a),
-                        b: Point3::from(*b),
-                        radius: 0.0,
-                        owner: i,
-                    },
-                    reach,
-                );
-            }
-        }
-    }
+    let gap = max_d * CLEARANCE_FRACTION;
     let knot_ids: HashMap<&str, usize> = knots
         .iter()
         .enumerate()
         .map(|(i, k)| (k.id.as_str(), i))
         .collect();
-    let zone = |k: usize| -> Option<(Point3<f64>, f64)> {
-        let plan = knots.get(k)?;
+    let zone = |id: &str| -> Option<Zone> {
+        let plan = knots.get(*knot_ids.get(id)?)?;
         let origin = plan.plane?.origin;
         let c = plan
             .points
             .map_or(plan.clearance_m, |p| (Point3::from(p.S) - origin).norm());
         Some((origin, KNOT_ZONE * c))
     };
+    // The knot zones at both ends of each link, where its rope is the vehicle's own work.
+    let zones: Vec<[Option<Zone>; 2]> =
+        links.iter().map(|l| [zone(&l.from), zone(&l.to)]).collect();
     let mut worst = Worst::default();
+    let (mut bars, mut ropes) = (Vec::new(), Vec::new());
     for (vi, track) in tracks.iter().enumerate() {
-        for &(t, p, knot) in &track.samples {
-            let d = knot
-                .and_then(|k| knots.get(k))
-                .map_or(DEFAULT_CLEARANCE_M, |k| k.clearance_m);
-            let required = d * CLEARANCE_FRACTION;
-            if p.z < -1e-6 {
-                worst.record(vi, Code::GroundClearance, 0, p.z, 0.0, t);
+        for (chunk, (lo, hi)) in track.samples.chunks(CHUNK).zip(&track.boxes) {
+            obstacles.bars.in_box(lo, hi, &mut bars);
+            bars.retain(|&i| {
+                obstacles
+                    .bars
+                    .item(i)
+                    .is_some_and(|c| c.near_box(lo, hi, gap))
+            });
+            obstacles.ropes.in_box(lo, hi, &mut ropes);
+            ropes.retain(|&i| {
+                obstacles.ropes.item(i).is_some_and(|c| {
+                    c.near_box(lo, hi, gap)
+                        && links
+                            .get(c.owner)
+                            .and_then(|l| l.t_done)
+                            .is_some_and(|done| done <= hi_time(chunk))
+                })
+            });
+            if bars.is_empty() && ropes.is_empty() && lo.z >= -1e-6 {
+                continue;
             }
-            for (bar, dist) in bars.near(&p) {
-                if dist < required {
-                    worst.record(vi, Code::BarClearance, bar, dist, required, t);
+            for &(t, p, knot) in chunk {
+                let d = knot
+                    .and_then(|k| knots.get(k))
+                    .map_or(DEFAULT_CLEARANCE_M, |k| k.clearance_m);
+                let required = d * CLEARANCE_FRACTION;
+                if p.z < -1e-6 {
+                    worst.record(vi, Code::GroundClearance, 0, p.z, 0.0, t);
                 }
-            }
-            for c in ropes.near(&p) {
-                let Some(link) = links.get(c.owner) else {
-                    continue;
-                };
-                if !link.t_done.is_some_and(|done| done <= t) {
-                    continue;
+                for c in bars.iter().filter_map(|&i| obstacles.bars.item(i)) {
+                    let dist = c.distance(&p);
+                    if dist < required {
+                        worst.record(vi, Code::BarClearance, c.owner, dist, required, t);
+                    }
                 }
-                let dist = c.distance(&p);
-                if dist >= required {
-                    continue;
-                }
-                let own_work = [&link.from, &link.to].into_iter().any(|id| {
-                    knot_ids
-                        .get(id.as_str())
-                        .and_then(|&k| zone(k))
-                        .is_some_and(|(o, r)| {
-                            (p - o).norm() < r && (nalgebra::center(&c.a, &c.b) - o).norm() < r
+                for c in ropes.iter().filter_map(|&i| obstacles.ropes.item(i)) {
+                    if !links
+                        .get(c.owner)
+                        .and_then(|l| l.t_done)
+                        .is_some_and(|done| done <= t)
+                    {
+                        continue;
+                    }
+                    let dist = c.distance(&p);
+                    if dist >= required {
+                        continue;
+                    }
+                    let own_work = zones.get(c.owner).is_some_and(|ends| {
+                        ends.iter().flatten().any(|(o, r)| {
+                            (p - o).norm() < *r && (nalgebra::center(&c.a, &c.b) - o).norm() < *r
                         })
-                });
-                if !own_work {
-                    worst.record(vi, Code::RopeClearance, c.owner, dist, required, t);
+                    });
+                    if !own_work {
+                        worst.record(vi, Code::RopeClearance, c.owner, dist, required, t);
+                    }
                 }
             }
         }
@@ -393,6 +506,15 @@ fn separation(tracks: &[Track], vehicles: &[VehiclePlan], design: &Design) -> Ve
     out
 }
 
+/// A knot's zone: its origin and the radius within which its rope ends are the vehicle's own
+/// work (m).
+type Zone = (Point3<f64>, f64);
+
+/// The time of the last sample of a chunk (s).
+fn hi_time(chunk: &[(f64, Point3<f64>, Option<usize>)]) -> f64 {
+    chunk.last().map_or(f64::INFINITY, |s| s.0)
+}
+
 /// Samples per chunk of a track's bounding boxes.
 const CHUNK: usize = 20;
 
@@ -424,15 +546,7 @@ impl Track {
         }
         let boxes = samples
             .chunks(CHUNK)
-            .map(|c| {
-                c.iter().fold(
-                    (
-                        Vector3::repeat(f64::INFINITY),
-                        Vector3::repeat(f64::NEG_INFINITY),
-                    ),
-                    |(lo, hi), s| (lo.inf(&s.1.coords), hi.sup(&s.1.coords)),
-                )
-            })
+            .map(|c| bounds(c.iter().map(|s| &s.1.coords)))
             .collect();
         Track { samples, boxes }
     }

@@ -138,11 +138,11 @@ impl<'a> FlightBuilder<'a> {
         let clearance = clearance.min(0.95 * at_ends);
         let clear = |p: &Primitive| {
             let n = (p.duration() / ROUTE_DT).ceil().max(1.0) as usize;
-            (0..=n).all(|i| {
-                let x = p.position(p.duration() * i as f64 / n as f64);
-                x.z >= -1e-9
-                    && obstacles.clearance_at(&Point3::from(x), t0, &ends, radius) >= clearance
-            })
+            let path: Vec<Point3<f64>> = (0..=n)
+                .map(|i| Point3::from(p.position(p.duration() * i as f64 / n as f64)))
+                .collect();
+            path.iter().all(|x| x.z >= -1e-9)
+                && obstacles.path_clear(&path, t0, &ends, radius, clearance)
         };
         let direct = self.timed(&start, goal, 0.0, role.rope_force);
         if direct.as_ref().is_some_and(|(p, _)| clear(p)) {
@@ -208,8 +208,7 @@ impl<'a> FlightBuilder<'a> {
         let force = rope_force.at(&goal.pos).max(rope_force.at(&start.pos));
         let feasible = p.check_input_feasibility(&self.limits.input(force), &GRAVITY)
             == InputFeasibility::Feasible;
-        (feasible && (p.speed_bound() <= self.limits.speed || p.max_speed() <= self.limits.speed))
-            .then_some(p)
+        (feasible && p.speed_within(self.limits.speed)).then_some(p)
     }
 
     /// The vehicle's limits.
@@ -267,8 +266,8 @@ impl<'a> FlightBuilder<'a> {
             // The exact speed bound costs a root search: only for pieces that pass the inputs.
             let speed = if verdict != InputFeasibility::Feasible {
                 f64::NAN
-            } else if p.speed_bound() <= self.limits.speed {
-                0.0 // proven within the limit without the exact maximum
+            } else if p.speed_within(self.limits.speed) {
+                0.0 // proven within the limit, mostly without the exact maximum
             } else {
                 p.max_speed()
             };

@@ -285,6 +285,7 @@ impl<'a> Planner<'a> {
             &links,
             &vehicles,
             &tracks,
+            &self.obstacles,
         ));
         Plan {
             name: self.design.name.clone(),

@@ -93,7 +93,7 @@ fn matches_reference_primitives() {
             acc: row.opt("af"),
         };
         let prim = Primitive::generate(&start, &goal, row.get("T")).expect("valid case");
-        let (exact, bound) = (prim.max_speed(), prim.speed_bound());
+        let exact = prim.max_speed();
         let dense = (0..=10_000)
             .map(|i| prim.velocity(row.get("T") * f64::from(i) / 1e4).norm())
             .fold(0.0, f64::max);
@@ -102,8 +102,8 @@ fn matches_reference_primitives() {
             "case {case}: exact max speed {exact} vs sampled {dense}"
         );
         assert!(
-            bound >= exact - 1e-9,
-            "case {case}: the speed bound {bound} is below the maximum {exact}"
+            prim.speed_within(exact * (1.0 + 1e-9)) && !prim.speed_within(exact * (1.0 - 1e-6)),
+            "case {case}: the speed test disagrees with the maximum {exact}"
         );
 
         for (axis, name) in prim.axes().iter().zip(["x", "y", "z"]) {

@@ -175,6 +175,9 @@ pub enum PrimitiveError {
     },
 }
 
+/// Halvings of the interval tried by [`Primitive::speed_within`] before the exact maximum.
+pub const SPEED_SUBDIVISIONS: u32 = 3;
+
 const INV_6: f64 = 1.0 / 6.0;
 const INV_24: f64 = 1.0 / 24.0;
 const INV_120: f64 = 1.0 / 120.0;
@@ -562,19 +565,18 @@ impl Primitive {
         speed_sq
     }
 
-    /// An upper bound on the speed over `[0, T]` (m/s), from the Bernstein coefficients of
-    /// `|v(t)|²` (a polynomial's values lie within the hull of its Bernstein coefficients).
-    /// Never below [`Primitive::max_speed`]; cheap (no root search), so a limit it meets needs
-    /// no exact maximum. Cost: a few dozen flops.
-    pub fn speed_bound(&self) -> f64 {
+    /// Whether the speed stays within `limit` (m/s) over `[0, T]`, decided exactly: by the
+    /// Bernstein coefficients of `|v(t)|²` on the interval and on up to
+    /// [`SPEED_SUBDIVISIONS`]-fold halvings of it (a polynomial lies within the hull of its
+    /// Bernstein coefficients, and equals them at the ends), and only when those cannot tell,
+    /// by [`Primitive::max_speed`]. Cost: a few dozen flops when the first hull decides.
+    pub fn speed_within(&self, limit: f64) -> bool {
         let speed_sq = self.speed_squared_coefficients();
         let mut hull = [0.0; roots::MAX_DEGREE + 1];
         let n = roots::bernstein(&speed_sq[..9], self.duration, &mut hull);
-        hull.iter()
-            .take(n + 1)
-            .fold(0.0_f64, |m, &b| m.max(b))
-            .max(0.0)
-            .sqrt()
+        let bound = limit.max(0.0).powi(2);
+        roots::bernstein_at_most(&hull[..n], bound, SPEED_SUBDIVISIONS)
+            .unwrap_or_else(|| self.max_speed() <= limit)
     }
 
     /// The exact maximum speed `max |velocity(t)|` over `t ∈ [0, T]`, m/s.

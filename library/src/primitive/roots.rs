@@ -327,6 +327,48 @@ pub fn bernstein_range(coeffs: &[f64], h: f64) -> (f64, f64) {
         })
 }
 
+/// Decides whether a polynomial, given by its Bernstein coefficients `b` on an interval, stays
+/// at or below `bound` on it: `Some(true)` if it does (every coefficient of some subdivision is
+/// at most `bound`), `Some(false)` if it does not (a value at an end of a sub-interval exceeds
+/// it), `None` if `depth` halvings (de Casteljau) could not tell. Each halving shrinks the gap
+/// between the coefficients and the polynomial about fourfold. Cost: O(2^depth · n²) at worst,
+/// O(n) when the first hull decides.
+pub fn bernstein_at_most(b: &[f64], bound: f64, depth: u32) -> Option<bool> {
+    let (first, last) = (b.first()?, b.last()?);
+    if *first > bound || *last > bound {
+        return Some(false);
+    }
+    if b.iter().all(|&x| x <= bound) {
+        return Some(true);
+    }
+    if depth == 0 {
+        return None;
+    }
+    let n = b.len().min(MAX_DEGREE + 1);
+    let (mut left, mut right) = ([0.0; MAX_DEGREE + 1], [0.0; MAX_DEGREE + 1]);
+    let mut w = [0.0; MAX_DEGREE + 1];
+    for (wi, &x) in w.iter_mut().zip(b) {
+        *wi = x;
+    }
+    for j in 0..n {
+        if let (Some(l), Some(r)) = (left.get_mut(j), right.get_mut(n - 1 - j)) {
+            *l = w[0];
+            *r = w[n - 1 - j];
+        }
+        for k in 0..n.saturating_sub(j + 1) {
+            w[k] = 0.5 * (w[k] + w[k + 1]);
+        }
+    }
+    match bernstein_at_most(&left[..n], bound, depth - 1) {
+        Some(true) => bernstein_at_most(&right[..n], bound, depth - 1),
+        Some(false) => Some(false),
+        None => match bernstein_at_most(&right[..n], bound, depth - 1) {
+            Some(false) => Some(false),
+            _ => None,
+        },
+    }
+}
+
 /// Product of two polynomials (ascending coefficients), truncated to degree
 /// [`MAX_DEGREE`]. Returns the product's coefficient count.
 pub fn multiply(a: &[f64], b: &[f64], out: &mut [f64; MAX_DEGREE + 1]) -> usize {
@@ -402,6 +444,20 @@ mod tests {
         for &x in r.as_slice() {
             assert!((x - 0.5).abs() < 1e-7);
         }
+    }
+
+    #[test]
+    fn bernstein_subdivision_decides_bounds() {
+        // p(t) = 1 - (2t - 1)^2 = 4t - 4t^2 on [0, 1]: maximum 1 at t = 1/2, while its
+        // Bernstein hull reaches 2.
+        let p = [0.0, 4.0, -4.0];
+        let mut b = [0.0; MAX_DEGREE + 1];
+        let n = bernstein(&p, 1.0, &mut b);
+        assert_eq!(bernstein_at_most(&b[..n], 1.5, 0), None);
+        assert_eq!(bernstein_at_most(&b[..n], 1.01, 8), Some(true));
+        assert_eq!(bernstein_at_most(&b[..n], 0.99, 8), Some(false));
+        assert_eq!(bernstein_at_most(&b[..n], 2.5, 0), Some(true));
+        assert_eq!(bernstein_at_most(&b[..n], -0.5, 0), Some(false));
     }
 
     #[test]

@@ -279,6 +279,28 @@ fn cost_matches_numeric_quadrature() {
 }
 
 #[test]
+fn speed_within_agrees_with_the_exact_maximum() {
+    let mut rng = Rng(4242);
+    for i in 0..200 {
+        let t_end = rng.range(0.3, 3.0);
+        let goal = if i % 3 == 0 {
+            Goal::state(&rng.state())
+        } else {
+            Goal::position(rng.vec(2.0))
+        };
+        let prim = Primitive::generate(&rng.state(), &goal, t_end).unwrap();
+        let exact = prim.max_speed();
+        for factor in [0.5, 0.9, 0.999, 1.001, 1.1, 2.0] {
+            assert_eq!(
+                prim.speed_within(exact * factor),
+                factor > 1.0,
+                "case {i}: max {exact}, limit factor {factor}"
+            );
+        }
+    }
+}
+
+#[test]
 fn max_speed_matches_dense_sampling() {
     let mut rng = Rng(777);
     for i in 0..40 {
