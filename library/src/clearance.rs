@@ -16,6 +16,7 @@ use crate::design::Design;
 use crate::feasibility::{Code, Violation};
 use crate::knots::DEFAULT_CLEARANCE_M;
 use crate::plan::{KnotPlan, LinkPlan, VehiclePlan};
+use crate::trajectory::Trajectory;
 
 /// Fraction of the clearance d below which a vehicle is too close to a bar or rope.
 pub const CLEARANCE_FRACTION: f64 = 0.5;
@@ -114,8 +115,11 @@ impl Grid {
     /// within the reach of some point of the box `[lo, hi]`. Cost: O(cells the box covers).
     fn in_box(&self, lo: &Vector3<f64>, hi: &Vector3<f64>, out: &mut Vec<u32>) {
         out.clear();
+        if !(0..3).all(|i| lo[i].is_finite() && hi[i].is_finite() && lo[i] <= hi[i]) {
+            return;
+        }
         let (a, b) = (self.key(lo), self.key(hi));
-        let span = |i: usize| i128::from(b[i]) - i128::from(a[i]) + 1;
+        let span = |i: usize| (i128::from(b[i]) - i128::from(a[i]) + 1).min(MAX_CELLS + 1);
         if span(0) * span(1) * span(2) > MAX_CELLS {
             out.extend(0..self.items.len() as u32);
             return;
@@ -370,9 +374,11 @@ pub(crate) fn check_tracks(
     let zones: Vec<[Option<Zone>; 2]> =
         links.iter().map(|l| [zone(&l.from), zone(&l.to)]).collect();
     let mut worst = Worst::default();
-    let (mut bars, mut ropes) = (Vec::new(), Vec::new());
-    for (vi, track) in tracks.iter().enumerate() {
-        for (chunk, (lo, hi)) in track.samples.chunks(CHUNK).zip(&track.boxes) {
+    let (mut bars, mut ropes, mut samples) = (Vec::new(), Vec::new(), Vec::new());
+    for (vi, (track, vehicle)) in tracks.iter().zip(vehicles).enumerate() {
+        for (k, chunk) in track.chunks.iter().enumerate() {
+            let (lo, hi) = (&chunk.lo, &chunk.hi);
+            let t_last = ((k + 1) * CHUNK) as f64 * SAMPLE_DT;
             obstacles.bars.in_box(lo, hi, &mut bars);
             bars.retain(|&i| {
                 obstacles
@@ -387,13 +393,14 @@ pub(crate) fn check_tracks(
                         && links
                             .get(c.owner)
                             .and_then(|l| l.t_done)
-                            .is_some_and(|done| done <= hi_time(chunk))
+                            .is_some_and(|done| done <= t_last)
                 })
             });
             if bars.is_empty() && ropes.is_empty() && lo.z >= -1e-6 {
                 continue;
             }
-            for &(t, p, knot) in chunk {
+            track.chunk(&vehicle.trajectory, k, &mut samples);
+            for &(t, p, knot) in &samples {
                 let d = knot
                     .and_then(|k| knots.get(k))
                     .map_or(DEFAULT_CLEARANCE_M, |k| k.clearance_m);
@@ -468,6 +475,7 @@ fn separation(tracks: &[Track], vehicles: &[VehiclePlan], design: &Design) -> Ve
         .map(|v| (v.id.as_str(), v.separation_m))
         .collect();
     let mut out = Vec::new();
+    let mut bufs = [Vec::new(), Vec::new()];
     for (i, (a, ta)) in vehicles.iter().zip(tracks).enumerate() {
         for (b, tb) in vehicles.iter().zip(tracks).skip(i + 1) {
             let need = sep
@@ -475,17 +483,17 @@ fn separation(tracks: &[Track], vehicles: &[VehiclePlan], design: &Design) -> Ve
                 .copied()
                 .unwrap_or(0.0)
                 .max(sep.get(b.id.as_str()).copied().unwrap_or(0.0));
-            let chunks = ta.boxes.len().max(tb.boxes.len());
+            let (longer, shorter) = if ta.len >= tb.len {
+                ((ta, &a.trajectory), (tb, &b.trajectory))
+            } else {
+                ((tb, &b.trajectory), (ta, &a.trajectory))
+            };
             let mut closest: Option<(f64, f64)> = None;
-            for c in 0..chunks {
-                if !Track::chunks_near(ta.chunk_box(c), tb.chunk_box(c), need) {
+            for c in 0..longer.0.chunks.len() {
+                if !Track::chunks_near(longer.0.chunk_box(c), shorter.0.chunk_box(c), need) {
                     continue;
                 }
-                for s in c * CHUNK..(c + 1) * CHUNK {
-                    let (Some(pa), Some(pb)) = (ta.at(s), tb.at(s)) else {
-                        continue;
-                    };
-                    let dist = (pa.1 - pb.1).norm();
+                for (s, dist) in longer.0.distances(longer.1, shorter, c, &mut bufs) {
                     if dist < need && closest.is_none_or(|(d, _)| dist < d) {
                         closest = Some((dist, s as f64 * SAMPLE_DT));
                     }
@@ -506,81 +514,161 @@ fn separation(tracks: &[Track], vehicles: &[VehiclePlan], design: &Design) -> Ve
     out
 }
 
+/// Samples of a trajectory every [`SAMPLE_DT`], the last at its end.
+fn samples_of(traj: &Trajectory) -> usize {
+    (traj.duration() / SAMPLE_DT).ceil() as usize + 1
+}
+
+/// Writes to `out` (cleared) samples `indices` of `traj`, walking its pieces from `segment`
+/// on; returns the piece of the last sample.
+fn fill(
+    traj: &Trajectory,
+    mut segment: usize,
+    indices: std::ops::Range<usize>,
+    out: &mut Vec<Sample>,
+) -> usize {
+    out.clear();
+    for i in indices {
+        let t = (i as f64 * SAMPLE_DT).min(traj.duration());
+        while traj
+            .segments
+            .get(segment)
+            .is_some_and(|s| s.t_end < t && segment + 1 < traj.segments.len())
+        {
+            segment += 1;
+        }
+        let Some(seg) = traj.segments.get(segment) else {
+            break;
+        };
+        out.push((
+            t,
+            Point3::from(seg.position_local(t - seg.t_start)),
+            seg.knot,
+        ));
+    }
+    segment
+}
+
 /// A knot's zone: its origin and the radius within which its rope ends are the vehicle's own
 /// work (m).
 type Zone = (Point3<f64>, f64);
 
-/// The time of the last sample of a chunk (s).
-fn hi_time(chunk: &[(f64, Point3<f64>, Option<usize>)]) -> f64 {
-    chunk.last().map_or(f64::INFINITY, |s| s.0)
-}
-
 /// Samples per chunk of a track's bounding boxes.
 const CHUNK: usize = 20;
 
-/// A vehicle's positions sampled every [`SAMPLE_DT`] (the last held after landing), with the
-/// knot of each sample's piece and bounding boxes of consecutive chunks for fast pair tests.
+/// A sample of a track: time (s), position (m) and the knot of its piece.
+pub(crate) type Sample = (f64, Point3<f64>, Option<usize>);
+
+/// A vehicle's positions sampled every [`SAMPLE_DT`] (the last held after landing), kept as
+/// the bounding boxes of chunks of [`CHUNK`] consecutive samples: the samples themselves are
+/// evaluated again only for the chunks a check cannot clear by their boxes.
 #[derive(Debug, Clone)]
 pub(crate) struct Track {
-    samples: Vec<(f64, Point3<f64>, Option<usize>)>,
-    boxes: Vec<(Vector3<f64>, Vector3<f64>)>,
+    /// Samples in all.
+    len: usize,
+    chunks: Vec<Chunk>,
+}
+
+/// A chunk of a track: the trajectory piece of its first sample and the box of its samples.
+#[derive(Debug, Clone, Copy)]
+struct Chunk {
+    segment: usize,
+    lo: Vector3<f64>,
+    hi: Vector3<f64>,
 }
 
 impl Track {
+    /// Samples `v`'s trajectory. Cost: O(samples + pieces); stores O(samples / CHUNK).
     pub(crate) fn sample(v: &VehiclePlan) -> Track {
         let traj = &v.trajectory;
-        let n = (traj.duration() / SAMPLE_DT).ceil() as usize;
-        let mut samples = Vec::with_capacity(n + 1);
-        let mut segs = traj.segments.iter().peekable();
-        for i in 0..=n {
-            let t = (i as f64 * SAMPLE_DT).min(traj.duration());
-            while segs.peek().is_some_and(|s| s.t_end < t) {
-                segs.next();
-            }
-            let Some(seg) = segs.peek() else { break };
-            samples.push((
-                t,
-                Point3::from(seg.position_local(t - seg.t_start)),
-                seg.knot,
-            ));
+        let len = if traj.segments.is_empty() {
+            0
+        } else {
+            samples_of(traj)
+        };
+        let mut chunks = Vec::with_capacity(len.div_ceil(CHUNK));
+        let mut buf = Vec::with_capacity(CHUNK);
+        let mut segment = 0;
+        for c in 0..len.div_ceil(CHUNK) {
+            let next = fill(
+                traj,
+                segment,
+                c * CHUNK..((c + 1) * CHUNK).min(len),
+                &mut buf,
+            );
+            let (lo, hi) = bounds(buf.iter().map(|s| &s.1.coords));
+            chunks.push(Chunk { segment, lo, hi });
+            segment = next;
         }
-        let boxes = samples
-            .chunks(CHUNK)
-            .map(|c| bounds(c.iter().map(|s| &s.1.coords)))
-            .collect();
-        Track { samples, boxes }
+        Track { len, chunks }
     }
 
-    /// The sample at index `i`, the last one after the end.
-    fn at(&self, i: usize) -> Option<&(f64, Point3<f64>, Option<usize>)> {
-        self.samples.get(i).or(self.samples.last())
+    /// The samples of chunk `c` of this track of trajectory `traj`, written to `out` (empty
+    /// past the end).
+    fn chunk(&self, traj: &Trajectory, c: usize, out: &mut Vec<Sample>) {
+        out.clear();
+        if let Some(chunk) = self.chunks.get(c) {
+            fill(
+                traj,
+                chunk.segment,
+                c * CHUNK..((c + 1) * CHUNK).min(self.len),
+                out,
+            );
+        }
     }
 
-    /// The box of chunk `c`, the last position's after the end.
+    /// The box of chunk `c`, the last one's after the end (it holds the last position).
     fn chunk_box(&self, c: usize) -> Option<(Vector3<f64>, Vector3<f64>)> {
-        self.boxes
+        self.chunks
             .get(c)
-            .copied()
-            .or_else(|| self.samples.last().map(|s| (s.1.coords, s.1.coords)))
+            .or(self.chunks.last())
+            .map(|k| (k.lo, k.hi))
     }
 
-    /// The first sample index at or after `from` where this track is closer than `need` (m)
-    /// to `other` at the same time, with the distance; chunks whose boxes are farther apart
-    /// are skipped. Cost: O(samples) in the worst case, O(chunks) when the tracks stay apart.
+    /// The distances to `other` at the sample indices of chunk `c` where this track has a
+    /// sample (the other one holding its last position after its end), as `(index, m)`.
+    /// `mine` and `theirs` are the two trajectories; `bufs` is scratch space.
+    fn distances<'b>(
+        &self,
+        mine: &Trajectory,
+        other: (&Track, &Trajectory),
+        c: usize,
+        bufs: &'b mut [Vec<Sample>; 2],
+    ) -> impl Iterator<Item = (usize, f64)> + 'b {
+        let [a, b] = bufs;
+        self.chunk(mine, c, a);
+        other
+            .0
+            .chunk(other.1, c.min(other.0.chunks.len().saturating_sub(1)), b);
+        let past_end = c >= other.0.chunks.len();
+        let (a, b) = (&*a, &*b);
+        a.iter().enumerate().filter_map(move |(j, pa)| {
+            let pb = if past_end {
+                b.last()
+            } else {
+                b.get(j).or(b.last())
+            }?;
+            Some((c * CHUNK + j, (pa.1 - pb.1).norm()))
+        })
+    }
+
+    /// The first sample index at or after `from` where this track (of trajectory `mine`) is
+    /// closer than `need` (m) to `other` at the same time, with the distance; chunks whose
+    /// boxes are farther apart are skipped. Cost: O(samples) in the worst case, O(chunks)
+    /// when the tracks stay apart.
     pub(crate) fn first_close(
         &self,
-        other: &Track,
+        mine: &Trajectory,
+        other: (&Track, &Trajectory),
         need: f64,
         from: usize,
     ) -> Option<(usize, f64)> {
-        let chunks = self.boxes.len().max(other.boxes.len());
-        (from / CHUNK..chunks)
-            .filter(|&c| Track::chunks_near(self.chunk_box(c), other.chunk_box(c), need))
-            .flat_map(|c| (c * CHUNK).max(from)..(c + 1) * CHUNK)
-            .find_map(|s| {
-                let (a, b) = (self.samples.get(s)?, other.at(s)?);
-                let d = (a.1 - b.1).norm();
-                (d < need).then_some((s, d))
+        let mut bufs = [Vec::new(), Vec::new()];
+        (from / CHUNK..self.chunks.len())
+            .filter(|&c| Track::chunks_near(self.chunk_box(c), other.0.chunk_box(c), need))
+            .find_map(|c| {
+                self.distances(mine, other, c, &mut bufs)
+                    .find(|&(s, d)| s >= from && d < need)
             })
     }
 

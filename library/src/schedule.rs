@@ -250,7 +250,10 @@ fn next_step(design: &Design, plan: &Plan, floors: &HashMap<usize, Floor>) -> St
             .zip(tracks)
             .enumerate()
             .filter_map(|(other, (o, track))| {
-                let (s, distance) = tracks.get(i)?.first_close(track, o.need, from_sample)?;
+                let (s, distance) =
+                    tracks
+                        .get(i)?
+                        .first_close(traj, (track, o.trajectory), o.need, from_sample)?;
                 Some(Conflict {
                     t: s as f64 * clearance::SAMPLE_DT,
                     other,
