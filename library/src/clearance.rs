@@ -48,6 +48,43 @@ impl Capsule {
         (0..3).all(|i| clo[i] - grow <= hi[i] && lo[i] - grow <= chi[i])
     }
 
+    /// Distance from the segment `[p, q]` to the capsule's surface (m; negative where they
+    /// cross), from the closest points of the two segments (Ericson, *Real-Time Collision
+    /// Detection*, §5.1.9). Cost: a few dozen flops.
+    fn segment_distance(&self, p: &Point3<f64>, q: &Point3<f64>) -> f64 {
+        let (d1, d2, r) = (q - p, self.b - self.a, p - self.a);
+        let (a, e, f) = (d1.norm_squared(), d2.norm_squared(), d2.dot(&r));
+        let eps = 1e-18;
+        let (s, t) = if a <= eps && e <= eps {
+            (0.0, 0.0)
+        } else if a <= eps {
+            (0.0, (f / e).clamp(0.0, 1.0))
+        } else {
+            let c = d1.dot(&r);
+            if e <= eps {
+                ((-c / a).clamp(0.0, 1.0), 0.0)
+            } else {
+                let b = d1.dot(&d2);
+                let denom = a * e - b * b;
+                let mut s = if denom > eps * a * e {
+                    ((b * f - c * e) / denom).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let mut t = (b * s + f) / e;
+                if t < 0.0 {
+                    t = 0.0;
+                    s = (-c / a).clamp(0.0, 1.0);
+                } else if t > 1.0 {
+                    t = 1.0;
+                    s = ((b - c) / a).clamp(0.0, 1.0);
+                }
+                (s, t)
+            }
+        };
+        ((p + d1 * s) - (self.a + d2 * t)).norm() - self.radius
+    }
+
     /// Distance from `p` to the capsule's surface (m; negative inside).
     fn distance(&self, p: &Point3<f64>) -> f64 {
         let ab = self.b - self.a;
@@ -266,6 +303,38 @@ impl Obstacles {
                     .chain(ropes.iter().filter_map(|&i| self.ropes.item(i)))
                     .all(|c| c.distance(p) >= clearance)
             })
+        })
+    }
+
+    /// Whether the straight segment `[from, to]` flown at time `t` keeps `clearance` (m, at
+    /// most the indexed reach) from every bar and laid rope, rope within `radius` of `ignore`
+    /// excepted as in [`Self::clearance_at`]: exact distances between segments, on pieces of
+    /// the segment no longer than a grid cell. Cost: O(length / cell × nearby obstacles).
+    pub fn segment_clear(
+        &self,
+        [from, to]: [&Point3<f64>; 2],
+        t: f64,
+        ignore: &[Point3<f64>],
+        radius: f64,
+        clearance: f64,
+    ) -> bool {
+        let pieces = ((to - from).norm() / self.bars.cell).ceil().clamp(1.0, 1e6) as usize;
+        let (mut bars, mut ropes) = (Vec::new(), Vec::new());
+        (0..pieces).all(|i| {
+            let p = from + (to - from) * (i as f64 / pieces as f64);
+            let q = from + (to - from) * ((i + 1) as f64 / pieces as f64);
+            let (lo, hi) = (p.coords.inf(&q.coords), p.coords.sup(&q.coords));
+            self.bars.in_box(&lo, &hi, &mut bars);
+            self.ropes.in_box(&lo, &hi, &mut ropes);
+            let near = |c: &&Capsule| c.near_box(&lo, &hi, clearance);
+            let mut bars = bars.iter().filter_map(|&i| self.bars.item(i)).filter(near);
+            let mut ropes = ropes
+                .iter()
+                .filter_map(|&i| self.ropes.item(i))
+                .filter(near)
+                .filter(|c| self.counts(c, t, ignore, radius));
+            bars.all(|c| c.segment_distance(&p, &q) >= clearance)
+                && ropes.all(|c| c.segment_distance(&p, &q) >= clearance)
         })
     }
 
@@ -681,5 +750,38 @@ impl Track {
             return false;
         };
         (0..3).all(|i| alo[i] - gap <= bhi[i] && blo[i] - gap <= ahi[i])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn point() -> impl Strategy<Value = Point3<f64>> {
+        prop::array::uniform3(-3.0..3.0f64).prop_map(Point3::from)
+    }
+
+    proptest! {
+        /// The closest distance between segments is never above the distance of any pair of
+        /// points on them, and a dense search of pairs comes within its resolution of it.
+        #[test]
+        fn segment_distance_is_the_closest_approach(
+            a in point(), b in point(), p in point(), q in point(), parallel in any::<bool>()
+        ) {
+            let q = if parallel { p + (b - a) * 0.7 } else { q };
+            let c = Capsule { a, b, radius: 0.0, owner: 0 };
+            let exact = c.segment_distance(&p, &q);
+            let n = 200;
+            let mut sampled = f64::INFINITY;
+            for i in 0..=n {
+                let x = p + (q - p) * (f64::from(i) / f64::from(n));
+                sampled = sampled.min(c.distance(&x));
+            }
+            let step = (q - p).norm() / f64::from(n);
+            prop_assert!(exact <= sampled + 1e-9, "{} > {}", exact, sampled);
+            prop_assert!(exact >= sampled - step - 1e-9, "{} << {}", exact, sampled);
+            prop_assert!((exact - c.segment_distance(&q, &p)).abs() < 1e-9);
+        }
     }
 }

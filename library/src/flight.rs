@@ -137,6 +137,21 @@ impl<'a> FlightBuilder<'a> {
             .min(obstacles.clearance_at(&ends[1], t0, &ends, radius));
         let clearance = clearance.min(0.95 * at_ends);
         let clear = |p: &Primitive| {
+            let (a, b) = (p.state(0.0), p.state(p.duration()));
+            if is_at_rest(&a) && is_at_rest(&b) {
+                // Rest to rest, a minimum-jerk piece flies the straight line between its ends
+                // (to within what the rest tolerance lets it stray).
+                let stray = 2.0 * REST_TOLERANCE * (p.duration() + p.duration().powi(2));
+                let line = [Point3::from(a.pos), Point3::from(b.pos)];
+                return line.iter().all(|x| x.z >= -1e-9)
+                    && obstacles.segment_clear(
+                        [&line[0], &line[1]],
+                        t0,
+                        &ends,
+                        radius,
+                        clearance + stray,
+                    );
+            }
             let n = (p.duration() / ROUTE_DT).ceil().max(1.0) as usize;
             let path: Vec<Point3<f64>> = (0..=n)
                 .map(|i| Point3::from(p.position(p.duration() * i as f64 / n as f64)))
@@ -439,6 +454,12 @@ impl<'a> FlightBuilder<'a> {
                     .at(t0 + t),
             );
         }
+        self.fly_arc_checked(arc, duration, role);
+    }
+
+    /// Flies `duration` seconds of a cross arc already checked: one the vehicle flew within
+    /// its limits at the same orientation, speed and rope forces (see [`Self::fly_arc`]).
+    pub fn fly_arc_checked(&mut self, arc: CrossArc, duration: f64, role: Role) {
         self.trajectory
             .push(duration, Shape::Arc(arc), role.as_kind(SegmentKind::Cross));
     }

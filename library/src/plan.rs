@@ -191,9 +191,8 @@ struct Planner<'a> {
     design: &'a Design,
     /// The holds each vehicle makes (from [`schedule::separate`]).
     holds: &'a Holds,
-    /// Joins chosen for knots flown so far: per knot geometry, `(end trim, next trim,
-    /// duration)` of each join.
-    joins: HashMap<JoinKey, Vec<(f64, f64, f64)>>,
+    /// Joins chosen for knots flown so far, per knot geometry.
+    joins: HashMap<JoinKey, Joins>,
     knot_index: HashMap<&'a str, usize>,
     bar_index: HashMap<&'a str, &'a Bar>,
     places: Vec<Option<Place>>,
@@ -677,6 +676,17 @@ impl<'a> Planner<'a> {
         let key = JoinKey::of(plan, &plane, &flight.limits());
         let mut choices = Vec::new();
         let mut clean_joins = true;
+        let violations_before = flight.violations.len();
+        // While every join so far is the cached one, the arcs are those of a knot already
+        // flown within the limits: no need to check them again.
+        let mut as_cached = self.joins.get(&key).is_some_and(|j| j.arcs_ok);
+        let fly_arc = |flight: &mut FlightBuilder, arc, duration, role, checked: bool| {
+            if checked {
+                flight.fly_arc_checked(arc, duration, role);
+            } else {
+                flight.fly_arc(arc, duration, role);
+            }
+        };
         for (i, arc) in arcs.iter().enumerate() {
             let support = if i == 0 { prev } else { origin };
             let role = Role {
@@ -685,11 +695,8 @@ impl<'a> Planner<'a> {
             };
             let flying = arc.trimmed(start_trim);
             let Some(next) = arcs.get(i + 1) else {
-                flight.fly_arc(
-                    flying,
-                    flying.duration_for(PI - ARC_TRIM - start_trim),
-                    role,
-                );
+                let duration = flying.duration_for(PI - ARC_TRIM - start_trim);
+                fly_arc(flight, flying, duration, role, as_cached);
                 break;
             };
             // Choose where this arc ends, where the next begins and the join between them so
@@ -699,8 +706,11 @@ impl<'a> Planner<'a> {
                 .cross_moves
                 .get(i + 1)
                 .and_then(|m| pdata.as_ref()?.prefix(m.passage));
-            let cached = self.joins.get(&key).and_then(|c| c.get(i)).and_then(
-                |&(end_trim, next_trim, duration)| {
+            let cached = self
+                .joins
+                .get(&key)
+                .and_then(|c| c.choices.get(i))
+                .and_then(|&(end_trim, next_trim, duration)| {
                     let end = flying.duration_for(PI - end_trim - start_trim);
                     let to = next.trimmed(next_trim);
                     let join = flight.piece_of_duration(
@@ -710,8 +720,8 @@ impl<'a> Planner<'a> {
                         sided,
                     )?;
                     Some((end, next_trim, join))
-                },
-            );
+                });
+            as_cached &= cached.is_some();
             let found = cached.or_else(|| {
                 JOIN_TRIMS.iter().find_map(|&(end_trim, next_trim)| {
                     let end = flying.duration_for(PI - end_trim - start_trim);
@@ -742,7 +752,7 @@ impl<'a> Planner<'a> {
                 Some((end, next_trim, join)) => {
                     let end_trim = PI - start_trim - end * flying.omega;
                     choices.push((end_trim, next_trim, join.duration()));
-                    flight.fly_arc(flying, end, role);
+                    fly_arc(flight, flying, end, role, as_cached);
                     flight.push_piece(join, tying);
                     (end, next_trim)
                 }
@@ -765,7 +775,8 @@ impl<'a> Planner<'a> {
             start_trim = next_trim;
         }
         if clean_joins {
-            self.joins.entry(key).or_insert(choices);
+            let arcs_ok = flight.violations.len() == violations_before;
+            self.joins.entry(key).or_insert(Joins { choices, arcs_ok });
         }
         let t_end = flight.trajectory.duration();
         plan.window = Some([t_start, t_end]);
@@ -822,6 +833,14 @@ impl<'a> Planner<'a> {
             }
         }
     }
+}
+
+/// The joins chosen for a knot: `(end trim, next trim, duration)` of each, and whether its
+/// arcs and joins were flown within the vehicle's limits.
+#[derive(Debug, Clone)]
+struct Joins {
+    choices: Vec<(f64, f64, f64)>,
+    arcs_ok: bool,
 }
 
 /// What determines a knot's joins: its visited points relative to the knot and the sides of
