@@ -1,4 +1,5 @@
-//! Planning whole designs of 10, 100 and 1000 knots (target: 1000 knots ≤ 50 ms, linear).
+//! Planning whole designs of 10, 100 and 1000 knots (target: 1000 knots ≤ 50 ms, linear), and
+//! replanning after a one-bar edit with the previous plan's cache.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 
@@ -16,5 +17,29 @@ fn plan_designs(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, plan_designs);
+/// Replanning after a live edit: one bar of the first row raised or lowered by 1 mm, with the
+/// cache of the previous plan (only its vehicle is flown again).
+fn replan_after_an_edit(c: &mut Criterion) {
+    let mut group = c.benchmark_group("replan-one-bar");
+    group.sample_size(10);
+    for n in [200, 1000] {
+        let mut design = synthetic::grid(n);
+        let mut cache = flyknot::plan::PlanCache::default();
+        let _ = flyknot::plan::replan(&design, &mut cache);
+        let mut up = 1.0;
+        group.bench_function(BenchmarkId::from_parameter(n), |b| {
+            b.iter(|| {
+                if let Some(bar) = design.bars.get_mut(1) {
+                    bar.from[2] += 1e-3 * up;
+                    bar.to[2] += 1e-3 * up;
+                }
+                up = -up;
+                flyknot::plan::replan(&design, &mut cache)
+            });
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, plan_designs, replan_after_an_edit);
 criterion_main!(benches);

@@ -6,9 +6,10 @@
 //! is a violation. Near a knot, the rope ends at that knot are the vehicle's own work and are
 //! not counted as obstacles within [`KNOT_ZONE`] clearances of it.
 
+use std::cell::RefCell;
 use std::collections::HashMap;
 
-use rustc_hash::FxHashMap;
+use rustc_hash::{FxHashMap, FxHashSet};
 
 use nalgebra::{Point3, Vector3};
 
@@ -128,24 +129,28 @@ impl Grid {
         let id = self.items.len() as u32;
         self.items.push(c);
         let grow = Vector3::repeat(c.radius + reach);
-        let lo = self.key(&(c.a.coords.inf(&c.b.coords) - grow));
-        let hi = self.key(&(c.a.coords.sup(&c.b.coords) + grow));
-        let span = |i: usize| i128::from(hi[i]) - i128::from(lo[i]) + 1;
-        if span(0) * span(1) * span(2) > MAX_CELLS {
-            self.large.push(id);
-            return;
-        }
-        for x in lo[0]..=hi[0] {
-            for y in lo[1]..=hi[1] {
-                for z in lo[2]..=hi[2] {
-                    self.cells.entry([x, y, z]).or_default().push(id);
-                }
-            }
+        let lo = c.a.coords.inf(&c.b.coords) - grow;
+        let hi = c.a.coords.sup(&c.b.coords) + grow;
+        match self.cells_of(&lo, &hi) {
+            Some(range) => for_cells(range, |key| self.cells.entry(key).or_default().push(id)),
+            None => self.large.push(id),
         }
     }
 
     fn item(&self, i: u32) -> Option<&Capsule> {
         self.items.get(i as usize)
+    }
+
+    /// The cells of the box `[lo, hi]` as key ranges, or `None` if it spans more than
+    /// [`MAX_CELLS`] cells or is empty or not finite.
+    fn cells_of(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> Option<[[i64; 2]; 3]> {
+        if !(0..3).all(|i| lo[i].is_finite() && hi[i].is_finite() && lo[i] <= hi[i]) {
+            return None;
+        }
+        let (a, b) = (self.key(lo), self.key(hi));
+        let span = |i: usize| (i128::from(b[i]) - i128::from(a[i]) + 1).min(MAX_CELLS + 1);
+        (span(0) * span(1) * span(2) <= MAX_CELLS)
+            .then(|| [[a[0], b[0]], [a[1], b[1]], [a[2], b[2]]])
     }
 
     /// Appends to `out` (sorted, without repeats) the indices of the capsules that may lie
@@ -155,21 +160,15 @@ impl Grid {
         if !(0..3).all(|i| lo[i].is_finite() && hi[i].is_finite() && lo[i] <= hi[i]) {
             return;
         }
-        let (a, b) = (self.key(lo), self.key(hi));
-        let span = |i: usize| (i128::from(b[i]) - i128::from(a[i]) + 1).min(MAX_CELLS + 1);
-        if span(0) * span(1) * span(2) > MAX_CELLS {
+        let Some(range) = self.cells_of(lo, hi) else {
             out.extend(0..self.items.len() as u32);
             return;
-        }
-        for x in a[0]..=b[0] {
-            for y in a[1]..=b[1] {
-                for z in a[2]..=b[2] {
-                    if let Some(ids) = self.cells.get(&[x, y, z]) {
-                        out.extend(ids);
-                    }
-                }
+        };
+        for_cells(range, |key| {
+            if let Some(ids) = self.cells.get(&key) {
+                out.extend(ids);
             }
-        }
+        });
         out.extend(&self.large);
         out.sort_unstable();
         out.dedup();
@@ -186,6 +185,18 @@ impl Grid {
     }
 }
 
+/// Calls `f` with every cell key of the ranges `[lo, hi]` per axis.
+fn for_cells(range: [[i64; 2]; 3], mut f: impl FnMut([i64; 3])) {
+    let [[x0, x1], [y0, y1], [z0, z1]] = range;
+    for x in x0..=x1 {
+        for y in y0..=y1 {
+            for z in z0..=z1 {
+                f([x, y, z]);
+            }
+        }
+    }
+}
+
 /// Cells a capsule may occupy in a grid before it is kept apart (and scanned by every query).
 const MAX_CELLS: i128 = 4096;
 
@@ -197,7 +208,23 @@ pub struct Obstacles {
     /// When each indexed link was complete (s), by link index.
     done: FxHashMap<usize, f64>,
     reach: f64,
+    /// The cells queried since recording started, if recording.
+    footprint: Option<RefCell<Footprint>>,
 }
+
+/// The grid cells a vehicle's queries looked at: all its routes depend on is what lies there.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Footprint {
+    cells: FxHashSet<[i64; 3]>,
+    /// A query covered more cells than the grid indexes one by one: it saw everything.
+    everything: bool,
+}
+
+/// What a footprint saw of the obstacles: every capsule of its cells (and every large one), as
+/// the bits of its ends, radius and time laid, sorted. Equal contents give equal query
+/// results, whatever the order the capsules were added in.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Seen(Vec<[u64; 8]>);
 
 impl Obstacles {
     /// Indexes the bars of `design` for queries up to `reach` metres from their surfaces.
@@ -220,7 +247,75 @@ impl Obstacles {
             ropes: Grid::new(cell),
             done: FxHashMap::default(),
             reach,
+            footprint: None,
         }
+    }
+
+    /// Starts (again) recording the cells queried, from an empty footprint.
+    pub fn record(&mut self) {
+        self.footprint = Some(RefCell::new(Footprint::default()));
+    }
+
+    /// The cells queried since [`Self::record`] (empty if not recording); recording goes on
+    /// from an empty footprint.
+    pub fn take_footprint(&self) -> Footprint {
+        self.footprint
+            .as_ref()
+            .map(|f| f.take())
+            .unwrap_or_default()
+    }
+
+    /// Notes a query of the cells of the box `[lo, hi]`.
+    fn note(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) {
+        let Some(cell) = &self.footprint else { return };
+        let mut f = cell.borrow_mut();
+        match self.bars.cells_of(lo, hi) {
+            Some(range) => for_cells(range, |key| {
+                f.cells.insert(key);
+            }),
+            None => f.everything = true,
+        }
+    }
+
+    /// What `footprint` sees of these obstacles, leaving out the rope of the links `own`.
+    /// `None` when the footprint saw everything. Cost: O(cells × capsules per cell).
+    pub fn seen(&self, footprint: &Footprint, own: &[usize]) -> Option<Seen> {
+        if footprint.everything {
+            return None;
+        }
+        let mut out = Vec::new();
+        for (grid, rope) in [(&self.bars, false), (&self.ropes, true)] {
+            let mut ids: Vec<u32> = footprint
+                .cells
+                .iter()
+                .filter_map(|key| grid.cells.get(key))
+                .flatten()
+                .chain(&grid.large)
+                .copied()
+                .collect();
+            ids.sort_unstable();
+            ids.dedup();
+            for c in ids.iter().filter_map(|&i| grid.item(i)) {
+                if rope && own.contains(&c.owner) {
+                    continue;
+                }
+                let done = if rope {
+                    self.done.get(&c.owner).copied().unwrap_or(f64::NAN)
+                } else {
+                    f64::NEG_INFINITY
+                };
+                let [ax, ay, az] = [c.a.x, c.a.y, c.a.z];
+                let [bx, by, bz] = [c.b.x, c.b.y, c.b.z];
+                out.push([ax, ay, az, bx, by, bz, c.radius, done].map(f64::to_bits));
+            }
+        }
+        out.sort_unstable();
+        Some(Seen(out))
+    }
+
+    /// The grid's cell size and reach (m): footprints compare only between equal grids.
+    pub fn grid(&self) -> [f64; 2] {
+        [self.bars.cell, self.reach]
     }
 
     /// Adds link `owner`'s rope, the polyline `points` (m), laid from time `t_done` (s) on.
@@ -248,6 +343,7 @@ impl Obstacles {
     /// The bars within the indexed reach of `p` (and perhaps some farther): index in the
     /// design and distance to the surface (m).
     pub fn near<'a>(&'a self, p: &'a Point3<f64>) -> impl Iterator<Item = (usize, f64)> + 'a {
+        self.note(&p.coords, &p.coords);
         self.bars.near(p).map(|c| (c.owner, c.distance(p)))
     }
 
@@ -284,6 +380,7 @@ impl Obstacles {
         let (mut bars, mut ropes) = (Vec::new(), Vec::new());
         path.chunks(CHUNK).all(|chunk| {
             let (lo, hi) = bounds(chunk.iter().map(|p| &p.coords));
+            self.note(&lo, &hi);
             self.bars.in_box(&lo, &hi, &mut bars);
             self.ropes.in_box(&lo, &hi, &mut ropes);
             let near = |grid: &'_ Grid, ids: &mut Vec<u32>, rope: bool| {
@@ -324,6 +421,7 @@ impl Obstacles {
             let p = from + (to - from) * (i as f64 / pieces as f64);
             let q = from + (to - from) * ((i + 1) as f64 / pieces as f64);
             let (lo, hi) = (p.coords.inf(&q.coords), p.coords.sup(&q.coords));
+            self.note(&lo, &hi);
             self.bars.in_box(&lo, &hi, &mut bars);
             self.ropes.in_box(&lo, &hi, &mut ropes);
             let near = |c: &&Capsule| c.near_box(&lo, &hi, clearance);

@@ -9,7 +9,7 @@ use schemars::JsonSchema;
 use serde::Serialize;
 
 use crate::catenary;
-use crate::clearance::{self, KNOT_ZONE, Obstacles, Track};
+use crate::clearance::{self, Footprint, KNOT_ZONE, Obstacles, Seen, Track};
 use crate::cross::CrossArc;
 use crate::design::{Bar, Design, DesignErrors, Knot};
 use crate::feasibility::{Code, Feasibility, Violation};
@@ -174,8 +174,66 @@ pub struct VehiclePlan {
 pub fn plan(design: &Design) -> Result<Plan, DesignErrors> {
     design.validate()?;
     Ok(schedule::separate(design, |holds| {
-        Planner::new(design, holds).run()
+        Planner::new(design, holds, None).run()
     }))
+}
+
+/// Plans a design like [`plan`], reusing what `cache` kept of the plans before it, and keeps
+/// in it what the next plan can reuse; the plan is the same as [`plan`]'s.
+///
+/// A vehicle's flight is flown again only if something it depends on changed: the vehicle,
+/// its holds, its knots (type, place, plane, layout) and links (length, catenary), or an
+/// obstacle (bar or rope laid before) in the grid cells its routes looked at. Otherwise the
+/// previous flight is reused as it is. Joins found for a knot geometry are kept across plans
+/// too. An edit of one bar thus replans the vehicles that tie knots on it or fly near it.
+/// Cost: like [`plan`] for the vehicles flown again, plus O(footprint cells) per vehicle.
+pub fn replan(design: &Design, cache: &mut PlanCache) -> Result<Plan, DesignErrors> {
+    design.validate()?;
+    Ok(schedule::separate(design, |holds| {
+        Planner::new(design, holds, Some(&mut *cache)).run()
+    }))
+}
+
+/// What [`replan`] keeps from one plan of a design for the next.
+#[derive(Debug, Default)]
+pub struct PlanCache {
+    joins: HashMap<JoinKey, Joins>,
+    flights: HashMap<String, Flight>,
+    flown: usize,
+    reused: usize,
+}
+
+impl PlanCache {
+    /// How many vehicle flights the last plan flew and how many it reused.
+    pub fn last_counts(&self) -> (usize, usize) {
+        (self.flown, self.reused)
+    }
+}
+
+/// Join geometries kept at most; beyond, the join cache starts again.
+const JOINS_KEPT: usize = 4096;
+
+/// A vehicle's flight and what it depended on.
+#[derive(Debug)]
+struct Flight {
+    /// Everything the flight read, but the obstacles (postcard bytes).
+    signature: Vec<u8>,
+    /// The grid cells its routes looked at, and what was there.
+    footprint: Footprint,
+    seen: Seen,
+    plan: VehiclePlan,
+    /// The violations found while flying it.
+    violations: Vec<Violation>,
+    /// The links it completed, with when (s).
+    done: Vec<(usize, f64)>,
+    /// The knots it tied, with their windows (s).
+    windows: Vec<(usize, [f64; 2])>,
+    /// Whether the last plan reused it.
+    reused: bool,
+    /// The topology violations of its knots, by knot index, once proven.
+    proven: Option<Vec<(usize, Violation)>>,
+    /// Its sampled track, once sampled.
+    track: Option<Track>,
 }
 
 /// Where a knot sits in the ropes: its rope, its vehicle, and the knot before it.
@@ -189,6 +247,9 @@ struct Place {
 
 struct Planner<'a> {
     design: &'a Design,
+    /// Where the flights are kept for the next plan, and the previous ones (see [`replan`]).
+    cache: Option<&'a mut PlanCache>,
+    previous: HashMap<String, Flight>,
     /// The holds each vehicle makes (from [`schedule::separate`]).
     holds: &'a Holds,
     /// Joins chosen for knots flown so far, per knot geometry.
@@ -206,7 +267,11 @@ struct Planner<'a> {
 }
 
 impl<'a> Planner<'a> {
-    fn new(design: &'a Design, holds: &'a Holds) -> Planner<'a> {
+    fn new(
+        design: &'a Design,
+        holds: &'a Holds,
+        mut cache: Option<&'a mut PlanCache>,
+    ) -> Planner<'a> {
         let knot_index: HashMap<&str, usize> = design
             .knots
             .iter()
@@ -237,10 +302,18 @@ impl<'a> Planner<'a> {
             .iter()
             .filter_map(|k| k.clearance_m)
             .fold(knots::DEFAULT_CLEARANCE_M, f64::max);
+        let (joins, previous) = cache.as_deref_mut().map_or_else(Default::default, |c| {
+            if c.joins.len() > JOINS_KEPT {
+                c.joins.clear();
+            }
+            (std::mem::take(&mut c.joins), std::mem::take(&mut c.flights))
+        });
         Planner {
             design,
+            cache,
+            previous,
             holds,
-            joins: HashMap::new(),
+            joins,
             knot_index,
             bar_index: design.bars.iter().map(|b| (b.id.as_str(), b)).collect(),
             places,
@@ -269,15 +342,36 @@ impl<'a> Planner<'a> {
         let mut knots = self.knots(&links);
         let mut vehicles = Vec::new();
         let mut link_done = vec![None; links.len()];
+        let mut flights = HashMap::new();
         for v in &self.design.vehicles {
-            vehicles.push(self.fly_vehicle(v, &mut knots, &links, &mut link_done));
+            vehicles.push(self.fly_or_reuse(v, &mut knots, &links, &mut link_done, &mut flights));
         }
         let mut links = links;
         for (l, t) in links.iter_mut().zip(link_done) {
             l.t_done = t;
         }
-        self.prove_topology(&knots, &vehicles);
-        let tracks: Vec<Track> = vehicles.iter().map(Track::sample).collect();
+        self.prove_topology(&knots, &vehicles, &mut flights);
+        let tracks: Vec<Track> = vehicles
+            .iter()
+            .map(|v| {
+                let flight = flights.get_mut(&v.id);
+                match flight {
+                    Some(Flight {
+                        reused: true,
+                        track: Some(t),
+                        ..
+                    }) => t.clone(),
+                    Some(f) => f.track.insert(Track::sample(v)).clone(),
+                    None => Track::sample(v),
+                }
+            })
+            .collect();
+        if let Some(cache) = self.cache.as_deref_mut() {
+            cache.reused = flights.values().filter(|f| f.reused).count();
+            cache.flown = self.design.vehicles.len() - cache.reused;
+            cache.flights = flights;
+            cache.joins = std::mem::take(&mut self.joins);
+        }
         self.violations.extend(clearance::check_tracks(
             self.design,
             &knots,
@@ -485,6 +579,123 @@ impl<'a> Planner<'a> {
             e_ad,
             e_n: e_bar.cross(&e_ad),
         })
+    }
+
+    /// Flies vehicle `v` (see [`Self::fly_vehicle`]), or, planning with a cache, reuses its
+    /// previous flight if nothing it depends on changed; keeps the flight in `flights`.
+    fn fly_or_reuse(
+        &mut self,
+        v: &crate::design::Vehicle,
+        knots: &mut [KnotPlan],
+        links: &[LinkPlan],
+        link_done: &mut [Option<f64>],
+        flights: &mut HashMap<String, Flight>,
+    ) -> VehiclePlan {
+        if self.cache.is_none() {
+            return self.fly_vehicle(v, knots, links, link_done);
+        }
+        let own = self.links_of(&v.id);
+        let signature = self.signature(v, knots, links, &own);
+        if let Some(old) = self.previous.remove(&v.id)
+            && signature.as_ref() == Some(&old.signature)
+            && self.obstacles.seen(&old.footprint, &own).as_ref() == Some(&old.seen)
+        {
+            for &(l, t) in &old.done {
+                if let Some(slot) = link_done.get_mut(l) {
+                    *slot = Some(t);
+                }
+                if let Some(c) = links.get(l).and_then(|l| l.catenary.as_ref()) {
+                    self.obstacles.add_rope(l, &c.points, t);
+                }
+            }
+            for &(k, w) in &old.windows {
+                if let Some(plan) = knots.get_mut(k) {
+                    plan.window = Some(w);
+                }
+            }
+            self.violations.extend(old.violations.iter().cloned());
+            let plan = old.plan.clone();
+            flights.insert(
+                v.id.clone(),
+                Flight {
+                    reused: true,
+                    ..old
+                },
+            );
+            return plan;
+        }
+        self.obstacles.record();
+        let before = self.violations.len();
+        let plan = self.fly_vehicle(v, knots, links, link_done);
+        let footprint = self.obstacles.take_footprint();
+        if let (Some(signature), Some(seen)) = (signature, self.obstacles.seen(&footprint, &own)) {
+            let windows = knots
+                .iter()
+                .enumerate()
+                .filter(|(_, k)| k.vehicle.as_deref() == Some(v.id.as_str()))
+                .filter_map(|(i, k)| Some((i, k.window?)))
+                .collect();
+            let flight = Flight {
+                signature,
+                footprint,
+                seen,
+                plan: plan.clone(),
+                violations: self.violations.get(before..).unwrap_or_default().to_vec(),
+                done: own
+                    .iter()
+                    .filter_map(|&l| Some((l, link_done.get(l).copied().flatten()?)))
+                    .collect(),
+                windows,
+                reused: false,
+                proven: None,
+                track: None,
+            };
+            flights.insert(v.id.clone(), flight);
+        }
+        plan
+    }
+
+    /// The indices of the links vehicle `id` lays.
+    fn links_of(&self, id: &str) -> Vec<usize> {
+        let mut first = 0;
+        let mut out = Vec::new();
+        for rope in &self.design.ropes {
+            if rope.vehicle == id {
+                out.extend(first..first + rope.links.len());
+            }
+            first += rope.links.len();
+        }
+        out
+    }
+
+    /// Everything vehicle `v`'s flight reads but the obstacles: the vehicle and its holds, the
+    /// routing parameters, its knots (plans, places and bars) and its links (`own`); `None` if
+    /// they cannot be encoded (then the flight is never reused).
+    fn signature(
+        &self,
+        v: &crate::design::Vehicle,
+        knots: &[KnotPlan],
+        links: &[LinkPlan],
+        own: &[usize],
+    ) -> Option<Vec<u8>> {
+        let mine: Vec<(usize, &KnotPlan, Option<Point3<f64>>, f64)> = knots
+            .iter()
+            .enumerate()
+            .filter(|(_, k)| k.vehicle.as_deref() == Some(v.id.as_str()))
+            .map(|(i, k)| (i, k, self.origin(i), self.bar_radius(i)))
+            .collect();
+        let laid: Vec<(usize, Option<&LinkPlan>)> =
+            own.iter().map(|&l| (l, links.get(l))).collect();
+        let inputs = (
+            v,
+            self.holds.of(&v.id),
+            self.obstacles.grid(),
+            self.route_clearance,
+            self.design.rope.weight_per_m,
+            mine,
+            laid,
+        );
+        postcard::to_allocvec(&inputs).ok()
     }
 
     fn fly_vehicle(
@@ -796,40 +1007,58 @@ impl<'a> Planner<'a> {
         Some(t_end)
     }
 
-    /// Checks that each flown knot path has the knot's P-data.
-    fn prove_topology(&mut self, knots: &[KnotPlan], vehicles: &[VehiclePlan]) {
+    /// Checks that each flown knot path has the knot's P-data; the knots of a reused flight
+    /// keep their verdicts, the others' are kept in `flights`.
+    fn prove_topology(
+        &mut self,
+        knots: &[KnotPlan],
+        vehicles: &[VehiclePlan],
+        flights: &mut HashMap<String, Flight>,
+    ) {
         let by_id: HashMap<&str, &VehiclePlan> =
             vehicles.iter().map(|v| (v.id.as_str(), v)).collect();
-        for plan in knots {
+        let mut fresh: HashMap<&str, Vec<(usize, Violation)>> = HashMap::new();
+        for (k, plan) in knots.iter().enumerate() {
             let (Some(pdata), Some(plane), Some(vid)) = (&plan.pdata, plan.plane, &plan.vehicle)
             else {
                 continue;
             };
+            if let Some(Flight {
+                reused: true,
+                proven: Some(proven),
+                ..
+            }) = flights.get(vid)
+            {
+                self.violations.extend(
+                    proven
+                        .iter()
+                        .filter(|(i, _)| *i == k)
+                        .map(|(_, v)| v.clone()),
+                );
+                continue;
+            }
+            let found = fresh.entry(vid.as_str()).or_default();
             let Some(path) = by_id
                 .get(vid.as_str())
                 .and_then(|v| knot_path(&v.trajectory, plan))
             else {
                 continue;
             };
-            match pdata_from_path(&path, &plane) {
-                Ok(p) if &p == pdata => {}
-                Ok(p) => self.violations.push(
-                    Violation::new(
-                        Code::KnotTopology,
-                        format!("knot {}: the flown path ties {p}, not {pdata}", plan.id),
-                    )
-                    .with_knot(&plan.id),
+            let message = match pdata_from_path(&path, &plane) {
+                Ok(p) if &p == pdata => continue,
+                Ok(p) => format!("knot {}: the flown path ties {p}, not {pdata}", plan.id),
+                Err(e) => format!(
+                    "knot {}: the flown path's topology is undetermined: {e}",
+                    plan.id
                 ),
-                Err(e) => self.violations.push(
-                    Violation::new(
-                        Code::KnotTopology,
-                        format!(
-                            "knot {}: the flown path's topology is undetermined: {e}",
-                            plan.id
-                        ),
-                    )
-                    .with_knot(&plan.id),
-                ),
+            };
+            let violation = Violation::new(Code::KnotTopology, message).with_knot(&plan.id);
+            found.push((k, violation.clone()));
+            self.violations.push(violation);
+        }
+        for (vid, proven) in fresh {
+            if let Some(f) = flights.get_mut(vid) {
+                f.proven = Some(proven);
             }
         }
     }
