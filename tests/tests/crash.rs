@@ -1,6 +1,7 @@
 //! Durability: a child server process is killed (SIGKILL) at random moments during a stream
 //! of saves, 200 times over the same folder; after each kill the design file parses and is
 //! exactly one of the revisions that were sent, and so is every file kept in the history.
+//! Stopped by SIGTERM instead, it exits cleanly after finishing the saves in flight.
 
 use std::io::{BufRead as _, BufReader};
 use std::path::Path;
@@ -135,5 +136,64 @@ async fn killed_servers_leave_only_whole_saved_revisions() {
     eprintln!(
         "{ROUNDS} kills, {saves} saves, {:.1} s",
         start.elapsed().as_secs_f64()
+    );
+}
+
+#[cfg(unix)]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_stops_the_server_after_the_saves_in_flight() {
+    let dir = folder(&[(ID, MUNTER)]).unwrap();
+    let file = dir.path().join(format!("{ID}.json"));
+    let (mut child, addr) = spawn(dir.path());
+    let http = reqwest::Client::new();
+    let url = format!("http://{addr}/api/designs/{ID}");
+    let mut revision = http.get(&url).send().await.unwrap().headers()["etag"]
+        .to_str()
+        .unwrap()
+        .to_owned();
+    let (acked, mut ack) = tokio::sync::watch::channel(None::<usize>);
+    let stream = {
+        let (http, url) = (http.clone(), url.clone());
+        tokio::spawn(async move {
+            for n in 0..10_000 {
+                let Ok(r) = http
+                    .put(&url)
+                    .header("If-Match", &revision)
+                    .body(version(n))
+                    .send()
+                    .await
+                else {
+                    return;
+                };
+                match r.headers().get("etag") {
+                    Some(tag) => revision = tag.to_str().unwrap().to_owned(),
+                    None => return,
+                }
+                acked.send_replace(Some(n));
+            }
+        })
+    };
+    // Some saves are through, more are coming: stop it now.
+    ack.wait_for(|n| n.is_some_and(|n| n >= 20)).await.unwrap();
+    let pid = child.id().to_string();
+    let killed = Command::new("kill").args(["-TERM", &pid]).status().unwrap();
+    assert!(killed.success());
+    let status = tokio::task::spawn_blocking(move || child.wait().unwrap())
+        .await
+        .unwrap();
+    assert!(
+        status.success(),
+        "the server did not exit cleanly: {status}"
+    );
+    stream.abort();
+    let _ = stream.await;
+    let last = ack.borrow().unwrap();
+    let text = std::fs::read_to_string(&file).unwrap();
+    let at = (0..10_000)
+        .find(|&n| version(n) == text)
+        .expect("the file is one of the saved revisions");
+    assert!(
+        at >= last,
+        "save {last} was acknowledged but the file holds save {at}"
     );
 }

@@ -241,8 +241,12 @@ async fn planned(
     state: &AppState,
     id: Result<Path<String>, PathRejection>,
 ) -> Result<(String, Outcome), ApiError> {
-    let stored = state.store.get(&design_id(id)?).await?;
-    let outcome = state.compute.plan(&stored.revision, stored.text).await?;
+    let id = design_id(id)?;
+    let stored = state.store.get(&id).await?;
+    let outcome = state
+        .compute
+        .plan(&id, &stored.revision, stored.text)
+        .await?;
     Ok((stored.revision, outcome))
 }
 

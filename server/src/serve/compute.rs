@@ -1,14 +1,19 @@
-//! Planning off the async workers, cached by revision.
+//! Planning off the async workers, cached by revision, replanned incrementally per design.
 //!
 //! A revision is a hash of a design file's bytes, so the plan of a revision never changes:
-//! the cache needs no invalidation, only a bound on its size. Planning runs on tokio's
-//! blocking pool (`spawn_blocking`) so a long plan never stalls requests or live viewers.
+//! the cache needs no invalidation, only a bound on its size. A new revision of a design is
+//! planned with that design's [`PlanCache`] ([`flyknot::plan::replan`]): only the vehicles an
+//! edit concerns are flown again. Planning runs on tokio's blocking pool (`spawn_blocking`)
+//! so a long plan never stalls requests or live viewers.
 
-use std::collections::VecDeque;
+use std::collections::{HashMap, VecDeque};
 use std::sync::{Arc, Mutex, PoisonError};
 
 use flyknot::design::DesignErrors;
+use flyknot::plan::PlanCache;
 use flyknot::{Design, Plan};
+
+use super::store::DesignId;
 
 /// Plans kept in the cache.
 const CACHE_SIZE: usize = 16;
@@ -31,27 +36,54 @@ pub type Outcome = Arc<Result<Planned, DesignErrors>>;
 #[error("planning was interrupted: {0}")]
 pub struct Interrupted(String);
 
-/// The plan cache.
+/// The plan cache, and each design's replanning cache.
 #[derive(Debug, Default)]
 pub struct Compute {
     cache: Mutex<VecDeque<(String, Outcome)>>,
+    /// By design: the cache of its last plan. Taken out while a plan of the design runs (a
+    /// plan running at the same time starts from scratch), put back after.
+    replans: Mutex<HashMap<DesignId, PlanCache>>,
 }
 
 impl Compute {
-    /// The plan of design text `text` whose revision is `revision`, from the cache or
-    /// computed on the blocking pool.
-    pub async fn plan(&self, revision: &str, text: String) -> Result<Outcome, Interrupted> {
+    /// The plan of design `id`'s text `text` whose revision is `revision`, from the cache or
+    /// computed on the blocking pool from the design's last plan.
+    pub async fn plan(
+        &self,
+        id: &DesignId,
+        revision: &str,
+        text: String,
+    ) -> Result<Outcome, Interrupted> {
         if let Some(hit) = self.cached(revision) {
             return Ok(hit);
         }
-        let outcome: Outcome = Arc::new(
-            run_blocking(move || {
-                let design = Design::from_json(&text)?;
-                let plan = flyknot::plan(&design)?;
+        let mut replan = self
+            .replans
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .remove(id)
+            .unwrap_or_default();
+        let (outcome, replan) = run_blocking(move || {
+            let started = std::time::Instant::now();
+            let outcome = Design::from_json(&text).and_then(|design| {
+                let plan = flyknot::plan::replan(&design, &mut replan)?;
                 Ok(Planned { design, plan })
-            })
-            .await?,
-        );
+            });
+            let (flown, reused) = replan.last_counts();
+            tracing::debug!(
+                ms = started.elapsed().as_secs_f64() * 1e3,
+                flown,
+                reused,
+                "planned"
+            );
+            (outcome, replan)
+        })
+        .await?;
+        self.replans
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .insert(id.clone(), replan);
+        let outcome: Outcome = Arc::new(outcome);
         let mut cache = self.cache.lock().unwrap_or_else(PoisonError::into_inner);
         if cache.len() >= CACHE_SIZE {
             cache.pop_front();

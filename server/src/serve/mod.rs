@@ -3,7 +3,7 @@
 //! streams each design's scene to every viewer that has it open ([`room`], [`live`]).
 //!
 //! It binds 127.0.0.1 unless told otherwise and refuses a non-loopback address without a
-//! token. On Ctrl-C it stops accepting, closes the live sockets, and waits for the saves in
+//! token. On Ctrl-C or SIGTERM it stops accepting, closes the live sockets, and waits for the saves in
 //! flight before exiting.
 
 pub mod api;
@@ -174,7 +174,7 @@ async fn poll(store: Arc<Store>, interval: Duration, mut stopped: watch::Receive
     }
 }
 
-/// Runs `flyknot serve` until Ctrl-C: logs to stderr (`RUST_LOG` filters, default `info`),
+/// Runs `flyknot serve` until Ctrl-C or SIGTERM: logs to stderr (`RUST_LOG` filters, default `info`),
 /// prints `listening on http://<addr>/` on stdout, and opens the browser if asked.
 pub fn run(options: Options) -> anyhow::Result<()> {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
@@ -198,10 +198,29 @@ pub fn run(options: Options) -> anyhow::Result<()> {
                 .stderr(std::process::Stdio::null())
                 .spawn();
         }
+        let signal = stop_signal().await?;
+        tracing::info!(signal, "shutting down");
+        server.stop().await
+    })
+}
+
+/// Waits for Ctrl-C (SIGINT) or, on Unix, SIGTERM (what service managers and `kill` send);
+/// returns the signal's name.
+async fn stop_signal() -> anyhow::Result<&'static str> {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        let mut term = signal(SignalKind::terminate()).context("cannot wait for SIGTERM")?;
+        tokio::select! {
+            r = tokio::signal::ctrl_c() => r.map(|()| "SIGINT").context("cannot wait for Ctrl-C"),
+            _ = term.recv() => Ok("SIGTERM"),
+        }
+    }
+    #[cfg(not(unix))]
+    {
         tokio::signal::ctrl_c()
             .await
             .context("cannot wait for Ctrl-C")?;
-        tracing::info!("shutting down");
-        server.stop().await
-    })
+        Ok("Ctrl-C")
+    }
 }

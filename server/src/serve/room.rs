@@ -400,7 +400,7 @@ impl Room {
         let if_match = IfMatch::revision(&self.current.revision);
         let (saved, planned) = tokio::join!(
             self.hub.store.save(&self.id, text.clone(), Some(if_match)),
-            self.hub.compute.plan(&revision, text.clone())
+            self.hub.compute.plan(&self.id, &revision, text.clone())
         );
         let saved = saved.map_err(|e| match e {
             StoreError::Stale { .. } => {
@@ -510,7 +510,12 @@ impl Room {
 
     /// Plans `text` at `revision`, makes it current and broadcasts its scene.
     async fn show(&mut self, revision: String, text: String) {
-        match self.hub.compute.plan(&revision, text.clone()).await {
+        match self
+            .hub
+            .compute
+            .plan(&self.id, &revision, text.clone())
+            .await
+        {
             Ok(outcome) => self.present(revision, text, outcome).await,
             Err(e) => tracing::error!(id = %self.id, error = %e, "planning failed"),
         }
