@@ -198,6 +198,7 @@ pub fn replan(design: &Design, cache: &mut PlanCache) -> Result<Plan, DesignErro
 #[derive(Debug, Default)]
 pub struct PlanCache {
     joins: HashMap<JoinKey, Joins>,
+    layouts: Layouts,
     flights: HashMap<String, Flight>,
     flown: usize,
     reused: usize,
@@ -210,7 +211,10 @@ impl PlanCache {
     }
 }
 
-/// Join geometries kept at most; beyond, the join cache starts again.
+/// Knot layouts by P-data rows (see [`policy::realize`]).
+type Layouts = HashMap<[Vec<i64>; 3], Result<Layout, RealizeError>>;
+
+/// Join geometries (and knot layouts) kept at most; beyond, the cache starts again.
 const JOINS_KEPT: usize = 4096;
 
 /// A vehicle's flight and what it depended on.
@@ -254,6 +258,8 @@ struct Planner<'a> {
     holds: &'a Holds,
     /// Joins chosen for knots flown so far, per knot geometry.
     joins: HashMap<JoinKey, Joins>,
+    /// Knot layouts found so far.
+    layouts: Layouts,
     knot_index: HashMap<&'a str, usize>,
     bar_index: HashMap<&'a str, &'a Bar>,
     places: Vec<Option<Place>>,
@@ -302,11 +308,18 @@ impl<'a> Planner<'a> {
             .iter()
             .filter_map(|k| k.clearance_m)
             .fold(knots::DEFAULT_CLEARANCE_M, f64::max);
-        let (joins, previous) = cache.as_deref_mut().map_or_else(Default::default, |c| {
+        let (joins, layouts, previous) = cache.as_deref_mut().map_or_else(Default::default, |c| {
             if c.joins.len() > JOINS_KEPT {
                 c.joins.clear();
             }
-            (std::mem::take(&mut c.joins), std::mem::take(&mut c.flights))
+            if c.layouts.len() > JOINS_KEPT {
+                c.layouts.clear();
+            }
+            (
+                std::mem::take(&mut c.joins),
+                std::mem::take(&mut c.layouts),
+                std::mem::take(&mut c.flights),
+            )
         });
         Planner {
             design,
@@ -314,6 +327,7 @@ impl<'a> Planner<'a> {
             previous,
             holds,
             joins,
+            layouts,
             knot_index,
             bar_index: design.bars.iter().map(|b| (b.id.as_str(), b)).collect(),
             places,
@@ -371,6 +385,7 @@ impl<'a> Planner<'a> {
             cache.flown = self.design.vehicles.len() - cache.reused;
             cache.flights = flights;
             cache.joins = std::mem::take(&mut self.joins);
+            cache.layouts = std::mem::take(&mut self.layouts);
         }
         self.violations.extend(clearance::check_tracks(
             self.design,
@@ -472,7 +487,6 @@ impl<'a> Planner<'a> {
     }
 
     fn knots(&mut self, links: &[LinkPlan]) -> Vec<KnotPlan> {
-        let mut layouts: HashMap<[Vec<i64>; 3], Result<Layout, RealizeError>> = HashMap::new();
         let mut out = Vec::with_capacity(self.design.knots.len());
         for (i, knot) in self.design.knots.iter().enumerate() {
             let place = self.places.get(i).copied().flatten();
@@ -529,7 +543,8 @@ impl<'a> Planner<'a> {
                 );
             }
             if let (Some(p), Some(plane)) = (&pdata, plane) {
-                let layout = layouts
+                let layout = self
+                    .layouts
                     .entry(p.rows())
                     .or_insert_with(|| policy::realize(p));
                 match layout {
