@@ -56,6 +56,36 @@ fn version(n: usize) -> String {
     )
 }
 
+/// Saves versions `saves` one after the other over `url`, each on the revision the last one
+/// made, until one fails; calls `acked` with the number of each save acknowledged.
+fn stream_saves(
+    http: &reqwest::Client,
+    url: &str,
+    mut revision: String,
+    saves: std::ops::Range<usize>,
+    acked: impl Fn(usize) + Send + 'static,
+) -> tokio::task::JoinHandle<()> {
+    let (http, url) = (http.clone(), url.to_owned());
+    tokio::spawn(async move {
+        for n in saves {
+            let Ok(r) = http
+                .put(&url)
+                .header("If-Match", &revision)
+                .body(version(n))
+                .send()
+                .await
+            else {
+                return;
+            };
+            match r.headers().get("etag") {
+                Some(tag) => revision = tag.to_str().unwrap().to_owned(),
+                None => return,
+            }
+            acked(n);
+        }
+    })
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn killed_servers_leave_only_whole_saved_revisions() {
     let dir = folder(&[(ID, MUNTER)]).unwrap();
@@ -70,33 +100,13 @@ async fn killed_servers_leave_only_whole_saved_revisions() {
         let url = format!("http://{addr}/api/designs/{ID}");
         let kill_after = Duration::from_micros(rng.below(30_000));
         let deadline = Instant::now() + kill_after;
-        let mut revision = http.get(&url).send().await.unwrap().headers()["etag"]
+        let revision = http.get(&url).send().await.unwrap().headers()["etag"]
             .to_str()
             .unwrap()
             .to_owned();
         // Saves until the deadline, then the kill lands in the middle of the next ones.
         let first = sent.len();
-        let stream = {
-            let (http, url) = (http.clone(), url.clone());
-            let texts: Vec<String> = (first..first + 1000).map(version).collect();
-            tokio::spawn(async move {
-                for text in texts {
-                    let Ok(r) = http
-                        .put(&url)
-                        .header("If-Match", &revision)
-                        .body(text)
-                        .send()
-                        .await
-                    else {
-                        return;
-                    };
-                    match r.headers().get("etag") {
-                        Some(tag) => revision = tag.to_str().unwrap().to_owned(),
-                        None => return,
-                    }
-                }
-            })
-        };
+        let stream = stream_saves(&http, &url, revision, first..first + 1000, |_| {});
         tokio::time::sleep_until(deadline.into()).await;
         child.kill().unwrap();
         child.wait().unwrap();
@@ -147,32 +157,14 @@ async fn sigterm_stops_the_server_after_the_saves_in_flight() {
     let (mut child, addr) = spawn(dir.path());
     let http = reqwest::Client::new();
     let url = format!("http://{addr}/api/designs/{ID}");
-    let mut revision = http.get(&url).send().await.unwrap().headers()["etag"]
+    let revision = http.get(&url).send().await.unwrap().headers()["etag"]
         .to_str()
         .unwrap()
         .to_owned();
     let (acked, mut ack) = tokio::sync::watch::channel(None::<usize>);
-    let stream = {
-        let (http, url) = (http.clone(), url.clone());
-        tokio::spawn(async move {
-            for n in 0..10_000 {
-                let Ok(r) = http
-                    .put(&url)
-                    .header("If-Match", &revision)
-                    .body(version(n))
-                    .send()
-                    .await
-                else {
-                    return;
-                };
-                match r.headers().get("etag") {
-                    Some(tag) => revision = tag.to_str().unwrap().to_owned(),
-                    None => return,
-                }
-                acked.send_replace(Some(n));
-            }
-        })
-    };
+    let stream = stream_saves(&http, &url, revision, 0..10_000, move |n| {
+        acked.send_replace(Some(n));
+    });
     // Some saves are through, more are coming: stop it now.
     ack.wait_for(|n| n.is_some_and(|n| n >= 20)).await.unwrap();
     let pid = child.id().to_string();
