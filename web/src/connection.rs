@@ -1,5 +1,6 @@
 //! The live WebSocket of the browser (`/api/designs/{id}/live`): binary frames of
-//! [`flyknot::scene`], and reconnection with backoff that resumes from the revision shown.
+//! [`flyknot::scene`], and reconnection with backoff that resumes from the revision shown
+//! (at once and from no revision when a scene patch did not fit the scene shown).
 
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -110,6 +111,18 @@ impl Connection {
         self.socket = Some(socket);
     }
 
+    /// Stops listening to the socket and forgets it; returns it.
+    fn detach(&mut self) -> Option<WebSocket> {
+        let socket = self.socket.take();
+        if let Some(s) = &socket {
+            s.set_onopen(None);
+            s.set_onmessage(None);
+            s.set_onclose(None);
+        }
+        self.handlers = None;
+        socket
+    }
+
     /// Hands what arrived to the editor, sends its queued edits, and reconnects when due.
     pub fn poll(&mut self, ed: &mut Editor) {
         let events = std::mem::take(&mut *self.events.borrow_mut());
@@ -121,18 +134,24 @@ impl Connection {
                     Err(e) => ed.notice = Some(format!("unreadable message from the server: {e}")),
                 },
                 Event::Closed(reason) => {
-                    if let Some(s) = self.socket.take() {
-                        s.set_onopen(None);
-                        s.set_onmessage(None);
-                        s.set_onclose(None);
-                    }
-                    self.handlers = None;
+                    self.detach();
                     let wait = (0.5 * 2f64.powi(self.attempts.min(5) as i32)).min(MAX_BACKOFF_S);
                     self.attempts += 1;
                     self.retry_at_s = Some(now_s() + wait);
                     ed.disconnected(reason, wait as f32);
                 }
             }
+        }
+        if self.socket.is_some()
+            && let Some(reason) = &ed.resync
+        {
+            let reason = format!("out of sync with the server ({reason}): reloading the scene");
+            if let Some(s) = self.detach() {
+                // `close()` without a code cannot fail; the socket is dropped either way.
+                let _ = s.close();
+            }
+            self.retry_at_s = Some(0.0);
+            ed.disconnected(reason, 0.0);
         }
         let open = self
             .socket
@@ -162,7 +181,8 @@ impl Connection {
             if now >= at {
                 self.retry_at_s = None;
                 ed.connection = crate::editor::Connection::Connecting;
-                let since = ed.scene.as_ref().map(|s| s.revision.clone());
+                let since = ed.resume_from();
+                ed.resync = None;
                 self.open(since.as_deref());
             } else if let crate::editor::Connection::Closed { retry_in_s, .. } = &mut ed.connection
             {

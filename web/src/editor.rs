@@ -6,7 +6,9 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use flyknot::scene::{ClientMsg, Edit, LearnReport, LearnTrial, Problem, Scene, ServerMsg, Viewer};
+use flyknot::scene::{
+    ClientMsg, Edit, LearnReport, LearnTrial, Problem, Scene, ScenePatch, ServerMsg, Viewer,
+};
 
 use crate::camera::Camera;
 use crate::timeline::Timeline;
@@ -115,8 +117,12 @@ pub struct Editor {
     pub pending: BTreeMap<u64, Field>,
     /// Messages to send.
     pub outbox: Vec<ClientMsg>,
-    /// Scenes received, for measuring.
+    /// Scenes received (whole or as patches), for measuring.
     pub scenes_received: u64,
+    /// Why the scene shown is out of sync with the server, when a patch did not fit it (it
+    /// should not happen): the connection then reopens without `since`, so that the server
+    /// sends the whole scene.
+    pub resync: Option<String>,
     /// The latest learning step the server worked out for each knot, by knot id.
     pub learned: BTreeMap<String, LearnReport>,
     /// Where each field was drawn in the last frame (points), for tests and probes.
@@ -157,6 +163,7 @@ impl Editor {
             pending: BTreeMap::new(),
             outbox: Vec::new(),
             scenes_received: 0,
+            resync: None,
             learned: BTreeMap::new(),
             field_rects: BTreeMap::new(),
             next_seq: 1,
@@ -174,6 +181,7 @@ impl Editor {
                 let _ = revision;
             }
             ServerMsg::Scene(scene) => self.show(scene),
+            ServerMsg::Patch(patch) => self.patch(&patch),
             ServerMsg::Invalid { revision, problems } => {
                 self.revision = Some(revision);
                 self.invalid = Some(problems);
@@ -209,6 +217,28 @@ impl Editor {
             }
             ServerMsg::Error { message, .. } => self.notice = Some(message),
             ServerMsg::Closing { message, .. } => self.notice = Some(message),
+        }
+    }
+
+    /// Shows the scene `patch` gives from the scene shown; asks for the whole scene again
+    /// when it does not fit.
+    fn patch(&mut self, patch: &ScenePatch) {
+        let patched = match self.scene.as_deref() {
+            Some(scene) => patch.apply(scene).map_err(|e| e.to_string()),
+            None => Err(format!("a patch from revision {} but no scene", patch.base)),
+        };
+        match patched {
+            Ok(scene) => self.show(scene),
+            Err(reason) => self.resync = Some(reason),
+        }
+    }
+
+    /// The revision to resume from on reconnecting: the scene's, unless a patch did not fit
+    /// it (then none, and the server sends the whole scene).
+    pub fn resume_from(&self) -> Option<String> {
+        match self.resync {
+            Some(_) => None,
+            None => self.scene.as_ref().map(|s| s.revision.clone()),
         }
     }
 
@@ -342,5 +372,52 @@ mod tests {
         assert!(ed.pending.is_empty());
         assert!(ed.refusals.contains_key(&Field::History));
         assert!(matches!(ed.connection, Connection::Closed { .. }));
+    }
+
+    fn scene(revision: &str, names: &[&str]) -> Scene {
+        Scene {
+            revision: revision.into(),
+            name: "d".into(),
+            bars: names
+                .iter()
+                .map(|&id| flyknot::scene::SceneBar {
+                    id: id.into(),
+                    from: [0.0; 3],
+                    to: [1.0, 0.0, 0.0],
+                    radius_m: 0.02,
+                })
+                .collect(),
+            knots: vec![],
+            links: vec![],
+            ropes: vec![],
+            vehicles: vec![],
+            feasible: true,
+            violations: vec![],
+        }
+    }
+
+    #[test]
+    fn patches_update_the_scene_and_one_that_does_not_fit_resyncs() {
+        let mut ed = Editor::new("d");
+        let (r1, r2, r3) = (
+            scene("r1", &["a"]),
+            scene("r2", &["a", "b"]),
+            scene("r3", &["c"]),
+        );
+        ed.receive(ServerMsg::Scene(r1.clone()));
+        ed.selection = Some(Selection::Bar("a".into()));
+        ed.receive(ServerMsg::Patch(ScenePatch::between(&r1, &r2)));
+        assert_eq!(ed.scene.as_deref(), Some(&r2));
+        assert_eq!(ed.revision.as_deref(), Some("r2"));
+        assert_eq!(ed.scenes_received, 2);
+        assert_eq!(ed.resume_from().as_deref(), Some("r2"));
+        // A patch from another revision: the scene stays, and the editor asks for it whole.
+        ed.receive(ServerMsg::Patch(ScenePatch::between(&r1, &r3)));
+        assert_eq!(ed.scene.as_deref(), Some(&r2));
+        assert!(ed.resync.as_deref().is_some_and(|r| r.contains("r1")));
+        assert_eq!(ed.resume_from(), None);
+        ed.receive(ServerMsg::Patch(ScenePatch::between(&r2, &r3)));
+        assert_eq!(ed.scene.as_deref(), Some(&r3));
+        assert_eq!(ed.selection, None, "bar a is gone");
     }
 }

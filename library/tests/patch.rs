@@ -1,0 +1,45 @@
+//! A scene patch for a one-bar edit of a planned 200-knot design is a small part of the whole
+//! scene: the edit changes the knots and links around one bar and one vehicle's path of four.
+
+use flyknot::Design;
+use flyknot::scene::{self, Edit, Scene, ScenePatch, ServerMsg};
+
+#[path = "../benches/synthetic.rs"]
+mod synthetic;
+
+fn planned(d: &Design, revision: &str) -> Scene {
+    Scene::build(revision, d, &flyknot::plan(d).unwrap())
+}
+
+#[test]
+fn a_one_bar_edit_patch_is_small() {
+    let design = synthetic::grid(200);
+    let before = planned(&design, "r1");
+    let mut moved = design.clone();
+    let bar = &design.bars[1];
+    let up = |p: [f64; 3]| [p[0], p[1], p[2] + 0.01];
+    Edit::MoveBar {
+        id: bar.id.clone(),
+        from: up(bar.from),
+        to: up(bar.to),
+    }
+    .apply(&mut moved)
+    .unwrap();
+    let after = planned(&moved, "r2");
+    let patch = ScenePatch::between(&before, &after);
+    assert_eq!(patch.apply(&before).as_ref(), Ok(&after));
+    let changed = [
+        patch.bars.changed.len(),
+        patch.knots.changed.len(),
+        patch.links.changed.len(),
+        patch.ropes.changed.len(),
+        patch.vehicles.changed.len(),
+    ];
+    let whole = scene::encode(&ServerMsg::Scene(after)).unwrap().len();
+    let part = scene::encode(&ServerMsg::Patch(patch)).unwrap().len();
+    println!(
+        "one-bar edit of a 200-knot design: patch {part} bytes, whole scene {whole} bytes ({:.1} %); changed bars, knots, links, ropes, vehicles {changed:?}",
+        100.0 * part as f64 / whole as f64
+    );
+    assert!(part * 2 < whole, "patch {part} bytes, scene {whole} bytes");
+}
