@@ -6,7 +6,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{Context as _, bail};
-use flyknot::scene::{self, ClientMsg, ServerMsg};
+use flyknot::scene::{self, ClientMsg, Scene, ServerMsg};
 use flyknot_server::serve::{Limits, Options, Server};
 use futures_util::{SinkExt as _, StreamExt as _};
 use tokio::net::TcpStream;
@@ -53,11 +53,16 @@ pub fn grid_text(knots: usize) -> String {
     synthetic::grid(knots).to_json_pretty()
 }
 
-/// A live viewer connection.
+/// A live viewer connection. It applies scene patches to the scene it holds, so that callers
+/// see every new scene as a whole [`ServerMsg::Scene`].
 pub struct Live {
     ws: WebSocketStream<MaybeTlsStream<TcpStream>>,
+    /// The latest scene received.
+    scene: Option<Scene>,
     /// Size of the last binary frame received (bytes).
     pub last_frame_len: usize,
+    /// Scenes received as patches ([`ServerMsg::Patch`]).
+    pub patches_received: usize,
 }
 
 impl Live {
@@ -71,7 +76,9 @@ impl Live {
         let (ws, _) = tokio_tungstenite::connect_async(url).await?;
         Ok(Live {
             ws,
+            scene: None,
             last_frame_len: 0,
+            patches_received: 0,
         })
     }
 
@@ -89,7 +96,8 @@ impl Live {
         Ok(())
     }
 
-    /// The next server message; `None` when the server closed the connection.
+    /// The next server message, a patch given as the whole scene it makes; `None` when the
+    /// server closed the connection.
     pub async fn next(&mut self) -> anyhow::Result<Option<ServerMsg>> {
         loop {
             let msg = tokio::time::timeout(TIMEOUT, self.ws.next())
@@ -99,13 +107,31 @@ impl Live {
                 None | Some(Ok(Message::Close(_))) => return Ok(None),
                 Some(Ok(Message::Binary(b))) => {
                     self.last_frame_len = b.len();
-                    return Ok(Some(scene::decode(&b)?));
+                    return self.received(scene::decode(&b)?).map(Some);
                 }
                 Some(Ok(Message::Text(t))) => bail!("unexpected text frame {t}"),
                 Some(Ok(_)) => continue,
                 Some(Err(e)) => return Err(e.into()),
             }
         }
+    }
+
+    /// Keeps the scene of `msg`, applying a patch to the scene held.
+    fn received(&mut self, msg: ServerMsg) -> anyhow::Result<ServerMsg> {
+        let scene = match msg {
+            ServerMsg::Scene(scene) => scene,
+            ServerMsg::Patch(patch) => {
+                let held = self
+                    .scene
+                    .as_ref()
+                    .with_context(|| format!("a patch from {} but no scene held", patch.base))?;
+                self.patches_received += 1;
+                patch.apply(held)?
+            }
+            other => return Ok(other),
+        };
+        self.scene = Some(scene.clone());
+        Ok(ServerMsg::Scene(scene))
     }
 
     /// Reads messages until `pick` returns something.
@@ -126,7 +152,7 @@ impl Live {
     }
 
     /// Reads until the scene of `revision` arrives and returns it.
-    pub async fn scene_of(&mut self, revision: &str) -> anyhow::Result<scene::Scene> {
+    pub async fn scene_of(&mut self, revision: &str) -> anyhow::Result<Scene> {
         self.until(|m| match m {
             ServerMsg::Scene(s) if s.revision == revision => Some(s.clone()),
             _ => None,
@@ -135,7 +161,7 @@ impl Live {
     }
 
     /// Reads the greeting (`Welcome` and the first scene) and returns the scene.
-    pub async fn first_scene(&mut self) -> anyhow::Result<scene::Scene> {
+    pub async fn first_scene(&mut self) -> anyhow::Result<Scene> {
         self.until(|m| match m {
             ServerMsg::Scene(s) => Some(s.clone()),
             _ => None,

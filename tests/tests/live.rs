@@ -1,6 +1,6 @@
 //! The live socket over real WebSockets: viewers editing one design at once converge, stale
-//! edits are rebased or refused, viewers resume, hand edits reach viewers, bad input is
-//! answered and floods are dropped.
+//! edits are rebased or refused, later scenes arrive as patches, viewers resume, hand edits
+//! reach viewers, bad input is answered and floods are dropped.
 
 use flyknot::Design;
 use flyknot::scene::{ClientMsg, Edit, LearnTrial, Scene, ServerMsg};
@@ -415,4 +415,67 @@ async fn a_learning_step_is_previewed_then_saved_and_broadcast() {
         panic!("a measurement larger than the link was applied");
     };
     assert!(reason.contains("length error"), "{reason}");
+}
+
+#[tokio::test]
+async fn later_scenes_arrive_as_patches_and_every_viewer_converges() {
+    let text = grid_text(30);
+    let design = Design::from_json(&text).unwrap();
+    let dir = folder(&[("grid", &text)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let addr = server.addr();
+    let mut a = Live::connect(addr, "grid", "name=a").await.unwrap();
+    let mut b = Live::connect(addr, "grid", "name=b").await.unwrap();
+    // Reads nothing while the edits are made.
+    let mut slow = Live::connect(addr, "grid", "name=slow").await.unwrap();
+    let rev0 = a.first_scene().await.unwrap().revision;
+    b.first_scene().await.unwrap();
+    let whole_len = b.last_frame_len;
+    slow.first_scene().await.unwrap();
+
+    let mut revision = rev0.clone();
+    let mut latest = None;
+    let mut sb = None;
+    for seq in 1..=4 {
+        let lift = lift_bar(&design, seq as usize, 0.05);
+        a.send(&edit(seq, &revision, lift)).await.unwrap();
+        let ServerMsg::Applied { revision: r, .. } = answer(&mut a, seq, &mut latest).await else {
+            panic!("edit {seq} refused");
+        };
+        revision = r;
+        sb = Some(b.scene_of(&revision).await.unwrap());
+    }
+    let sa = settle(&mut a, latest.take(), &revision).await;
+    assert!(a.patches_received >= 1, "the editing viewer got no patch");
+    assert!(b.patches_received >= 1, "the other viewer got no patch");
+    assert!(b.last_frame_len < whole_len, "{} bytes", b.last_frame_len);
+    let s_slow = slow.scene_of(&revision).await.unwrap();
+
+    // A viewer connecting now gets the whole scene, and it is what the others hold.
+    let mut fresh = Live::connect(addr, "grid", "name=fresh").await.unwrap();
+    let sf = fresh.first_scene().await.unwrap();
+    assert_eq!(fresh.patches_received, 0);
+    assert_eq!(sf.revision, revision);
+    assert_eq!(sa, sf);
+    assert_eq!(sb, Some(sf.clone()));
+    assert_eq!(s_slow, sf);
+
+    // One resuming from an old revision gets the whole scene too; then both get the next
+    // scene as a patch.
+    let query = format!("name=back&since={rev0}");
+    let mut resumed = Live::connect(addr, "grid", &query).await.unwrap();
+    assert_eq!(resumed.first_scene().await.unwrap(), sf);
+    assert_eq!(resumed.patches_received, 0);
+    a.send(&edit(9, &revision, lift_bar(&design, 9, 0.05)))
+        .await
+        .unwrap();
+    let ServerMsg::Applied { revision: last, .. } = answer(&mut a, 9, &mut latest).await else {
+        panic!("edit 9 refused");
+    };
+    let sf = fresh.scene_of(&last).await.unwrap();
+    let sr = resumed.scene_of(&last).await.unwrap();
+    assert_eq!((fresh.patches_received, resumed.patches_received), (1, 1));
+    assert_eq!(sf, sr);
+    assert_eq!(sf, settle(&mut a, latest, &last).await);
+    server.stop().await.unwrap();
 }

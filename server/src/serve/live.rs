@@ -5,7 +5,9 @@
 //! enforces the size and rate limits (a viewer over them is told why with
 //! [`ServerMsg::Closing`] and dropped) and forwards edits to the design's room. The writer
 //! sends the latest scene and presence frames (coalesced: a slow viewer skips to the newest)
-//! and this viewer's answers, and closes the socket when the server shuts down.
+//! and this viewer's answers, and closes the socket when the server shuts down. It remembers
+//! the revision it last sent the viewer, so that a new scene goes as a patch when it follows
+//! that revision and whole otherwise (see [`Published::frame_for`]).
 
 use std::sync::Arc;
 
@@ -19,7 +21,7 @@ use tokio::sync::{mpsc, watch};
 use tokio::time::Instant;
 
 use super::Limits;
-use super::room::{Cmd, Hub};
+use super::room::{Cmd, Hub, Published};
 use super::store::DesignId;
 use flyknot::scene::{self, ClientMsg, ServerMsg};
 
@@ -108,7 +110,8 @@ async fn run(
             }),
         )
         .await?;
-        let first = joined.scene.borrow_and_update().clone();
+        let latest = joined.scene.borrow_and_update().clone();
+        let mut sent = None;
         if query.since.as_deref() == Some(joined.revision.as_str()) {
             send(
                 &mut sink,
@@ -117,12 +120,15 @@ async fn run(
                 }),
             )
             .await?;
-        } else {
-            send(&mut sink, first).await?;
+            sent = query.since;
+        }
+        // Unless the viewer is up to date (the room may have moved on since it joined).
+        if sent.as_deref() != Some(latest.revision.as_str()) {
+            send_scene(&mut sink, &latest, &mut sent).await?;
         }
         let (notes_tx, mut notes) = mpsc::channel(REPLY_QUEUE);
         tokio::select! {
-            end = write(&mut sink, &mut joined.scene, &mut joined.presence, &mut replies, &mut notes, &mut shutdown) => Err(end),
+            end = write(&mut sink, &mut joined.scene, sent, &mut joined.presence, &mut replies, &mut notes, &mut shutdown) => Err(end),
             end = read(&mut stream, &room, viewer, limits, &notes_tx) => Err(end),
         }
     }
@@ -149,10 +155,24 @@ fn closing(code: &str, message: String) -> ServerMsg {
     }
 }
 
-/// Sends scenes, presence, answers and notes until the connection ends.
+/// Sends `latest` to a viewer last sent revision `sent` (as a patch when it is from that
+/// revision) and remembers it as sent.
+async fn send_scene(
+    sink: &mut Sink,
+    latest: &Published,
+    sent: &mut Option<String>,
+) -> Result<(), End> {
+    send(sink, latest.frame_for(sent.as_deref())).await?;
+    *sent = Some(latest.revision.clone());
+    Ok(())
+}
+
+/// Sends scenes, presence, answers and notes until the connection ends; `sent` is the
+/// revision of the scene (or `Invalid` frame) last sent to this viewer.
 async fn write(
     sink: &mut Sink,
-    scene: &mut watch::Receiver<Bytes>,
+    scene: &mut watch::Receiver<Published>,
+    mut sent: Option<String>,
     presence: &mut watch::Receiver<Bytes>,
     replies: &mut mpsc::Receiver<Bytes>,
     notes: &mut mpsc::Receiver<Bytes>,
@@ -170,8 +190,8 @@ async fn write(
             Some(frame) = notes.recv() => send(sink, frame).await,
             r = scene.changed() => match r {
                 Ok(()) => {
-                    let frame = scene.borrow_and_update().clone();
-                    send(sink, frame).await
+                    let latest = scene.borrow_and_update().clone();
+                    send_scene(sink, &latest, &mut sent).await
                 }
                 Err(_) => Err(End::Gone),
             },

@@ -2,8 +2,10 @@
 //! viewers' edits one at a time (validate → apply → save → replan → broadcast), rebases stale
 //! edits that commute, keeps undo/redo, and follows saves made outside the session.
 //!
-//! Broadcasting is by `tokio::sync::watch`: the room replaces one encoded scene frame and each
-//! viewer's writer sends the latest one when it is ready, so a slow viewer coalesces updates
+//! Broadcasting is by `tokio::sync::watch`: the room replaces one [`Published`] value per
+//! revision, the encoded whole scene and the encoded patch from the previous revision's scene,
+//! and each viewer's writer sends the latest one when it is ready: the patch when it last sent
+//! that viewer the previous revision, else the whole scene. So a slow viewer coalesces updates
 //! (latest scene wins) and never holds back the room or the other viewers. Per-viewer answers
 //! go through a small bounded queue; a viewer that lets it fill up is dropped.
 
@@ -13,7 +15,7 @@ use std::sync::{Arc, Mutex, PoisonError};
 
 use axum::body::Bytes;
 use flyknot::scene::{
-    self, Edit, LearnReport, LearnTrial, Problem, Scene, ServerMsg, Touch, Viewer,
+    self, Edit, LearnReport, LearnTrial, Problem, Scene, ScenePatch, ServerMsg, Touch, Viewer,
 };
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 
@@ -78,10 +80,34 @@ pub enum Cmd {
 pub struct Joined {
     /// The design's revision now.
     pub revision: String,
-    /// The latest scene frame (or `Invalid`/`Deleted` frame).
-    pub scene: watch::Receiver<Bytes>,
+    /// The latest scene (or `Invalid`/`Deleted`) frames.
+    pub scene: watch::Receiver<Published>,
     /// The latest presence frame.
     pub presence: watch::Receiver<Bytes>,
+}
+
+/// What the room publishes for one revision of the design.
+#[derive(Debug, Clone, Default)]
+pub struct Published {
+    /// The revision (empty when the file is gone).
+    pub revision: String,
+    /// Its whole frame: [`ServerMsg::Scene`], [`ServerMsg::Invalid`] or [`ServerMsg::Deleted`].
+    pub whole: Bytes,
+    /// When `whole` is a scene and the room had the scene of the revision before: that
+    /// revision and the [`ServerMsg::Patch`] frame from its scene.
+    pub patch: Option<(String, Bytes)>,
+}
+
+impl Published {
+    /// The frame for a viewer last sent the frame of revision `sent`: the patch when it is from
+    /// that revision, else the whole frame. A patch is always from the revision of a scene
+    /// (never of an `Invalid` or `Deleted` frame), which the viewer then holds.
+    pub fn frame_for(&self, sent: Option<&str>) -> Bytes {
+        match &self.patch {
+            Some((base, patch)) if sent == Some(base.as_str()) => patch.clone(),
+            _ => self.whole.clone(),
+        }
+    }
 }
 
 /// Why a viewer could not join.
@@ -211,7 +237,10 @@ struct Room {
     log: VecDeque<Logged>,
     undo: Vec<String>,
     redo: Vec<String>,
-    scene: watch::Sender<Bytes>,
+    scene: watch::Sender<Published>,
+    /// The scene last published, to make the next one's patch from (none after an `Invalid`
+    /// or `Deleted` frame).
+    last_scene: Option<Arc<Scene>>,
     presence: watch::Sender<Bytes>,
 }
 
@@ -231,7 +260,8 @@ impl Room {
             log: VecDeque::new(),
             undo: Vec::new(),
             redo: Vec::new(),
-            scene: watch::channel(Bytes::new()).0,
+            scene: watch::channel(Published::default()).0,
+            last_scene: None,
             presence: watch::channel(Bytes::new()).0,
         };
         match hub.store.get(&id).await {
@@ -493,7 +523,11 @@ impl Room {
                 if !self.current.revision.is_empty() {
                     self.replaced_outside();
                     self.current = Current::default();
-                    self.scene.send_replace(frame(&ServerMsg::Deleted));
+                    self.last_scene = None;
+                    self.scene.send_replace(Published {
+                        whole: frame(&ServerMsg::Deleted),
+                        ..Published::default()
+                    });
                 }
             }
             Err(e) => tracing::warn!(id = %self.id, error = %e, "cannot reload the design"),
@@ -516,31 +550,49 @@ impl Room {
         }
     }
 
-    /// Makes `text` at `revision` current and broadcasts the scene of its plan.
+    /// Makes `text` at `revision` current and broadcasts the scene of its plan, whole and as
+    /// a patch from the scene published before.
     async fn present(&mut self, revision: String, text: String, outcome: Outcome) {
         let rev = revision.clone();
+        let previous = self.last_scene.clone();
         let built = run_blocking(move || match &*outcome {
-            Ok(p) => (
-                Some(p.design.clone()),
-                frame(&ServerMsg::Scene(Scene::build(&rev, &p.design, &p.plan))),
-            ),
-            Err(errors) => (
-                None,
-                frame(&ServerMsg::Invalid {
+            Ok(p) => {
+                let scene = Scene::build(&rev, &p.design, &p.plan);
+                let patch = previous.map(|old| {
+                    let patch = ScenePatch::between(&old, &scene);
+                    (old.revision.clone(), frame(&ServerMsg::Patch(patch)))
+                });
+                let whole = frame(&ServerMsg::Scene(scene.clone()));
+                let published = Published {
                     revision: rev,
+                    whole,
+                    patch,
+                };
+                (Some(p.design.clone()), Some(Arc::new(scene)), published)
+            }
+            Err(errors) => {
+                let whole = frame(&ServerMsg::Invalid {
+                    revision: rev.clone(),
                     problems: Problem::list(errors),
-                }),
-            ),
+                });
+                let published = Published {
+                    revision: rev,
+                    whole,
+                    patch: None,
+                };
+                (None, None, published)
+            }
         })
         .await;
         match built {
-            Ok((design, bytes)) => {
+            Ok((design, scene, published)) => {
                 self.current = Current {
                     revision,
                     text,
                     design,
                 };
-                self.scene.send_replace(bytes);
+                self.last_scene = scene;
+                self.scene.send_replace(published);
             }
             Err(e) => tracing::error!(id = %self.id, error = %e, "building the scene failed"),
         }
@@ -561,5 +613,29 @@ fn describe(t: &Touch) -> String {
         Touch::Rope(id) => format!("rope {id} was changed"),
         Touch::Vehicle(id) => format!("vehicle {id} was changed"),
         Touch::All => "the whole design was replaced or undone".to_owned(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_viewer_gets_the_patch_only_from_the_revision_it_was_sent() {
+        let published = Published {
+            revision: "r3".into(),
+            whole: Bytes::from_static(b"whole"),
+            patch: Some(("r2".into(), Bytes::from_static(b"patch"))),
+        };
+        assert_eq!(published.frame_for(Some("r2")), "patch");
+        // New, skipped r2 (slow), or resumed from elsewhere: the whole scene.
+        for sent in [None, Some("r1"), Some("r3")] {
+            assert_eq!(published.frame_for(sent), "whole", "{sent:?}");
+        }
+        let first = Published {
+            patch: None,
+            ..published
+        };
+        assert_eq!(first.frame_for(Some("r2")), "whole");
     }
 }
