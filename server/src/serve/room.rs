@@ -562,13 +562,19 @@ impl Room {
                     let patch = ScenePatch::between(&old, &scene);
                     (old.revision.clone(), frame(&ServerMsg::Patch(patch)))
                 });
-                let whole = frame(&ServerMsg::Scene(scene.clone()));
+                let msg = ServerMsg::Scene(scene);
+                let whole = frame(&msg);
+                // Taken back out of the message (copying it would cost as much as encoding).
+                let scene = match msg {
+                    ServerMsg::Scene(scene) => Some(Arc::new(scene)),
+                    _ => None,
+                };
                 let published = Published {
                     revision: rev,
                     whole,
                     patch,
                 };
-                (Some(p.design.clone()), Some(Arc::new(scene)), published)
+                (Some(p.design.clone()), scene, published)
             }
             Err(errors) => {
                 let whole = frame(&ServerMsg::Invalid {
