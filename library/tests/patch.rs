@@ -28,17 +28,11 @@ fn a_one_bar_edit_patch_is_small() {
     let after = planned(&moved, "r2");
     let patch = ScenePatch::between(&before, &after);
     assert_eq!(patch.apply(&before).as_ref(), Ok(&after));
-    let changed = [
-        patch.bars.changed.len(),
-        patch.knots.changed.len(),
-        patch.links.changed.len(),
-        patch.ropes.changed.len(),
-        patch.vehicles.changed.len(),
-    ];
+    assert_eq!(patch.vehicles.changed.len(), 1, "one vehicle of four");
     let whole = scene::encode(&ServerMsg::Scene(after)).unwrap().len();
     let part = scene::encode(&ServerMsg::Patch(patch)).unwrap().len();
     println!(
-        "one-bar edit of a 200-knot design: patch {part} bytes, whole scene {whole} bytes ({:.1} %); changed bars, knots, links, ropes, vehicles {changed:?}",
+        "one-bar edit of a 200-knot design: patch {part} bytes, whole scene {whole} bytes ({:.1} %)",
         100.0 * part as f64 / whole as f64
     );
     assert!(part * 2 < whole, "patch {part} bytes, scene {whole} bytes");
