@@ -1,6 +1,7 @@
 //! Edit → scene at every viewer, over real WebSockets on loopback, for a 200-knot design with
-//! 1 and 10 viewers: p50 and p99 latency, and the size of the scene frame (binary) next to the
-//! plan's JSON. Run with `cargo bench -p flyknot-tests --bench live`.
+//! 1 and 10 viewers: p50 and p99 latency, the size of the scene frame (binary) next to the
+//! plan's JSON, and the size of the patch frames that carry the scenes after an edit. Run with
+//! `cargo bench -p flyknot-tests --bench live`.
 
 use std::time::{Duration, Instant};
 
@@ -50,6 +51,7 @@ async fn run(viewers: usize) -> anyhow::Result<()> {
         .get(1)
         .ok_or_else(|| anyhow::anyhow!("no bar"))?;
     let mut latencies = Vec::with_capacity(EDITS);
+    let mut frames = Vec::with_capacity(EDITS);
     for n in 0..EDITS {
         // A new height each time: every edit is a new revision, never a plan-cache hit.
         let dz = (n + 1) as f64 * 1e-4;
@@ -82,13 +84,19 @@ async fn run(viewers: usize) -> anyhow::Result<()> {
             revision = rev;
         }
         latencies.push(slowest);
+        frames.extend(lives.first().map(|l| l.last_frame_len));
     }
     latencies.sort();
+    frames.sort();
+    let patches: usize = lives.iter().map(|l| l.patches_received).sum();
+    let frame_p50 = frames.get(frames.len() / 2).copied().unwrap_or_default();
     println!(
-        "live/{KNOTS}-knots/{viewers}-viewers: edit -> scene at all viewers p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms over {EDITS} edits; scene frame {scene_bytes} bytes ({parts}; plan JSON {plan_json} bytes)",
+        "live/{KNOTS}-knots/{viewers}-viewers: edit -> scene at all viewers p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms over {EDITS} edits; scene frame {scene_bytes} bytes ({parts}; plan JSON {plan_json} bytes); after an edit {patches} of {} scenes came as patches, frame p50 {frame_p50} bytes ({:.1} % of the scene frame)",
         percentile(&latencies, 0.5).as_secs_f64() * 1e3,
         percentile(&latencies, 0.99).as_secs_f64() * 1e3,
         latencies.last().copied().unwrap_or_default().as_secs_f64() * 1e3,
+        EDITS * viewers,
+        100.0 * frame_p50 as f64 / scene_bytes.max(1) as f64,
     );
     drop(lives);
     server.stop().await
