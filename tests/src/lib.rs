@@ -57,8 +57,11 @@ pub fn grid_text(knots: usize) -> String {
 /// see every new scene as a whole [`ServerMsg::Scene`].
 pub struct Live {
     ws: WebSocketStream<MaybeTlsStream<TcpStream>>,
-    /// The latest scene received.
-    scene: Option<Scene>,
+    /// The latest scene received, as its message (kept whole so that [`Live::until`] shows it
+    /// without a copy).
+    scene: Option<ServerMsg>,
+    /// The message last received when it is not a scene.
+    other: Option<ServerMsg>,
     /// Size of the last binary frame received (bytes).
     pub last_frame_len: usize,
     /// Scenes received as patches ([`ServerMsg::Patch`]).
@@ -77,6 +80,7 @@ impl Live {
         Ok(Live {
             ws,
             scene: None,
+            other: None,
             last_frame_len: 0,
             patches_received: 0,
         })
@@ -99,39 +103,11 @@ impl Live {
     /// The next server message, a patch given as the whole scene it makes; `None` when the
     /// server closed the connection.
     pub async fn next(&mut self) -> anyhow::Result<Option<ServerMsg>> {
-        loop {
-            let msg = tokio::time::timeout(TIMEOUT, self.ws.next())
-                .await
-                .context("no message from the server in time")?;
-            match msg {
-                None | Some(Ok(Message::Close(_))) => return Ok(None),
-                Some(Ok(Message::Binary(b))) => {
-                    self.last_frame_len = b.len();
-                    return self.received(scene::decode(&b)?).map(Some);
-                }
-                Some(Ok(Message::Text(t))) => bail!("unexpected text frame {t}"),
-                Some(Ok(_)) => continue,
-                Some(Err(e)) => return Err(e.into()),
-            }
-        }
-    }
-
-    /// Keeps the scene of `msg`, applying a patch to the scene held.
-    fn received(&mut self, msg: ServerMsg) -> anyhow::Result<ServerMsg> {
-        let scene = match msg {
-            ServerMsg::Scene(scene) => scene,
-            ServerMsg::Patch(patch) => {
-                let held = self
-                    .scene
-                    .as_ref()
-                    .with_context(|| format!("a patch from {} but no scene held", patch.base))?;
-                self.patches_received += 1;
-                patch.apply(held)?
-            }
-            other => return Ok(other),
-        };
-        self.scene = Some(scene.clone());
-        Ok(ServerMsg::Scene(scene))
+        Ok(if self.read().await? {
+            self.latest().cloned()
+        } else {
+            None
+        })
     }
 
     /// Reads messages until `pick` returns something.
@@ -140,15 +116,56 @@ impl Live {
         mut pick: impl FnMut(&ServerMsg) -> Option<T>,
     ) -> anyhow::Result<T> {
         loop {
-            match self.next().await? {
-                Some(msg) => {
-                    if let Some(t) = pick(&msg) {
-                        return Ok(t);
-                    }
-                }
-                None => bail!("the server closed the connection"),
+            if !self.read().await? {
+                bail!("the server closed the connection");
+            }
+            if let Some(t) = self.latest().and_then(&mut pick) {
+                return Ok(t);
             }
         }
+    }
+
+    /// Reads the next message (see [`Live::latest`]); false when the server closed the
+    /// connection.
+    async fn read(&mut self) -> anyhow::Result<bool> {
+        loop {
+            let msg = tokio::time::timeout(TIMEOUT, self.ws.next())
+                .await
+                .context("no message from the server in time")?;
+            match msg {
+                None | Some(Ok(Message::Close(_))) => return Ok(false),
+                Some(Ok(Message::Binary(b))) => {
+                    self.last_frame_len = b.len();
+                    self.keep(scene::decode(&b)?)?;
+                    return Ok(true);
+                }
+                Some(Ok(Message::Text(t))) => bail!("unexpected text frame {t}"),
+                Some(Ok(_)) => continue,
+                Some(Err(e)) => return Err(e.into()),
+            }
+        }
+    }
+
+    /// Keeps the message just received, applying a patch to the scene held.
+    fn keep(&mut self, msg: ServerMsg) -> anyhow::Result<()> {
+        self.other = None;
+        match msg {
+            ServerMsg::Patch(patch) => {
+                let Some(ServerMsg::Scene(held)) = &self.scene else {
+                    bail!("a patch from {} but no scene held", patch.base);
+                };
+                self.scene = Some(ServerMsg::Scene(patch.apply(held)?));
+                self.patches_received += 1;
+            }
+            msg @ ServerMsg::Scene(_) => self.scene = Some(msg),
+            other => self.other = Some(other),
+        }
+        Ok(())
+    }
+
+    /// The message last read, a patch as the scene it makes.
+    fn latest(&self) -> Option<&ServerMsg> {
+        self.other.as_ref().or(self.scene.as_ref())
     }
 
     /// Reads until the scene of `revision` arrives and returns it.
