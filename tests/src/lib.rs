@@ -6,7 +6,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{Context as _, bail};
-use flyknot::scene::{self, ClientMsg, ServerMsg};
+use flyknot::scene::{self, ClientMsg, Scene, ServerMsg};
 use flyknot_server::serve::{Limits, Options, Server};
 use futures_util::{SinkExt as _, StreamExt as _};
 use tokio::net::TcpStream;
@@ -53,11 +53,19 @@ pub fn grid_text(knots: usize) -> String {
     synthetic::grid(knots).to_json_pretty()
 }
 
-/// A live viewer connection.
+/// A live viewer connection. It applies scene patches to the scene it holds, so that callers
+/// see every new scene as a whole [`ServerMsg::Scene`].
 pub struct Live {
     ws: WebSocketStream<MaybeTlsStream<TcpStream>>,
+    /// The latest scene received, as its message (kept whole so that [`Live::until`] shows it
+    /// without a copy).
+    scene: Option<ServerMsg>,
+    /// The message last received when it is not a scene.
+    other: Option<ServerMsg>,
     /// Size of the last binary frame received (bytes).
     pub last_frame_len: usize,
+    /// Scenes received as patches ([`ServerMsg::Patch`]).
+    pub patches_received: usize,
 }
 
 impl Live {
@@ -71,7 +79,10 @@ impl Live {
         let (ws, _) = tokio_tungstenite::connect_async(url).await?;
         Ok(Live {
             ws,
+            scene: None,
+            other: None,
             last_frame_len: 0,
+            patches_received: 0,
         })
     }
 
@@ -89,23 +100,14 @@ impl Live {
         Ok(())
     }
 
-    /// The next server message; `None` when the server closed the connection.
+    /// The next server message, a patch given as the whole scene it makes; `None` when the
+    /// server closed the connection.
     pub async fn next(&mut self) -> anyhow::Result<Option<ServerMsg>> {
-        loop {
-            let msg = tokio::time::timeout(TIMEOUT, self.ws.next())
-                .await
-                .context("no message from the server in time")?;
-            match msg {
-                None | Some(Ok(Message::Close(_))) => return Ok(None),
-                Some(Ok(Message::Binary(b))) => {
-                    self.last_frame_len = b.len();
-                    return Ok(Some(scene::decode(&b)?));
-                }
-                Some(Ok(Message::Text(t))) => bail!("unexpected text frame {t}"),
-                Some(Ok(_)) => continue,
-                Some(Err(e)) => return Err(e.into()),
-            }
-        }
+        Ok(if self.read().await? {
+            self.latest().cloned()
+        } else {
+            None
+        })
     }
 
     /// Reads messages until `pick` returns something.
@@ -114,19 +116,60 @@ impl Live {
         mut pick: impl FnMut(&ServerMsg) -> Option<T>,
     ) -> anyhow::Result<T> {
         loop {
-            match self.next().await? {
-                Some(msg) => {
-                    if let Some(t) = pick(&msg) {
-                        return Ok(t);
-                    }
-                }
-                None => bail!("the server closed the connection"),
+            if !self.read().await? {
+                bail!("the server closed the connection");
+            }
+            if let Some(t) = self.latest().and_then(&mut pick) {
+                return Ok(t);
             }
         }
     }
 
+    /// Reads the next message (see [`Live::latest`]); false when the server closed the
+    /// connection.
+    async fn read(&mut self) -> anyhow::Result<bool> {
+        loop {
+            let msg = tokio::time::timeout(TIMEOUT, self.ws.next())
+                .await
+                .context("no message from the server in time")?;
+            match msg {
+                None | Some(Ok(Message::Close(_))) => return Ok(false),
+                Some(Ok(Message::Binary(b))) => {
+                    self.last_frame_len = b.len();
+                    self.keep(scene::decode(&b)?)?;
+                    return Ok(true);
+                }
+                Some(Ok(Message::Text(t))) => bail!("unexpected text frame {t}"),
+                Some(Ok(_)) => continue,
+                Some(Err(e)) => return Err(e.into()),
+            }
+        }
+    }
+
+    /// Keeps the message just received, applying a patch to the scene held.
+    fn keep(&mut self, msg: ServerMsg) -> anyhow::Result<()> {
+        self.other = None;
+        match msg {
+            ServerMsg::Patch(patch) => {
+                let Some(ServerMsg::Scene(held)) = &self.scene else {
+                    bail!("a patch from {} but no scene held", patch.base);
+                };
+                self.scene = Some(ServerMsg::Scene(patch.apply(held)?));
+                self.patches_received += 1;
+            }
+            msg @ ServerMsg::Scene(_) => self.scene = Some(msg),
+            other => self.other = Some(other),
+        }
+        Ok(())
+    }
+
+    /// The message last read, a patch as the scene it makes.
+    fn latest(&self) -> Option<&ServerMsg> {
+        self.other.as_ref().or(self.scene.as_ref())
+    }
+
     /// Reads until the scene of `revision` arrives and returns it.
-    pub async fn scene_of(&mut self, revision: &str) -> anyhow::Result<scene::Scene> {
+    pub async fn scene_of(&mut self, revision: &str) -> anyhow::Result<Scene> {
         self.until(|m| match m {
             ServerMsg::Scene(s) if s.revision == revision => Some(s.clone()),
             _ => None,
@@ -135,7 +178,7 @@ impl Live {
     }
 
     /// Reads the greeting (`Welcome` and the first scene) and returns the scene.
-    pub async fn first_scene(&mut self) -> anyhow::Result<scene::Scene> {
+    pub async fn first_scene(&mut self) -> anyhow::Result<Scene> {
         self.until(|m| match m {
             ServerMsg::Scene(s) => Some(s.clone()),
             _ => None,
