@@ -17,8 +17,9 @@ fn plan_designs(c: &mut Criterion) {
     group.finish();
 }
 
-/// Replanning after a live edit: one bar of the first row raised or lowered by 1 mm, with the
-/// cache of the previous plan (only its vehicle is flown again).
+/// Replanning after a live edit: one bar of the first row raised by another 0.1 mm each time
+/// (a new geometry for its knots every time, as in the editor), with the cache of the previous
+/// plan (only its vehicle is flown again).
 fn replan_after_an_edit(c: &mut Criterion) {
     let mut group = c.benchmark_group("replan-one-bar");
     group.sample_size(10);
@@ -26,14 +27,12 @@ fn replan_after_an_edit(c: &mut Criterion) {
         let mut design = synthetic::grid(n);
         let mut cache = flyknot::plan::PlanCache::default();
         let _ = flyknot::plan::replan(&design, &mut cache);
-        let mut up = 1.0;
         group.bench_function(BenchmarkId::from_parameter(n), |b| {
             b.iter(|| {
                 if let Some(bar) = design.bars.get_mut(1) {
-                    bar.from[2] += 1e-3 * up;
-                    bar.to[2] += 1e-3 * up;
+                    bar.from[2] += 1e-4;
+                    bar.to[2] += 1e-4;
                 }
-                up = -up;
                 flyknot::plan::replan(&design, &mut cache)
             });
         });
