@@ -54,6 +54,27 @@ impl Compute {
         revision: &str,
         text: String,
     ) -> Result<Outcome, Interrupted> {
+        self.plan_with(id, revision, move || Design::from_json(&text))
+            .await
+    }
+
+    /// The plan of `design`, design `id` at `revision` (the design parsed from that
+    /// revision's text, e.g. just edited), like [`Self::plan`] without parsing the text again.
+    pub async fn plan_design(
+        &self,
+        id: &DesignId,
+        revision: &str,
+        design: Design,
+    ) -> Result<Outcome, Interrupted> {
+        self.plan_with(id, revision, move || Ok(design)).await
+    }
+
+    async fn plan_with(
+        &self,
+        id: &DesignId,
+        revision: &str,
+        design: impl FnOnce() -> Result<Design, DesignErrors> + Send + 'static,
+    ) -> Result<Outcome, Interrupted> {
         if let Some(hit) = self.cached(revision) {
             return Ok(hit);
         }
@@ -65,7 +86,7 @@ impl Compute {
             .unwrap_or_default();
         let (outcome, replan) = run_blocking(move || {
             let started = std::time::Instant::now();
-            let outcome = Design::from_json(&text).and_then(|design| {
+            let outcome = design().and_then(|design| {
                 let plan = flyknot::plan::replan(&design, &mut replan)?;
                 Ok(Planned { design, plan })
             });

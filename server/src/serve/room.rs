@@ -401,9 +401,9 @@ impl Room {
             self.check_commutes(base, edit)?;
         }
         let mut learned = None;
-        let text = match edit {
-            Edit::Undo => self.undo.last().cloned().ok_or("nothing to undo")?,
-            Edit::Redo => self.redo.last().cloned().ok_or("nothing to redo")?,
+        let (text, edited) = match edit {
+            Edit::Undo => (self.undo.last().cloned().ok_or("nothing to undo")?, None),
+            Edit::Redo => (self.redo.last().cloned().ok_or("nothing to redo")?, None),
             _ => {
                 let mut design = self
                     .current
@@ -421,16 +421,23 @@ impl Room {
                 learned = outcome
                     .map_err(|e| e.to_string())?
                     .map(|o| LearnReport::of(&o, true));
-                design.to_json_pretty() + "\n"
+                (design.to_json_pretty() + "\n", Some(design))
             }
         };
         // Saving (disk) and planning (CPU) run at once on the blocking pool.
         let started = std::time::Instant::now();
         let revision = revision_of(text.as_bytes());
         let if_match = IfMatch::revision(&self.current.revision);
+        let compute = &self.hub.compute;
+        let planned = async {
+            match edited {
+                Some(design) => compute.plan_design(&self.id, &revision, design).await,
+                None => compute.plan(&self.id, &revision, text.clone()).await,
+            }
+        };
         let (saved, planned) = tokio::join!(
             self.hub.store.save(&self.id, text.clone(), Some(if_match)),
-            self.hub.compute.plan(&self.id, &revision, text.clone())
+            planned
         );
         let saved = saved.map_err(|e| match e {
             StoreError::Stale { .. } => {
