@@ -549,23 +549,39 @@ impl ScenePatch {
     ///
     /// Cost: a copy of `base`'s unchanged entries and of the patch's entries.
     pub fn apply(&self, base: &Scene) -> Result<Scene, PatchError> {
-        if base.revision != self.base {
+        let mut scene = base.clone();
+        self.clone().apply_to(&mut scene)?;
+        Ok(scene)
+    }
+
+    /// Turns `scene`, which must be the scene of revision [`ScenePatch::base`], into the
+    /// scene this patch gives, moving the patch's entries in: [`ScenePatch::apply`] without
+    /// copying the unchanged entries. A patch that does not fit is refused and `scene` left
+    /// as it was. Cost: O(changed entries + list lengths).
+    pub fn apply_to(self, scene: &mut Scene) -> Result<(), PatchError> {
+        if scene.revision != self.base {
             return Err(PatchError::Base {
-                base: self.base.clone(),
-                held: base.revision.clone(),
+                base: self.base,
+                held: scene.revision.clone(),
             });
         }
-        Ok(Scene {
-            revision: self.revision.clone(),
-            name: self.name.clone(),
-            bars: self.bars.apply("bars", &base.bars)?,
-            knots: self.knots.apply("knots", &base.knots)?,
-            links: self.links.apply("links", &base.links)?,
-            ropes: self.ropes.apply("ropes", &base.ropes)?,
-            vehicles: self.vehicles.apply("vehicles", &base.vehicles)?,
-            feasible: self.feasible,
-            violations: self.violations.clone(),
-        })
+        let lens = (
+            self.bars.fits("bars", scene.bars.len())?,
+            self.knots.fits("knots", scene.knots.len())?,
+            self.links.fits("links", scene.links.len())?,
+            self.ropes.fits("ropes", scene.ropes.len())?,
+            self.vehicles.fits("vehicles", scene.vehicles.len())?,
+        );
+        self.bars.move_into(&mut scene.bars, lens.0);
+        self.knots.move_into(&mut scene.knots, lens.1);
+        self.links.move_into(&mut scene.links, lens.2);
+        self.ropes.move_into(&mut scene.ropes, lens.3);
+        self.vehicles.move_into(&mut scene.vehicles, lens.4);
+        scene.revision = self.revision;
+        scene.name = self.name;
+        scene.feasible = self.feasible;
+        scene.violations = self.violations;
+        Ok(())
     }
 }
 
@@ -584,8 +600,9 @@ impl<T: Clone + PartialEq> ListPatch<T> {
         }
     }
 
-    /// `old` with these changes; `list` names the list in errors.
-    fn apply(&self, list: &'static str, old: &[T]) -> Result<Vec<T>, PatchError> {
+    /// The new length if these changes fit a list of `old_len` entries: every index within
+    /// the new length, every entry past the old end given. `list` names the list in errors.
+    fn fits(&self, list: &'static str, old_len: usize) -> Result<usize, PatchError> {
         let incomplete = || PatchError::Incomplete {
             list,
             len: self.len,
@@ -594,25 +611,49 @@ impl<T: Clone + PartialEq> ListPatch<T> {
         // allocated by the size of the patch, whatever length it claims.
         let len = usize::try_from(self.len)
             .ok()
-            .filter(|&len| len <= old.len().saturating_add(self.changed.len()))
+            .filter(|&len| len <= old_len.saturating_add(self.changed.len()))
             .ok_or_else(incomplete)?;
-        let mut slots: Vec<Option<&T>> = old.iter().take(len).map(Some).collect();
-        slots.resize(len, None);
-        for (index, entry) in &self.changed {
-            let slot = usize::try_from(*index)
-                .ok()
-                .and_then(|i| slots.get_mut(i))
-                .ok_or(PatchError::OutOfRange {
+        let mut given = vec![false; len.saturating_sub(old_len)];
+        for (index, _) in &self.changed {
+            let i = usize::try_from(*index).ok().filter(|&i| i < len).ok_or(
+                PatchError::OutOfRange {
                     list,
                     index: *index,
                     len: self.len,
-                })?;
-            *slot = Some(entry);
+                },
+            )?;
+            if let Some(g) = i.checked_sub(old_len).and_then(|j| given.get_mut(j)) {
+                *g = true;
+            }
         }
-        slots
-            .into_iter()
-            .map(|slot| slot.cloned().ok_or_else(incomplete))
-            .collect()
+        given
+            .iter()
+            .all(|&g| g)
+            .then_some(len)
+            .ok_or_else(incomplete)
+    }
+
+    /// Moves these changes into `list`, whose new length `len` they were checked to fit
+    /// (see [`Self::fits`]).
+    fn move_into(self, list: &mut Vec<T>, len: usize) {
+        list.truncate(len);
+        let mut past: Vec<Option<T>> = Vec::new();
+        past.resize_with(len - list.len(), || None);
+        let old_len = list.len();
+        for (index, entry) in self.changed {
+            let Ok(i) = usize::try_from(index) else {
+                continue;
+            };
+            match (
+                list.get_mut(i),
+                i.checked_sub(old_len).and_then(|j| past.get_mut(j)),
+            ) {
+                (Some(slot), _) | (None, Some(Some(slot))) => *slot = entry,
+                (None, Some(slot)) => *slot = Some(entry),
+                (None, None) => {}
+            }
+        }
+        list.extend(past.into_iter().flatten());
     }
 }
 
@@ -1661,5 +1702,13 @@ mod tests {
         let mut gap = patch.clone();
         gap.knots.len += 1;
         assert!(matches!(gap.apply(&a), Err(PatchError::Incomplete { .. })));
+        // Refused in place: nothing of the scene changes, not even the lists that fit.
+        let mut late = patch.clone();
+        late.vehicles.len = u64::MAX;
+        let mut held = a.clone();
+        assert!(late.apply_to(&mut held).is_err());
+        assert_eq!(held, a);
+        patch.apply_to(&mut held).expect("the patch fits");
+        assert_eq!(held, b);
     }
 }

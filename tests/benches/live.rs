@@ -50,6 +50,40 @@ async fn run(viewers: usize) -> anyhow::Result<()> {
         .bars
         .get(1)
         .ok_or_else(|| anyhow::anyhow!("no bar"))?;
+    // Every viewer waits for the scenes on its own task, as separate browsers would: viewer 0
+    // sends each edit (its `sent` time starts the clock) and sees its own scene too.
+    let (reports, mut reported) = tokio::sync::mpsc::unbounded_channel();
+    let (edits, edit_queue) = tokio::sync::mpsc::unbounded_channel::<ClientMsg>();
+    let mut edit_queue = Some(edit_queue);
+    let mut tasks = Vec::new();
+    for mut live in lives {
+        let (reports, mut queue, mut before) =
+            (reports.clone(), edit_queue.take(), revision.clone());
+        tasks.push(tokio::spawn(async move {
+            for _ in 0..EDITS {
+                if let Some(queue) = &mut queue {
+                    let edit = queue
+                        .recv()
+                        .await
+                        .ok_or_else(|| anyhow::anyhow!("no edit"))?;
+                    live.send(&edit).await?;
+                }
+                let rev = live
+                    .until(|m| match m {
+                        ServerMsg::Scene(s) if s.revision != before => Some(s.revision.clone()),
+                        ServerMsg::Refused { reason, .. } => panic!("refused: {reason}"),
+                        _ => None,
+                    })
+                    .await?;
+                if live.last_frame_len == 0 {
+                    anyhow::bail!("empty frame");
+                }
+                let _ = reports.send((Instant::now(), rev.clone(), live.last_frame_len));
+                before = rev;
+            }
+            Ok::<_, anyhow::Error>(live.patches_received)
+        }));
+    }
     let mut latencies = Vec::with_capacity(EDITS);
     let mut frames = Vec::with_capacity(EDITS);
     for n in 0..EDITS {
@@ -65,30 +99,26 @@ async fn run(viewers: usize) -> anyhow::Result<()> {
                 to: up(bar.to),
             },
         };
-        let before = revision.clone();
         let sent = Instant::now();
-        lives[0].send(&edit).await?;
+        edits.send(edit)?;
         let mut slowest = Duration::ZERO;
-        for live in &mut lives {
-            let rev = live
-                .until(|m| match m {
-                    ServerMsg::Scene(s) if s.revision != before => Some(s.revision.clone()),
-                    ServerMsg::Refused { reason, .. } => panic!("refused: {reason}"),
-                    _ => None,
-                })
-                .await?;
-            slowest = slowest.max(sent.elapsed());
-            if live.last_frame_len == 0 {
-                anyhow::bail!("empty frame");
-            }
+        for _ in 0..viewers {
+            let (at, rev, frame) = reported
+                .recv()
+                .await
+                .ok_or_else(|| anyhow::anyhow!("a viewer stopped"))?;
+            slowest = slowest.max(at - sent);
+            frames.push(frame);
             revision = rev;
         }
         latencies.push(slowest);
-        frames.extend(lives.first().map(|l| l.last_frame_len));
+    }
+    let mut patches = 0;
+    for task in tasks {
+        patches += task.await??;
     }
     latencies.sort();
     frames.sort();
-    let patches: usize = lives.iter().map(|l| l.patches_received).sum();
     let frame_p50 = frames.get(frames.len() / 2).copied().unwrap_or_default();
     println!(
         "live/{KNOTS}-knots/{viewers}-viewers: edit -> scene at all viewers p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms over {EDITS} edits; scene frame {scene_bytes} bytes ({parts}; plan JSON {plan_json} bytes); after an edit {patches} of {} scenes came as patches, frame p50 {frame_p50} bytes ({:.1} % of the scene frame)",
@@ -98,7 +128,7 @@ async fn run(viewers: usize) -> anyhow::Result<()> {
         EDITS * viewers,
         100.0 * frame_p50 as f64 / scene_bytes.max(1) as f64,
     );
-    drop(lives);
+    drop(edits);
     server.stop().await
 }
 

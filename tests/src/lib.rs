@@ -151,10 +151,10 @@ impl Live {
         self.other = None;
         match msg {
             ServerMsg::Patch(patch) => {
-                let Some(ServerMsg::Scene(held)) = &self.scene else {
+                let Some(ServerMsg::Scene(held)) = &mut self.scene else {
                     bail!("a patch from {} but no scene held", patch.base);
                 };
-                self.scene = Some(ServerMsg::Scene(patch.apply(held)?));
+                patch.apply_to(held)?;
                 self.patches_received += 1;
             }
             msg @ ServerMsg::Scene(_) => self.scene = Some(msg),
