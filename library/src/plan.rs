@@ -148,7 +148,7 @@ pub struct CatenaryPlan {
 }
 
 /// A vehicle's plan.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct VehiclePlan {
     /// Vehicle id.
     pub id: String,

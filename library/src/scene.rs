@@ -270,6 +270,18 @@ impl Scene {
     ///
     /// Cost: linear in the plan's size (knots, catenary points, path samples).
     pub fn build(revision: &str, design: &Design, plan: &Plan) -> Scene {
+        Scene::build_after(None, revision, design, plan)
+    }
+
+    /// [`Scene::build`], taking from `previous` (a plan and the scene drawn from it) the path
+    /// of every vehicle whose plan, violations and knot ids are the same: after an edit that
+    /// replanned one vehicle, only its path is drawn again.
+    pub fn build_after(
+        previous: Option<(&Plan, &Scene)>,
+        revision: &str,
+        design: &Design,
+        plan: &Plan,
+    ) -> Scene {
         let violations: Vec<SceneViolation> = plan
             .feasibility
             .violations
@@ -316,7 +328,19 @@ impl Scene {
             vehicles: plan
                 .vehicles
                 .iter()
-                .map(|v| scene_path(v, &violations, &knot_ids))
+                .map(|v| {
+                    previous
+                        .and_then(|(old_plan, old_scene)| {
+                            let old_ids = old_plan.knots.iter().map(|k| k.id.as_str());
+                            let j = old_plan.vehicles.iter().position(|o| o.id == v.id)?;
+                            let same = old_plan.vehicles.get(j) == Some(v)
+                                && old_ids.eq(knot_ids.iter().copied())
+                                && vehicle_times(&old_scene.violations, &v.id)
+                                    .eq(vehicle_times(&violations, &v.id));
+                            same.then(|| old_scene.vehicles.get(j).cloned()).flatten()
+                        })
+                        .unwrap_or_else(|| scene_path(v, &violations, &knot_ids))
+                })
                 .collect(),
             feasible: plan.feasibility.ok,
             violations,
@@ -409,16 +433,23 @@ fn piece_samples(s: &Segment) -> usize {
     }
 }
 
+/// The times of vehicle `id`'s violations (s): what marks its pieces as not ok.
+fn vehicle_times<'a>(
+    violations: &'a [SceneViolation],
+    id: &'a str,
+) -> impl Iterator<Item = f64> + 'a {
+    violations
+        .iter()
+        .filter(move |x| x.vehicle.as_deref() == Some(id))
+        .filter_map(|x| x.t.map(f64::from))
+}
+
 fn scene_path(v: &VehiclePlan, violations: &[SceneViolation], knot_ids: &[&str]) -> ScenePath {
     let mut times = Vec::new();
     let mut points = Vec::new();
     let mut rope_force_n = Vec::new();
     let mut pieces = Vec::with_capacity(v.trajectory.segments.len());
-    let mine: Vec<f64> = violations
-        .iter()
-        .filter(|x| x.vehicle.as_deref() == Some(v.id.as_str()))
-        .filter_map(|x| x.t.map(f64::from))
-        .collect();
+    let mine: Vec<f64> = vehicle_times(violations, &v.id).collect();
     for s in &v.trajectory.segments {
         let first_sample = u32::try_from(times.len()).unwrap_or(u32::MAX);
         let n = piece_samples(s);

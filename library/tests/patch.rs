@@ -37,3 +37,26 @@ fn a_one_bar_edit_patch_is_small() {
     );
     assert!(part * 2 < whole, "patch {part} bytes, scene {whole} bytes");
 }
+
+#[test]
+fn a_scene_drawn_after_the_last_one_is_the_scene_drawn_afresh() {
+    let design = synthetic::grid(200);
+    let plan = flyknot::plan(&design).unwrap();
+    let before = Scene::build("r1", &design, &plan);
+    let mut moved = design.clone();
+    moved.bars[1].from[2] += 0.01;
+    moved.bars[1].to[2] += 0.01;
+    // The last knot's vehicle gets a new violation time too: its path must be drawn again.
+    moved.vehicles[3].speed_max = 0.5;
+    let replanned = flyknot::plan(&moved).unwrap();
+    let fresh = Scene::build("r2", &moved, &replanned);
+    let after = Scene::build_after(Some((&plan, &before)), "r2", &moved, &replanned);
+    assert_eq!(after, fresh);
+    let reused = before
+        .vehicles
+        .iter()
+        .zip(&fresh.vehicles)
+        .filter(|(a, b)| a == b)
+        .count();
+    assert_eq!(reused, 2, "two of four vehicles unchanged");
+}

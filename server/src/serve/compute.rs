@@ -54,30 +54,35 @@ impl Compute {
         revision: &str,
         text: String,
     ) -> Result<Outcome, Interrupted> {
-        self.plan_with(id, revision, move || Design::from_json(&text))
-            .await
+        if let Some(hit) = self.cached(revision) {
+            return Ok(hit);
+        }
+        let outcome = self.plan_with(id, move || Design::from_json(&text)).await?;
+        self.remember(revision, &outcome);
+        Ok(outcome)
     }
 
-    /// The plan of `design`, design `id` at `revision` (the design parsed from that
-    /// revision's text, e.g. just edited), like [`Self::plan`] without parsing the text again.
-    pub async fn plan_design(
-        &self,
-        id: &DesignId,
-        revision: &str,
-        design: Design,
-    ) -> Result<Outcome, Interrupted> {
-        self.plan_with(id, revision, move || Ok(design)).await
+    /// The plan of design `id` as just edited, `design` (its text being saved meanwhile):
+    /// like [`Self::plan`], without the text. The caller [remembers](Self::remember) it
+    /// under the revision of the text.
+    pub async fn plan_design(&self, id: &DesignId, design: Design) -> Result<Outcome, Interrupted> {
+        self.plan_with(id, move || Ok(design)).await
+    }
+
+    /// Keeps `outcome` as the plan of `revision`.
+    pub fn remember(&self, revision: &str, outcome: &Outcome) {
+        let mut cache = self.cache.lock().unwrap_or_else(PoisonError::into_inner);
+        if cache.len() >= CACHE_SIZE {
+            cache.pop_front();
+        }
+        cache.push_back((revision.to_owned(), outcome.clone()));
     }
 
     async fn plan_with(
         &self,
         id: &DesignId,
-        revision: &str,
         design: impl FnOnce() -> Result<Design, DesignErrors> + Send + 'static,
     ) -> Result<Outcome, Interrupted> {
-        if let Some(hit) = self.cached(revision) {
-            return Ok(hit);
-        }
         let mut replan = self
             .replans
             .lock()
@@ -104,13 +109,7 @@ impl Compute {
             .lock()
             .unwrap_or_else(PoisonError::into_inner)
             .insert(id.clone(), replan);
-        let outcome: Outcome = Arc::new(outcome);
-        let mut cache = self.cache.lock().unwrap_or_else(PoisonError::into_inner);
-        if cache.len() >= CACHE_SIZE {
-            cache.pop_front();
-        }
-        cache.push_back((revision.to_owned(), outcome.clone()));
-        Ok(outcome)
+        Ok(Arc::new(outcome))
     }
 
     fn cached(&self, revision: &str) -> Option<Outcome> {

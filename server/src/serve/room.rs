@@ -241,6 +241,8 @@ struct Room {
     /// The scene last published, to make the next one's patch from (none after an `Invalid`
     /// or `Deleted` frame).
     last_scene: Option<Arc<Scene>>,
+    /// The plan `last_scene` was drawn from: its unchanged vehicle paths are reused.
+    last_plan: Option<Outcome>,
     presence: watch::Sender<Bytes>,
 }
 
@@ -262,6 +264,7 @@ impl Room {
             redo: Vec::new(),
             scene: watch::channel(Published::default()).0,
             last_scene: None,
+            last_plan: None,
             presence: watch::channel(Bytes::new()).0,
         };
         match hub.store.get(&id).await {
@@ -401,9 +404,9 @@ impl Room {
             self.check_commutes(base, edit)?;
         }
         let mut learned = None;
-        let (text, edited) = match edit {
-            Edit::Undo => (self.undo.last().cloned().ok_or("nothing to undo")?, None),
-            Edit::Redo => (self.redo.last().cloned().ok_or("nothing to redo")?, None),
+        let next = match edit {
+            Edit::Undo => Next::Text(self.undo.last().cloned().ok_or("nothing to undo")?),
+            Edit::Redo => Next::Text(self.redo.last().cloned().ok_or("nothing to redo")?),
             _ => {
                 let mut design = self
                     .current
@@ -421,24 +424,44 @@ impl Room {
                 learned = outcome
                     .map_err(|e| e.to_string())?
                     .map(|o| LearnReport::of(&o, true));
-                (design.to_json_pretty() + "\n", Some(design))
+                Next::Design(design)
             }
         };
-        // Saving (disk) and planning (CPU) run at once on the blocking pool.
+        // Saving (disk) and planning (CPU) run at once on the blocking pool; an edited design
+        // is planned while its text is written out and saved.
         let started = std::time::Instant::now();
-        let revision = revision_of(text.as_bytes());
         let if_match = IfMatch::revision(&self.current.revision);
-        let compute = &self.hub.compute;
-        let planned = async {
-            match edited {
-                Some(design) => compute.plan_design(&self.id, &revision, design).await,
-                None => compute.plan(&self.id, &revision, text.clone()).await,
+        let (compute, store, id) = (&self.hub.compute, &self.hub.store, &self.id);
+        let ((text, saved), planned) = match next {
+            Next::Text(text) => {
+                let revision = revision_of(text.as_bytes());
+                tokio::join!(
+                    async {
+                        (
+                            text.clone(),
+                            store.save(id, text.clone(), Some(if_match)).await,
+                        )
+                    },
+                    compute.plan(id, &revision, text.clone())
+                )
+            }
+            Next::Design(design) => {
+                let copy = design.clone();
+                let save = async {
+                    let text = run_blocking(move || copy.to_json_pretty() + "\n")
+                        .await
+                        .map_err(|e| e.to_string())?;
+                    let saved = store.save(id, text.clone(), Some(if_match)).await;
+                    Ok::<_, String>((text, saved))
+                };
+                let (saved, planned) = tokio::join!(save, compute.plan_design(id, design));
+                let (text, saved) = saved?;
+                if let Ok(outcome) = &planned {
+                    compute.remember(&revision_of(text.as_bytes()), outcome);
+                }
+                ((text, saved), planned)
             }
         };
-        let (saved, planned) = tokio::join!(
-            self.hub.store.save(&self.id, text.clone(), Some(if_match)),
-            planned
-        );
         let saved = saved.map_err(|e| match e {
             StoreError::Stale { .. } => {
                 "the design changed on disk at the same time: retry on the new scene".to_owned()
@@ -531,6 +554,7 @@ impl Room {
                     self.replaced_outside();
                     self.current = Current::default();
                     self.last_scene = None;
+                    self.last_plan = None;
                     self.scene.send_replace(Published {
                         whole: frame(&ServerMsg::Deleted),
                         ..Published::default()
@@ -567,9 +591,13 @@ impl Room {
     async fn present(&mut self, revision: String, text: String, outcome: Outcome) {
         let rev = revision.clone();
         let previous = self.last_scene.clone();
+        let previous_plan = self.last_plan.clone();
+        let drawn = outcome.clone();
         let built = run_blocking(move || match &*outcome {
             Ok(p) => {
-                let scene = Scene::build(&rev, &p.design, &p.plan);
+                let before = previous_plan.as_deref().and_then(|o| o.as_ref().ok());
+                let reuse = before.map(|b| &b.plan).zip(previous.as_deref());
+                let scene = Scene::build_after(reuse, &rev, &p.design, &p.plan);
                 let patch = previous.map(|old| {
                     let patch = ScenePatch::between(&old, &scene);
                     (old.revision.clone(), frame(&ServerMsg::Patch(patch)))
@@ -609,12 +637,19 @@ impl Room {
                     text,
                     design,
                 };
+                self.last_plan = scene.is_some().then_some(drawn);
                 self.last_scene = scene;
                 self.scene.send_replace(published);
             }
             Err(e) => tracing::error!(id = %self.id, error = %e, "building the scene failed"),
         }
     }
+}
+
+/// The design an edit leads to: a saved text (undo, redo) or an edited design.
+enum Next {
+    Text(String),
+    Design(flyknot::Design),
 }
 
 fn push_bounded(stack: &mut Vec<String>, text: String) {
