@@ -92,10 +92,47 @@ pub struct Published {
     /// The revision (empty when the file is gone).
     pub revision: String,
     /// Its whole frame: [`ServerMsg::Scene`], [`ServerMsg::Invalid`] or [`ServerMsg::Deleted`].
-    pub whole: Bytes,
+    pub whole: Frame,
     /// When `whole` is a scene and the room had the scene of the revision before: that
     /// revision and the [`ServerMsg::Patch`] frame from its scene.
     pub patch: Option<(String, Bytes)>,
+}
+
+/// A frame encoded once, when first asked for: a whole scene is not encoded while every
+/// viewer takes the patch.
+#[derive(Debug, Clone, Default)]
+pub struct Frame(Arc<LazyFrame>);
+
+#[derive(Debug, Default)]
+struct LazyFrame {
+    msg: Option<Arc<ServerMsg>>,
+    bytes: std::sync::OnceLock<Bytes>,
+}
+
+impl Frame {
+    /// A frame already encoded.
+    pub fn encoded(bytes: Bytes) -> Frame {
+        Frame(Arc::new(LazyFrame {
+            msg: None,
+            bytes: bytes.into(),
+        }))
+    }
+
+    /// The frame of `msg`, encoded when first asked for.
+    pub fn of(msg: Arc<ServerMsg>) -> Frame {
+        Frame(Arc::new(LazyFrame {
+            msg: Some(msg),
+            bytes: std::sync::OnceLock::new(),
+        }))
+    }
+
+    /// The encoded frame. Cost: the encoding, the first time.
+    pub fn bytes(&self) -> Bytes {
+        self.0
+            .bytes
+            .get_or_init(|| self.0.msg.as_deref().map(frame).unwrap_or_default())
+            .clone()
+    }
 }
 
 impl Published {
@@ -105,7 +142,7 @@ impl Published {
     pub fn frame_for(&self, sent: Option<&str>) -> Bytes {
         match &self.patch {
             Some((base, patch)) if sent == Some(base.as_str()) => patch.clone(),
-            _ => self.whole.clone(),
+            _ => self.whole.bytes(),
         }
     }
 }
@@ -240,7 +277,7 @@ struct Room {
     scene: watch::Sender<Published>,
     /// The scene last published, to make the next one's patch from (none after an `Invalid`
     /// or `Deleted` frame).
-    last_scene: Option<Arc<Scene>>,
+    last_scene: Option<Arc<ServerMsg>>,
     /// The plan `last_scene` was drawn from: its unchanged vehicle paths are reused.
     last_plan: Option<Outcome>,
     presence: watch::Sender<Bytes>,
@@ -556,7 +593,7 @@ impl Room {
                     self.last_scene = None;
                     self.last_plan = None;
                     self.scene.send_replace(Published {
-                        whole: frame(&ServerMsg::Deleted),
+                        whole: Frame::encoded(frame(&ServerMsg::Deleted)),
                         ..Published::default()
                     });
                 }
@@ -596,25 +633,20 @@ impl Room {
         let built = run_blocking(move || match &*outcome {
             Ok(p) => {
                 let before = previous_plan.as_deref().and_then(|o| o.as_ref().ok());
-                let reuse = before.map(|b| &b.plan).zip(previous.as_deref());
+                let old = previous.as_deref().and_then(scene_of);
+                let reuse = before.map(|b| &b.plan).zip(old);
                 let scene = Scene::build_after(reuse, &rev, &p.design, &p.plan);
-                let patch = previous.map(|old| {
-                    let patch = ScenePatch::between(&old, &scene);
+                let patch = old.map(|old| {
+                    let patch = ScenePatch::between(old, &scene);
                     (old.revision.clone(), frame(&ServerMsg::Patch(patch)))
                 });
-                let msg = ServerMsg::Scene(scene);
-                let whole = frame(&msg);
-                // Taken back out of the message (copying it would cost as much as encoding).
-                let scene = match msg {
-                    ServerMsg::Scene(scene) => Some(Arc::new(scene)),
-                    _ => None,
-                };
+                let msg = Arc::new(ServerMsg::Scene(scene));
                 let published = Published {
                     revision: rev,
-                    whole,
+                    whole: Frame::of(msg.clone()),
                     patch,
                 };
-                (Some(p.design.clone()), scene, published)
+                (Some(p.design.clone()), Some(msg), published)
             }
             Err(errors) => {
                 let whole = frame(&ServerMsg::Invalid {
@@ -623,7 +655,7 @@ impl Room {
                 });
                 let published = Published {
                     revision: rev,
-                    whole,
+                    whole: Frame::encoded(whole),
                     patch: None,
                 };
                 (None, None, published)
@@ -643,6 +675,14 @@ impl Room {
             }
             Err(e) => tracing::error!(id = %self.id, error = %e, "building the scene failed"),
         }
+    }
+}
+
+/// The scene of a scene message.
+fn scene_of(msg: &ServerMsg) -> Option<&Scene> {
+    match msg {
+        ServerMsg::Scene(scene) => Some(scene),
+        _ => None,
     }
 }
 
@@ -677,7 +717,7 @@ mod tests {
     fn a_viewer_gets_the_patch_only_from_the_revision_it_was_sent() {
         let published = Published {
             revision: "r3".into(),
-            whole: Bytes::from_static(b"whole"),
+            whole: Frame::encoded(Bytes::from_static(b"whole")),
             patch: Some(("r2".into(), Bytes::from_static(b"patch"))),
         };
         assert_eq!(published.frame_for(Some("r2")), "patch");
