@@ -7,7 +7,9 @@
 //! seconds, newtons, radians); the world frame is right-handed with z up.
 //!
 //! The data flows one way: [`design::Design`] (validated) → [`plan::plan`] → [`plan::Plan`]
-//! (knots, trajectories, catenaries, verdicts) → [`export`] formats.
+//! (knots, trajectories, catenaries, verdicts) → [`export`] formats. An editor replanning
+//! after each edit uses [`plan::replan`] with a [`plan::PlanCache`]: the same plan, flying
+//! again only the vehicles the edit concerns.
 
 pub mod catenary;
 pub mod clearance;
