@@ -157,3 +157,33 @@ fn shared_designs_replan_like_from_scratch() {
         );
     }
 }
+
+#[test]
+fn structural_edits_replan_like_from_scratch() {
+    check_edits(
+        synthetic::grid(100),
+        &[
+            ("heavier rope", |d| d.rope.weight_per_m *= 1.5),
+            ("swap the first two ropes", |d| d.ropes.swap(0, 1)),
+            ("give a rope to another vehicle", |d| {
+                d.ropes[2].vehicle = d.vehicles[1].id.clone()
+            }),
+            ("a new vehicle takes the last rope", |d| {
+                let mut v = d.vehicles[0].clone();
+                v.id = "late".into();
+                v.home = [-6.0, 40.0, 0.0];
+                d.vehicles.push(v);
+                if let Some(r) = d.ropes.last_mut() {
+                    r.vehicle = "late".into();
+                }
+            }),
+            ("a larger clearance for one knot", |d| {
+                d.knots[12].clearance_m = Some(0.45)
+            }),
+            ("drop the last rope", |d| {
+                d.ropes.pop();
+            }),
+            ("a slower arc speed", |d| d.knots[3].arc_speed = Some(0.6)),
+        ],
+    );
+}
