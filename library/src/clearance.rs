@@ -626,10 +626,13 @@ pub(crate) fn check_tracks(
         })
         .collect();
     out.extend(separation(tracks, vehicles, design));
+    // A total order (messages name the obstacle): the closest approaches are found in a hash
+    // map, whose order must not show.
     out.sort_by(|a, b| {
         a.vehicle
             .cmp(&b.vehicle)
             .then(a.t.partial_cmp(&b.t).unwrap_or(std::cmp::Ordering::Equal))
+            .then_with(|| a.message.cmp(&b.message))
     });
     out
 }
