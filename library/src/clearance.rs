@@ -131,9 +131,11 @@ impl Grid {
         let grow = Vector3::repeat(c.radius + reach);
         let lo = c.a.coords.inf(&c.b.coords) - grow;
         let hi = c.a.coords.sup(&c.b.coords) + grow;
-        match self.cells_of(&lo, &hi) {
-            Some(range) => for_cells(range, |key| self.cells.entry(key).or_default().push(id)),
-            None => self.large.push(id),
+        match self.cover(&lo, &hi) {
+            Cover::Cells(range) => {
+                for_cells(range, |key| self.cells.entry(key).or_default().push(id))
+            }
+            Cover::All | Cover::Nothing => self.large.push(id),
         }
     }
 
@@ -141,28 +143,31 @@ impl Grid {
         self.items.get(i as usize)
     }
 
-    /// The cells of the box `[lo, hi]` as key ranges, or `None` if it spans more than
-    /// [`MAX_CELLS`] cells or is empty or not finite.
-    fn cells_of(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> Option<[[i64; 2]; 3]> {
+    /// The cells the box `[lo, hi]` covers.
+    fn cover(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> Cover {
         if !(0..3).all(|i| lo[i].is_finite() && hi[i].is_finite() && lo[i] <= hi[i]) {
-            return None;
+            return Cover::Nothing;
         }
         let (a, b) = (self.key(lo), self.key(hi));
         let span = |i: usize| (i128::from(b[i]) - i128::from(a[i]) + 1).min(MAX_CELLS + 1);
-        (span(0) * span(1) * span(2) <= MAX_CELLS)
-            .then(|| [[a[0], b[0]], [a[1], b[1]], [a[2], b[2]]])
+        if span(0) * span(1) * span(2) <= MAX_CELLS {
+            Cover::Cells([[a[0], b[0]], [a[1], b[1]], [a[2], b[2]]])
+        } else {
+            Cover::All
+        }
     }
 
     /// Appends to `out` (sorted, without repeats) the indices of the capsules that may lie
     /// within the reach of some point of the box `[lo, hi]`. Cost: O(cells the box covers).
     fn in_box(&self, lo: &Vector3<f64>, hi: &Vector3<f64>, out: &mut Vec<u32>) {
         out.clear();
-        if !(0..3).all(|i| lo[i].is_finite() && hi[i].is_finite() && lo[i] <= hi[i]) {
-            return;
-        }
-        let Some(range) = self.cells_of(lo, hi) else {
-            out.extend(0..self.items.len() as u32);
-            return;
+        let range = match self.cover(lo, hi) {
+            Cover::Nothing => return,
+            Cover::All => {
+                out.extend(0..self.items.len() as u32);
+                return;
+            }
+            Cover::Cells(range) => range,
         };
         for_cells(range, |key| {
             if let Some(ids) = self.cells.get(&key) {
@@ -183,6 +188,16 @@ impl Grid {
             .chain(&self.large)
             .filter_map(|&i| self.items.get(i as usize))
     }
+}
+
+/// The cells of a grid a box covers.
+enum Cover {
+    /// None: the box is empty or not finite.
+    Nothing,
+    /// The cells of these key ranges `[lo, hi]` per axis.
+    Cells([[i64; 2]; 3]),
+    /// More than [`MAX_CELLS`]: every capsule counts as covered.
+    All,
 }
 
 /// Calls `f` with every cell key of the ranges `[lo, hi]` per axis.
@@ -269,11 +284,12 @@ impl Obstacles {
     fn note(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) {
         let Some(cell) = &self.footprint else { return };
         let mut f = cell.borrow_mut();
-        match self.bars.cells_of(lo, hi) {
-            Some(range) => for_cells(range, |key| {
+        match self.bars.cover(lo, hi) {
+            Cover::Cells(range) => for_cells(range, |key| {
                 f.cells.insert(key);
             }),
-            None => f.everything = true,
+            // A box without cells (not finite) is not trusted to have seen nothing.
+            Cover::All | Cover::Nothing => f.everything = true,
         }
     }
 
@@ -377,29 +393,20 @@ impl Obstacles {
         radius: f64,
         clearance: f64,
     ) -> bool {
-        let (mut bars, mut ropes) = (Vec::new(), Vec::new());
+        let mut near = Near::default();
         path.chunks(CHUNK).all(|chunk| {
             let (lo, hi) = bounds(chunk.iter().map(|p| &p.coords));
             self.note(&lo, &hi);
-            self.bars.in_box(&lo, &hi, &mut bars);
-            self.ropes.in_box(&lo, &hi, &mut ropes);
-            let near = |grid: &'_ Grid, ids: &mut Vec<u32>, rope: bool| {
-                ids.retain(|&i| {
-                    grid.item(i).is_some_and(|c| {
-                        c.near_box(&lo, &hi, clearance)
-                            && (!rope || self.counts(c, t, ignore, radius))
-                    })
-                });
-            };
-            near(&self.bars, &mut bars, false);
-            near(&self.ropes, &mut ropes, true);
-            let (bars, ropes) = (&bars, &ropes);
-            chunk.iter().all(|p| {
-                bars.iter()
-                    .filter_map(|&i| self.bars.item(i))
-                    .chain(ropes.iter().filter_map(|&i| self.ropes.item(i)))
-                    .all(|c| c.distance(p) >= clearance)
-            })
+            self.near_box(
+                &lo,
+                &hi,
+                clearance,
+                |c| self.counts(c, t, ignore, radius),
+                &mut near,
+            );
+            chunk
+                .iter()
+                .all(|p| self.capsules(&near).all(|c| c.distance(p) >= clearance))
         })
     }
 
@@ -416,24 +423,50 @@ impl Obstacles {
         clearance: f64,
     ) -> bool {
         let pieces = ((to - from).norm() / self.bars.cell).ceil().clamp(1.0, 1e6) as usize;
-        let (mut bars, mut ropes) = (Vec::new(), Vec::new());
+        let mut near = Near::default();
         (0..pieces).all(|i| {
             let p = from + (to - from) * (i as f64 / pieces as f64);
             let q = from + (to - from) * ((i + 1) as f64 / pieces as f64);
             let (lo, hi) = (p.coords.inf(&q.coords), p.coords.sup(&q.coords));
             self.note(&lo, &hi);
-            self.bars.in_box(&lo, &hi, &mut bars);
-            self.ropes.in_box(&lo, &hi, &mut ropes);
-            let near = |c: &&Capsule| c.near_box(&lo, &hi, clearance);
-            let mut bars = bars.iter().filter_map(|&i| self.bars.item(i)).filter(near);
-            let mut ropes = ropes
-                .iter()
-                .filter_map(|&i| self.ropes.item(i))
-                .filter(near)
-                .filter(|c| self.counts(c, t, ignore, radius));
-            bars.all(|c| c.segment_distance(&p, &q) >= clearance)
-                && ropes.all(|c| c.segment_distance(&p, &q) >= clearance)
+            self.near_box(
+                &lo,
+                &hi,
+                clearance,
+                |c| self.counts(c, t, ignore, radius),
+                &mut near,
+            );
+            self.capsules(&near)
+                .all(|c| c.segment_distance(&p, &q) >= clearance)
         })
+    }
+
+    /// Fills `near` with the bars and the rope pieces taken by `rope` whose boxes come within
+    /// `gap` (m, at most the indexed reach) of the box `[lo, hi]`: every one that may be that
+    /// near some point of the box. Cost: O(cells the box covers + capsules there).
+    fn near_box(
+        &self,
+        lo: &Vector3<f64>,
+        hi: &Vector3<f64>,
+        gap: f64,
+        rope: impl Fn(&Capsule) -> bool,
+        near: &mut Near,
+    ) {
+        self.bars.in_box(lo, hi, &mut near.bars);
+        near.bars
+            .retain(|&i| self.bars.item(i).is_some_and(|c| c.near_box(lo, hi, gap)));
+        self.ropes.in_box(lo, hi, &mut near.ropes);
+        near.ropes.retain(|&i| {
+            self.ropes
+                .item(i)
+                .is_some_and(|c| c.near_box(lo, hi, gap) && rope(c))
+        });
+    }
+
+    /// The bars, then the rope pieces, of `near`.
+    fn capsules<'a>(&'a self, near: &'a Near) -> impl Iterator<Item = &'a Capsule> + 'a {
+        let bars = near.bars.iter().filter_map(|&i| self.bars.item(i));
+        bars.chain(near.ropes.iter().filter_map(|&i| self.ropes.item(i)))
     }
 
     /// Whether rope piece `c` is an obstacle at time `t`: laid by then, and not within
@@ -444,6 +477,14 @@ impl Obstacles {
                 .iter()
                 .all(|q| (nalgebra::center(&c.a, &c.b) - q).norm() >= radius)
     }
+}
+
+/// The bars and rope pieces near a box (see [`Obstacles::near_box`]), by index in their
+/// grids.
+#[derive(Default)]
+struct Near {
+    bars: Vec<u32>,
+    ropes: Vec<u32>,
 }
 
 /// The bounding box `(lo, hi)` of some points (empty: lo = +∞, hi = −∞).
@@ -541,29 +582,19 @@ pub(crate) fn check_tracks(
     let zones: Vec<[Option<Zone>; 2]> =
         links.iter().map(|l| [zone(&l.from), zone(&l.to)]).collect();
     let mut worst = Worst::default();
-    let (mut bars, mut ropes, mut samples) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut near, mut samples) = (Near::default(), Vec::new());
     for (vi, (track, vehicle)) in tracks.iter().zip(vehicles).enumerate() {
         for (k, chunk) in track.chunks.iter().enumerate() {
             let (lo, hi) = (&chunk.lo, &chunk.hi);
             let t_last = ((k + 1) * CHUNK) as f64 * SAMPLE_DT;
-            obstacles.bars.in_box(lo, hi, &mut bars);
-            bars.retain(|&i| {
-                obstacles
-                    .bars
-                    .item(i)
-                    .is_some_and(|c| c.near_box(lo, hi, gap))
-            });
-            obstacles.ropes.in_box(lo, hi, &mut ropes);
-            ropes.retain(|&i| {
-                obstacles.ropes.item(i).is_some_and(|c| {
-                    c.near_box(lo, hi, gap)
-                        && links
-                            .get(c.owner)
-                            .and_then(|l| l.t_done)
-                            .is_some_and(|done| done <= t_last)
-                })
-            });
-            if bars.is_empty() && ropes.is_empty() && lo.z >= -1e-6 {
+            let laid = |c: &Capsule, t: f64| {
+                links
+                    .get(c.owner)
+                    .and_then(|l| l.t_done)
+                    .is_some_and(|done| done <= t)
+            };
+            obstacles.near_box(lo, hi, gap, |c| laid(c, t_last), &mut near);
+            if near.bars.is_empty() && near.ropes.is_empty() && lo.z >= -1e-6 {
                 continue;
             }
             track.chunk(&vehicle.trajectory, k, &mut samples);
@@ -575,18 +606,14 @@ pub(crate) fn check_tracks(
                 if p.z < -1e-6 {
                     worst.record(vi, Code::GroundClearance, 0, p.z, 0.0, t);
                 }
-                for c in bars.iter().filter_map(|&i| obstacles.bars.item(i)) {
+                for c in near.bars.iter().filter_map(|&i| obstacles.bars.item(i)) {
                     let dist = c.distance(&p);
                     if dist < required {
                         worst.record(vi, Code::BarClearance, c.owner, dist, required, t);
                     }
                 }
-                for c in ropes.iter().filter_map(|&i| obstacles.ropes.item(i)) {
-                    if !links
-                        .get(c.owner)
-                        .and_then(|l| l.t_done)
-                        .is_some_and(|done| done <= t)
-                    {
+                for c in near.ropes.iter().filter_map(|&i| obstacles.ropes.item(i)) {
+                    if !laid(c, t) {
                         continue;
                     }
                     let dist = c.distance(&p);
