@@ -616,12 +616,7 @@ impl<'a> Planner<'a> {
             && self.obstacles.seen(&old.footprint, &own).as_ref() == Some(&old.seen)
         {
             for &(l, t) in &old.done {
-                if let Some(slot) = link_done.get_mut(l) {
-                    *slot = Some(t);
-                }
-                if let Some(c) = links.get(l).and_then(|l| l.catenary.as_ref()) {
-                    self.obstacles.add_rope(l, &c.points, t);
-                }
+                self.complete_link(l, t, links, link_done);
             }
             for &(k, w) in &old.windows {
                 if let Some(plan) = knots.get_mut(k) {
@@ -668,6 +663,24 @@ impl<'a> Planner<'a> {
             flights.insert(v.id.clone(), flight);
         }
         plan
+    }
+
+    /// Link `l` is complete at `t` (s): noted in `link_done`, and its rope is an obstacle from
+    /// then on.
+    fn complete_link(
+        &mut self,
+        l: usize,
+        t: f64,
+        links: &[LinkPlan],
+        link_done: &mut [Option<f64>],
+    ) {
+        let Some(slot) = link_done.get_mut(l) else {
+            return;
+        };
+        *slot = Some(t);
+        if let Some(c) = links.get(l).and_then(|l| l.catenary.as_ref()) {
+            self.obstacles.add_rope(l, &c.points, t);
+        }
     }
 
     /// The indices of the links vehicle `id` lays.
@@ -781,13 +794,8 @@ impl<'a> Planner<'a> {
                     .and_then(|l| self.tensions.get(l).copied().flatten())
                     .unwrap_or(w * link.length_m);
                 let done = self.fly_knot(&mut flight, k, prev_origin, tension, knots);
-                if let (Some(l), Some(t)) = (place.link, done)
-                    && let Some(slot) = link_done.get_mut(l)
-                {
-                    *slot = Some(t);
-                    if let Some(c) = links.get(l).and_then(|l| l.catenary.as_ref()) {
-                        self.obstacles.add_rope(l, &c.points, t);
-                    }
+                if let (Some(l), Some(t)) = (place.link, done) {
+                    self.complete_link(l, t, links, link_done);
                 }
                 tied.push(link.to.clone());
                 prev_origin = self.origin(k).unwrap_or(prev_origin);
