@@ -271,12 +271,11 @@ impl Obstacles {
         self.footprint = Some(RefCell::new(Footprint::default()));
     }
 
-    /// The cells queried since [`Self::record`] (empty if not recording); recording goes on
-    /// from an empty footprint.
-    pub fn take_footprint(&self) -> Footprint {
+    /// The cells queried since [`Self::record`] (empty if not recording); recording stops.
+    pub fn take_footprint(&mut self) -> Footprint {
         self.footprint
-            .as_ref()
-            .map(|f| f.take())
+            .take()
+            .map(RefCell::into_inner)
             .unwrap_or_default()
     }
 
@@ -396,7 +395,6 @@ impl Obstacles {
         let mut near = Near::default();
         path.chunks(CHUNK).all(|chunk| {
             let (lo, hi) = bounds(chunk.iter().map(|p| &p.coords));
-            self.note(&lo, &hi);
             self.near_box(
                 &lo,
                 &hi,
@@ -428,7 +426,6 @@ impl Obstacles {
             let p = from + (to - from) * (i as f64 / pieces as f64);
             let q = from + (to - from) * ((i + 1) as f64 / pieces as f64);
             let (lo, hi) = (p.coords.inf(&q.coords), p.coords.sup(&q.coords));
-            self.note(&lo, &hi);
             self.near_box(
                 &lo,
                 &hi,
@@ -443,7 +440,8 @@ impl Obstacles {
 
     /// Fills `near` with the bars and the rope pieces taken by `rope` whose boxes come within
     /// `gap` (m, at most the indexed reach) of the box `[lo, hi]`: every one that may be that
-    /// near some point of the box. Cost: O(cells the box covers + capsules there).
+    /// near some point of the box. Noted in the footprint when recording. Cost: O(cells the
+    /// box covers + capsules there).
     fn near_box(
         &self,
         lo: &Vector3<f64>,
@@ -452,6 +450,7 @@ impl Obstacles {
         rope: impl Fn(&Capsule) -> bool,
         near: &mut Near,
     ) {
+        self.note(lo, hi);
         self.bars.in_box(lo, hi, &mut near.bars);
         near.bars
             .retain(|&i| self.bars.item(i).is_some_and(|c| c.near_box(lo, hi, gap)));
