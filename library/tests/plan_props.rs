@@ -4,7 +4,11 @@
 //! continuous in time, every library knot is realised and flown with exactly its P-data, and
 //! replanning from the plan's cache gives the same verdicts.
 
-use flyknot::design::{Bar, Design, Knot, Link, Rope, RopeMaterial, Vehicle};
+#[allow(dead_code)] // the rope and vehicle of the test designs, not the grid
+#[path = "../benches/synthetic.rs"]
+mod synthetic;
+
+use flyknot::design::{Bar, Design, Knot, Link, Rope};
 use flyknot::feasibility::Code;
 use flyknot::knots;
 use flyknot::plan::{PlanCache, plan, replan};
@@ -109,29 +113,18 @@ fn design() -> impl Strategy<Value = Design> {
                 r.links = links;
             }
             let vehicles = (0..vehicles)
-                .map(|i| Vehicle {
-                    id: format!("q{i}"),
-                    mass_kg: 0.6,
-                    thrust_min_n: 1.5,
-                    thrust_max_n: 14.0,
-                    body_rate_max: 10.0,
-                    speed_max: 3.0,
-                    spool_m: 200.0,
-                    home: [-10.0 - 2.0 * i as f64, 0.0, 0.0],
-                    separation_m: 1.0,
-                    yaw_rate_max: None,
+                .map(|i| {
+                    synthetic::quadcopter(
+                        &format!("q{i}"),
+                        [-10.0 - 2.0 * i as f64, 0.0, 0.0],
+                        200.0,
+                    )
                 })
                 .collect();
             Design {
                 format: flyknot::design::FORMAT.into(),
                 name: "arbitrary".into(),
-                rope: RopeMaterial {
-                    weight_per_m: 0.012,
-                    diameter_m: 0.004,
-                    static_friction: 0.35,
-                    dynamic_friction: 0.25,
-                    breaking_load_n: 800.0,
-                },
+                rope: synthetic::rope(),
                 vehicles,
                 bars,
                 knots,

@@ -1,8 +1,11 @@
 //! Designs shared by the integration tests.
 #![allow(dead_code)] // each test binary uses its own subset
 
-use flyknot::design::{Bar, Design, Knot, Link, Rope, RopeMaterial, Vehicle};
+use flyknot::design::{Bar, Design, Knot, Link, Rope};
 use nalgebra::Vector3;
+
+#[path = "../../benches/synthetic.rs"]
+pub mod synthetic;
 
 /// A one-knot design: an anchor and a knot of `kind` on two bars `span` apart along
 /// `approach`, the knot's bar along `bar_dir`.
@@ -16,25 +19,8 @@ pub fn single_knot(kind: &str, bar_dir: Vector3<f64>, approach: Vector3<f64>, sp
     Design {
         format: flyknot::design::FORMAT.into(),
         name: format!("{kind} test"),
-        rope: RopeMaterial {
-            weight_per_m: 0.012,
-            diameter_m: 0.004,
-            static_friction: 0.35,
-            dynamic_friction: 0.25,
-            breaking_load_n: 800.0,
-        },
-        vehicles: vec![Vehicle {
-            id: "q1".into(),
-            mass_kg: 0.6,
-            thrust_min_n: 1.5,
-            thrust_max_n: 14.0,
-            body_rate_max: 10.0,
-            speed_max: 3.0,
-            spool_m: 40.0,
-            home: [-2.0, -2.0, 0.0],
-            separation_m: 1.0,
-            yaw_rate_max: None,
-        }],
+        rope: synthetic::rope(),
+        vehicles: vec![synthetic::quadcopter("q1", [-2.0, -2.0, 0.0], 40.0)],
         bars: vec![
             Bar {
                 id: "b0".into(),
