@@ -272,18 +272,10 @@ impl Editor {
             .outbox
             .iter()
             .any(|m| matches!(m, ClientMsg::Edit { edit: e, .. } if e == &edit));
-        if queued {
-            return;
+        if !queued {
+            let base = self.revision.clone().unwrap_or_default();
+            self.queue(field, |seq| ClientMsg::Edit { seq, base, edit });
         }
-        let seq = self.next_seq;
-        self.next_seq += 1;
-        self.refusals.remove(&field);
-        self.pending.insert(seq, field);
-        self.outbox.push(ClientMsg::Edit {
-            seq,
-            base: self.revision.clone().unwrap_or_default(),
-            edit,
-        });
     }
 
     /// Queues a learning step to be worked out without saving it (sent once per frame, like
@@ -293,14 +285,19 @@ impl Editor {
             .outbox
             .iter()
             .any(|m| matches!(m, ClientMsg::Preview { trial: t, .. } if t == &trial));
-        if queued {
-            return;
+        if !queued {
+            self.queue(field, |seq| ClientMsg::Preview { seq, trial });
         }
+    }
+
+    /// Queues the message `make` gives for the next sequence number, remembering `field` to
+    /// show the answer at.
+    fn queue(&mut self, field: Field, make: impl FnOnce(u64) -> ClientMsg) {
         let seq = self.next_seq;
         self.next_seq += 1;
         self.refusals.remove(&field);
         self.pending.insert(seq, field);
-        self.outbox.push(ClientMsg::Preview { seq, trial });
+        self.outbox.push(make(seq));
     }
 
     /// Called when the connection drops: edits in flight will get no answer.
