@@ -14,6 +14,17 @@ async fn error_code(r: reqwest::Response) -> (StatusCode, Value) {
     (status, body["error"].clone())
 }
 
+/// Sends `request` and returns the status and the `error` object of the answer.
+async fn refusal(request: reqwest::RequestBuilder) -> (StatusCode, Value) {
+    error_code(request.send().await.unwrap()).await
+}
+
+/// Sends `request` and asserts that it is refused with `status` and error `code`.
+async fn refused(request: reqwest::RequestBuilder, status: StatusCode, code: &str) {
+    let (got, err) = refusal(request).await;
+    assert_eq!((got, err["code"].as_str()), (status, Some(code)), "{err}");
+}
+
 fn etag(r: &reqwest::Response) -> String {
     r.headers()["etag"].to_str().unwrap().to_owned()
 }
@@ -47,24 +58,20 @@ async fn designs_have_revisions_and_stale_saves_are_refused() {
 
     // Overwriting needs If-Match, and the current revision.
     let edited = MUNTER.replace("Munter hitch experiment", "Edited");
-    let (status, err) = error_code(http.put(&url).body(edited.clone()).send().await.unwrap()).await;
-    assert_eq!(
-        (status, err["code"].as_str()),
-        (StatusCode::PRECONDITION_FAILED, Some("if-match-required"))
-    );
-    let (status, err) = error_code(
-        http.put(&url)
-            .header("If-Match", "\"0000\"")
-            .body(edited.clone())
-            .send()
-            .await
-            .unwrap(),
+    refused(
+        http.put(&url).body(edited.clone()),
+        StatusCode::PRECONDITION_FAILED,
+        "if-match-required",
     )
     .await;
-    assert_eq!(
-        (status, err["code"].as_str()),
-        (StatusCode::PRECONDITION_FAILED, Some("stale-revision"))
-    );
+    refused(
+        http.put(&url)
+            .header("If-Match", "\"0000\"")
+            .body(edited.clone()),
+        StatusCode::PRECONDITION_FAILED,
+        "stale-revision",
+    )
+    .await;
     assert_eq!(
         std::fs::read_to_string(dir.path().join(format!("{ID}.json"))).unwrap(),
         MUNTER,
@@ -209,14 +216,7 @@ async fn every_bad_input_gets_its_status() {
     assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY);
     assert_eq!(err["path"], "knots[1].bar");
     assert!(err["message"].as_str().unwrap().contains("unknown bar"));
-    let (status, _) = error_code(
-        http.post(format!("{api}/plan"))
-            .body(invalid)
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, _) = refusal(http.post(format!("{api}/plan")).body(invalid)).await;
     assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY);
 
     let huge = format!("{{\"name\": \"{}\"}}", "x".repeat(100 << 10));
@@ -234,8 +234,7 @@ async fn every_bad_input_gets_its_status() {
         "designs/unknown/recording.rrd",
         "nothing-here",
     ] {
-        let (status, err) =
-            error_code(http.get(format!("{api}/{path}")).send().await.unwrap()).await;
+        let (status, err) = refusal(http.get(format!("{api}/{path}"))).await;
         assert_eq!(status, StatusCode::NOT_FOUND, "{path}: {err}");
     }
 
@@ -250,13 +249,7 @@ async fn every_bad_input_gets_its_status() {
         "a%00b",
         &"a".repeat(65),
     ] {
-        let (status, err) = error_code(
-            http.get(format!("{api}/designs/{id}"))
-                .send()
-                .await
-                .unwrap(),
-        )
-        .await;
+        let (status, err) = refusal(http.get(format!("{api}/designs/{id}"))).await;
         assert_eq!(
             (status, err["code"].as_str()),
             (StatusCode::BAD_REQUEST, Some("invalid-id")),
@@ -290,21 +283,9 @@ async fn every_bad_input_gets_its_status() {
         "nothing else was written"
     );
 
-    let (status, _) = error_code(
-        http.get(format!("{api}/designs/{ID}/export?format=pdf"))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, _) = refusal(http.get(format!("{api}/designs/{ID}/export?format=pdf"))).await;
     assert_eq!(status, StatusCode::BAD_REQUEST);
-    let (status, _) = error_code(
-        http.get(format!("{api}/designs/{ID}/export?rate=-1"))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, _) = refusal(http.get(format!("{api}/designs/{ID}/export?rate=-1"))).await;
     assert_eq!(status, StatusCode::BAD_REQUEST);
     for (query, name) in [
         ("format=poly", &b"q1.poly.csv"[..]),
@@ -320,13 +301,7 @@ async fn every_bad_input_gets_its_status() {
         assert_eq!(&bytes[..4], b"PK\x03\x04");
         assert!(bytes.windows(name.len()).any(|w| w == name), "{query}");
     }
-    let (status, _) = error_code(
-        http.get(format!("{api}/designs/{ID}/export?frame=ecef"))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, _) = refusal(http.get(format!("{api}/designs/{ID}/export?frame=ecef"))).await;
     assert_eq!(status, StatusCode::BAD_REQUEST);
     let rrd = http
         .get(format!("{api}/designs/{ID}/recording.rrd"))
@@ -336,13 +311,7 @@ async fn every_bad_input_gets_its_status() {
     assert_eq!(rrd.status(), StatusCode::OK);
     // An .rrd file starts with Rerun's magic bytes.
     assert_eq!(&rrd.bytes().await.unwrap()[..4], b"RRF2");
-    let (status, _) = error_code(
-        http.get(format!("{api}/designs/{ID}/live"))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, _) = refusal(http.get(format!("{api}/designs/{ID}/live"))).await;
     assert_eq!(
         status,
         StatusCode::BAD_REQUEST,
@@ -351,13 +320,7 @@ async fn every_bad_input_gets_its_status() {
 
     // A design broken by hand is reported, not planned.
     std::fs::write(dir.path().join("broken.json"), "{\"format\": 3}").unwrap();
-    let (status, _) = error_code(
-        http.get(format!("{api}/designs/broken/plan"))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let (status, _) = refusal(http.get(format!("{api}/designs/broken/plan"))).await;
     assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY);
     server.stop().await.unwrap();
 }
@@ -419,27 +382,19 @@ async fn a_knot_learns_from_measured_errors_and_saves_on_request() {
     let unchanged = std::fs::read_to_string(dir.path().join(format!("{ID}.json"))).unwrap();
     assert_eq!(unchanged, MUNTER, "nothing is saved without write");
 
-    let (status, err) = error_code(
+    refused(
         http.post(&url)
-            .body(r#"{"length_error": 99.0, "lateral_error": 0.0}"#)
-            .send()
-            .await
-            .unwrap(),
+            .body(r#"{"length_error": 99.0, "lateral_error": 0.0}"#),
+        StatusCode::UNPROCESSABLE_ENTITY,
+        "learning",
     )
     .await;
-    assert_eq!(
-        (status, err["code"].as_str()),
-        (StatusCode::UNPROCESSABLE_ENTITY, Some("learning"))
-    );
-    let (status, _) = error_code(
+    let (status, _) = refusal(
         http.post(format!(
             "{}/api/designs/{ID}/knots/nope/learn",
             base(&server)
         ))
-        .body(r#"{"length_error": 0.1, "lateral_error": 0.0}"#)
-        .send()
-        .await
-        .unwrap(),
+        .body(r#"{"length_error": 0.1, "lateral_error": 0.0}"#),
     )
     .await;
     assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY);
