@@ -493,8 +493,8 @@ impl Room {
                 };
                 let (saved, planned) = tokio::join!(save, compute.plan_design(id, design));
                 let (text, saved) = saved?;
-                if let Ok(outcome) = &planned {
-                    compute.remember(&revision_of(text.as_bytes()), outcome);
+                if let (Ok(saved), Ok(outcome)) = (&saved, &planned) {
+                    compute.remember(&saved.revision, outcome);
                 }
                 ((text, saved), planned)
             }
