@@ -302,6 +302,14 @@ impl Scene {
             violations.iter().any(|v| pick(v).is_some_and(|x| x == id))
         };
         let knot_ids: Vec<&str> = plan.knots.iter().map(|k| k.id.as_str()).collect();
+        // Paths name knots by their index in the plan: reusable only with the same knot ids.
+        let reusable = previous.filter(|(old_plan, _)| {
+            old_plan
+                .knots
+                .iter()
+                .map(|k| k.id.as_str())
+                .eq(knot_ids.iter().copied())
+        });
         Scene {
             revision: revision.to_owned(),
             name: plan.name.clone(),
@@ -329,12 +337,10 @@ impl Scene {
                 .vehicles
                 .iter()
                 .map(|v| {
-                    previous
+                    reusable
                         .and_then(|(old_plan, old_scene)| {
-                            let old_ids = old_plan.knots.iter().map(|k| k.id.as_str());
                             let j = old_plan.vehicles.iter().position(|o| o.id == v.id)?;
                             let same = old_plan.vehicles.get(j) == Some(v)
-                                && old_ids.eq(knot_ids.iter().copied())
                                 && vehicle_times(&old_scene.violations, &v.id)
                                     .eq(vehicle_times(&violations, &v.id));
                             same.then(|| old_scene.vehicles.get(j).cloned()).flatten()
