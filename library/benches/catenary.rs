@@ -1,7 +1,10 @@
 //! `catenary/solve` on representative spans.
 
+// A benchmark: `criterion_group!` makes an undocumented function, and bad inputs are bugs.
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use criterion::{Criterion, criterion_group, criterion_main};
-use flyknot::catenary;
+use flyknot::rope::catenary;
 use std::hint::black_box;
 
 fn bench_solve(c: &mut Criterion) {

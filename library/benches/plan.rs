@@ -1,6 +1,9 @@
 //! Planning whole designs of 10, 100 and 1000 knots (target: 1000 knots ≤ 50 ms, linear), and
 //! replanning after a one-bar edit with the previous plan's cache.
 
+// A benchmark: `criterion_group!` makes an undocumented function, and bad inputs are bugs.
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 
 mod synthetic;

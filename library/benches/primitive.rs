@@ -1,8 +1,11 @@
-//! Benchmarks of `flyknot::primitive`: generation alone, and generation
+//! Benchmarks of `flyknot::motion::primitive`: generation alone, and generation
 //! followed by both feasibility checks, over reference-like cases.
 
+// A benchmark: `criterion_group!` makes an undocumented function, and bad inputs are bugs.
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use criterion::{Criterion, criterion_group, criterion_main};
-use flyknot::primitive::{Goal, InputLimits, Primitive, State};
+use flyknot::motion::primitive::{Goal, InputLimits, Primitive, State};
 use nalgebra::Vector3;
 use std::hint::black_box;
 

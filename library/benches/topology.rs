@@ -1,10 +1,13 @@
 //! Timing of `pdata_from_path` on the reference paths (~4000 points) and on a short path.
 
+// A benchmark: `criterion_group!` makes an undocumented function, and bad inputs are bugs.
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use flyknot::plane::KnotPlane;
-use flyknot::topology::{TopologyWorkspace, pdata_from_path, pdata_from_path_in};
+use flyknot::knot::plane::KnotPlane;
+use flyknot::knot::topology::{TopologyWorkspace, pdata_from_path, pdata_from_path_in};
 use nalgebra::{Point3, Vector3};
 
 const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../reference/knots");

@@ -6,32 +6,34 @@
 //! in the server, the command line and the browser (wasm32). Units are SI throughout (metres,
 //! seconds, newtons, radians); the world frame is right-handed with z up.
 //!
-//! The data flows one way: [`design::Design`] (validated) → [`plan::plan`] → [`plan::Plan`]
-//! (knots, trajectories, catenaries, verdicts) → [`export`] formats. An editor replanning
-//! after each edit uses [`plan::replan`] with a [`plan::PlanCache`]: the same plan, flying
-//! again only the vehicles the edit concerns.
+//! The modules follow the flow of the data, bottom-up:
+//!
+//! - [`knot`]: a knot's topology (P-data, cross moves, topology of a path), its plane and
+//!   points, the visit policy and the knot library;
+//! - [`design`]: the design document, its validation and the edits an editor makes;
+//! - [`rope`]: the rope's physics: catenary, capstan friction, the knot model and learning;
+//! - [`motion`]: what a vehicle flies: minimum-jerk primitives, cross arcs, trajectories,
+//!   heading, holds and the flight builder;
+//! - [`check`]: verdicts, and the clearance of flown paths from bars and laid rope;
+//! - [`plan`](mod@plan): design → [`Plan`] ([`plan::plan`]), and [`plan::replan`] for editors;
+//! - [`output`]: what leaves the library: the scene a viewer draws and its wire protocol,
+//!   and the per-vehicle flight exports.
+//!
+//! The data flows one way: [`Design`] (validated) → [`plan::plan`] → [`Plan`] (knots,
+//! trajectories, catenaries, verdicts) → [`output`]. An editor replanning after each edit uses
+//! [`plan::replan`] with a [`plan::PlanCache`]: the same plan, flying again only the vehicles
+//! the edit concerns.
 
-pub mod catenary;
-pub mod clearance;
-pub mod cross;
+pub mod check;
 pub mod design;
-pub mod export;
-pub mod feasibility;
-pub mod flight;
-pub mod friction;
-pub mod heading;
-pub mod knots;
-pub mod learning;
-pub mod model;
-pub mod pdata;
+pub mod knot;
+pub mod motion;
+pub mod output;
 pub mod plan;
-pub mod plane;
-pub mod policy;
-pub mod primitive;
-pub mod scene;
-pub mod schedule;
-pub mod topology;
-pub mod trajectory;
+pub mod rope;
 
 pub use design::Design;
 pub use plan::{Plan, plan};
+
+#[cfg(test)]
+mod fixtures;

@@ -1,10 +1,13 @@
 //! The sampled clearance checks find what a flown path comes too close to: bars, laid rope and
 //! the ground, at the right time, and nothing when the path stays clear.
 
-use flyknot::clearance::{self, CLEARANCE_FRACTION};
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use flyknot::check::clearance::{self, CLEARANCE_FRACTION};
+use flyknot::check::feasibility::{Code, Violation};
 use flyknot::design::{Bar, Design};
-use flyknot::feasibility::{Code, Violation};
-use flyknot::knots::DEFAULT_CLEARANCE_M;
+use flyknot::knot::library::DEFAULT_CLEARANCE_M;
 use flyknot::plan::{CatenaryPlan, LinkPlan, Plan};
 use nalgebra::{Point3, Vector3};
 

@@ -1,6 +1,9 @@
 //! The design document: examples parse, round-trip, and every kind of bad input is refused with
 //! the JSON path and reason of each problem; arbitrary input never panics.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use flyknot::Design;
 use proptest::prelude::*;
 use serde_json::{Value, json};

@@ -1,10 +1,13 @@
 //! The knot model's Jacobian, the learning loop on the simulated plant, and bad inputs (§IV).
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use flyknot::Design;
-use flyknot::learning::{
+use flyknot::rope::learning::{
     self, DEFAULT_STEP, LearningError, Measurement, Plant, jacobian, simulate,
 };
-use flyknot::model::{ModelError, ModelParams, Trial};
+use flyknot::rope::model::{ModelError, ModelParams, Trial};
 
 fn munter() -> Design {
     let path = concat!(

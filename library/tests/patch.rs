@@ -1,8 +1,14 @@
 //! A scene patch for a one-bar edit of a planned 200-knot design is a small part of the whole
 //! scene: the edit changes the knots and links around one bar and one vehicle's path of four.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use flyknot::Design;
-use flyknot::scene::{self, Edit, Scene, ScenePatch, ServerMsg};
+use flyknot::design::edit::Edit;
+use flyknot::output::patch::ScenePatch;
+use flyknot::output::scene::Scene;
+use flyknot::output::wire::{self, ServerMsg};
 
 #[path = "../benches/synthetic.rs"]
 mod synthetic;
@@ -29,8 +35,8 @@ fn a_one_bar_edit_patch_is_small() {
     let patch = ScenePatch::between(&before, &after);
     assert_eq!(patch.apply(&before).as_ref(), Ok(&after));
     assert_eq!(patch.vehicles.changed.len(), 1, "one vehicle of four");
-    let whole = scene::encode(&ServerMsg::Scene(after)).unwrap().len();
-    let part = scene::encode(&ServerMsg::Patch(patch)).unwrap().len();
+    let whole = wire::encode(&ServerMsg::Scene(after)).unwrap().len();
+    let part = wire::encode(&ServerMsg::Patch(patch)).unwrap().len();
     println!(
         "one-bar edit of a 200-knot design: patch {part} bytes, whole scene {whole} bytes ({:.1} %)",
         100.0 * part as f64 / whole as f64

@@ -1,6 +1,9 @@
 //! Property tests of the P-data parser and validator.
 
-use flyknot::pdata::{PData, PDataErrors};
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use flyknot::knot::pdata::{PData, PDataErrors};
 use proptest::collection::vec;
 use proptest::prelude::*;
 
@@ -149,7 +152,7 @@ proptest! {
         prop_assert_eq!(moves.len(), m - pairs);
         let moves_json =
             serde_json::to_string(&moves).map_err(|e| TestCaseError::fail(e.to_string()))?;
-        let moves_back: Vec<flyknot::pdata::CrossMove> = serde_json::from_str(&moves_json)
+        let moves_back: Vec<flyknot::knot::pdata::CrossMove> = serde_json::from_str(&moves_json)
             .map_err(|e| TestCaseError::fail(e.to_string()))?;
         prop_assert_eq!(moves_back, moves);
         // Prefixes: the whole matrix, and every prefix is itself valid and shorter.

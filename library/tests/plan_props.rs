@@ -4,13 +4,16 @@
 //! continuous in time, every library knot is realised and flown with exactly its P-data, and
 //! replanning from the plan's cache gives the same verdicts.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 #[allow(dead_code)] // the rope and vehicle of the test designs, not the grid
 #[path = "../benches/synthetic.rs"]
 mod synthetic;
 
+use flyknot::check::feasibility::Code;
 use flyknot::design::{Bar, Design, Knot, Link, Rope};
-use flyknot::feasibility::Code;
-use flyknot::knots;
+use flyknot::knot::library;
 use flyknot::plan::{PlanCache, plan, replan};
 use proptest::prelude::*;
 
@@ -28,7 +31,7 @@ fn bar() -> impl Strategy<Value = ([f64; 3], [f64; 3], f64)> {
 }
 
 fn design() -> impl Strategy<Value = Design> {
-    let kinds: Vec<&'static str> = knots::names().filter(|k| *k != knots::ANCHOR).collect();
+    let kinds: Vec<&'static str> = library::names().filter(|k| *k != library::ANCHOR).collect();
     (
         prop::collection::vec(bar(), 2..6),
         prop::collection::vec(
@@ -71,8 +74,8 @@ fn design() -> impl Strategy<Value = Design> {
             };
             let (a0, a1) = (len(&bars[0]) / 2.0, len(&bars[0]) / 5.0);
             let mut knots = vec![
-                Knot::new("k0", "b0", a0, knots::ANCHOR),
-                Knot::new("a1", "b0", a1, knots::ANCHOR),
+                Knot::new("k0", "b0", a0, library::ANCHOR),
+                Knot::new("a1", "b0", a1, library::ANCHOR),
             ];
             let mut ropes = vec![Rope {
                 id: "r0".into(),
@@ -170,7 +173,7 @@ proptest! {
         }
         let mut cache = PlanCache::default();
         let again = replan(&design, &mut cache).expect("a valid design plans");
-        let codes = |f: &flyknot::feasibility::Feasibility| -> Vec<Code> {
+        let codes = |f: &flyknot::check::feasibility::Feasibility| -> Vec<Code> {
             f.violations.iter().map(|v| v.code).collect()
         };
         prop_assert_eq!(codes(&again.feasibility), codes(&p.feasibility));

@@ -1,7 +1,10 @@
-//! Checks `flyknot::primitive` against the independent reference data in
+//! Checks `flyknot::motion::primitive` against the independent reference data in
 //! `reference/primitives.csv` (see the README beside it).
 
-use flyknot::primitive::{Goal, InputFeasibility, InputLimits, Primitive, State};
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use flyknot::motion::primitive::{Goal, InputFeasibility, InputLimits, Primitive, State};
 use nalgebra::Vector3;
 
 const CSV: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../reference/primitives.csv");

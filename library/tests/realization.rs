@@ -1,14 +1,17 @@
 //! Realisation of every library knot: the policies lay it out, the planner flies it, and the
 //! flown path ties exactly the knot's P-data at any bar pose.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 mod common;
 
 use common::single_knot;
-use flyknot::feasibility::Code;
-use flyknot::knots;
-use flyknot::pdata::PData;
-use flyknot::policy;
-use flyknot::topology::pdata_from_path;
+use flyknot::check::feasibility::Code;
+use flyknot::knot::library;
+use flyknot::knot::pdata::PData;
+use flyknot::knot::policy;
+use flyknot::knot::topology::pdata_from_path;
 use nalgebra::{Point3, Vector3};
 
 /// Semicircle chord path (units of c) from hand-placed points: the standing part from
@@ -45,12 +48,12 @@ fn girth_hitch_topology() {
     let over = [true, false, true, true, false, true, false];
     let got = pdata_from_path(&chord_path(&points, &over), &policy::diagram_plane())
         .expect("a clean diagram");
-    let girth = knots::find("girth-hitch")
-        .and_then(knots::KnotType::pdata)
+    let girth = library::find("girth-hitch")
+        .and_then(library::KnotType::pdata)
         .expect("in the library");
     assert_eq!(got, girth);
-    let clove = knots::find("clove-hitch")
-        .and_then(knots::KnotType::pdata)
+    let clove = library::find("clove-hitch")
+        .and_then(library::KnotType::pdata)
         .expect("in the library");
     assert_ne!(girth, clove, "the second wrap runs in the opposite sense");
 }
@@ -67,8 +70,8 @@ fn poses() -> Vec<(Vector3<f64>, Vector3<f64>)> {
     ]
 }
 
-fn tied_knots() -> impl Iterator<Item = &'static knots::KnotType> {
-    knots::LIBRARY.iter().filter(|k| k.pdata().is_some())
+fn tied_knots() -> impl Iterator<Item = &'static library::KnotType> {
+    library::LIBRARY.iter().filter(|k| k.pdata().is_some())
 }
 
 /// Knots outside the library, given as custom P-data: under-first passes, a left-progressing
@@ -211,7 +214,7 @@ fn heading_rate_never_exceeds_the_slew_limit() {
         ))
         .expect("valid design");
         for v in &plan.vehicles {
-            let points = flyknot::export::setpoints(v, 50.0).expect("valid rate");
+            let points = flyknot::output::export::setpoints(v, 50.0).expect("valid rate");
             for w in points.windows(2) {
                 let [a, b] = [w[0], w[1]];
                 assert!(
@@ -220,7 +223,7 @@ fn heading_rate_never_exceeds_the_slew_limit() {
                     k.name,
                     a.yaw_rate
                 );
-                let turned = flyknot::heading::wrap(b.yaw - a.yaw);
+                let turned = flyknot::motion::heading::wrap(b.yaw - a.yaw);
                 assert!(
                     (turned - a.yaw_rate * (b.t - a.t)).abs() < 1e-9,
                     "{}: yaw is the integral of the rate",

@@ -1,6 +1,9 @@
 //! Planning with a cache gives the plan planned from scratch (to rounding), edit after edit,
 //! while flying again only the vehicles an edit concerns.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 #[path = "../benches/synthetic.rs"]
 mod synthetic;
 

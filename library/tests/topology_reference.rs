@@ -2,12 +2,17 @@
 //! invariances (rigid motion, resampling, mirroring) and a hand-built chord diagram of the munter
 //! hitch.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::f64::consts::PI;
 use std::time::Instant;
 
-use flyknot::pdata::PData;
-use flyknot::plane::KnotPlane;
-use flyknot::topology::{TopologyError, TopologyWorkspace, pdata_from_path, pdata_from_path_in};
+use flyknot::knot::pdata::PData;
+use flyknot::knot::plane::KnotPlane;
+use flyknot::knot::topology::{
+    TopologyError, TopologyWorkspace, pdata_from_path, pdata_from_path_in,
+};
 use nalgebra::{Point3, Rotation3, Unit, Vector3};
 
 const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../reference/knots");

@@ -1,14 +1,17 @@
 //! Command-line commands: each reads its inputs, calls the library, and prints or writes.
 
 use std::fs;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
-use anyhow::Context as _;
+use anyhow::{Context as _, bail};
 use clap::{Parser, Subcommand};
-use flyknot::{Design, Plan, export, knots, plan};
-use flyknot_server::record;
+use flyknot::knot::library;
+use flyknot::output::export;
+use flyknot::{Design, Plan};
+use flyknot_server::{atomic, record};
+
+use crate::Exit;
+use crate::files::{load_planned, to_json};
 
 /// Flyknot: plan knot-tying flights for tensile structures built by quadcopters.
 #[derive(Debug, Parser)]
@@ -106,18 +109,15 @@ fn parse_frame(s: &str) -> Result<export::Frame, String> {
     s.parse().map_err(|e: export::ExportError| e.to_string())
 }
 
-/// An error for the user: one sentence per line; the process exits 2.
-pub type UserError = String;
-
-/// Runs a command; `Err` holds the lines to print for invalid input.
-pub fn run(cli: Cli) -> Result<ExitCode, UserError> {
+/// Runs a command; an error is invalid input, one sentence per line (exit 2).
+pub fn run(cli: Cli) -> anyhow::Result<Exit> {
     match cli.command {
         Command::Knots { json } => {
             print_knots(json);
-            Ok(ExitCode::SUCCESS)
+            Ok(Exit::Success)
         }
         Command::Check { design, json } => {
-            let plan = load_plan(&design)?;
+            let (_, plan) = load_planned(&design)?;
             if json {
                 println!("{}", to_json(&plan.feasibility));
             } else if plan.feasibility.ok {
@@ -140,9 +140,9 @@ pub fn run(cli: Cli) -> Result<ExitCode, UserError> {
                 }
             }
             Ok(if plan.feasibility.ok {
-                ExitCode::SUCCESS
+                Exit::Success
             } else {
-                ExitCode::from(1)
+                Exit::Infeasible
             })
         }
         Command::Plan {
@@ -150,13 +150,13 @@ pub fn run(cli: Cli) -> Result<ExitCode, UserError> {
             json,
             output,
         } => {
-            let plan = load_plan(&design)?;
+            let (_, plan) = load_planned(&design)?;
             let text = if json { to_json(&plan) } else { summary(&plan) };
             match output {
-                Some(path) => write_atomic(&path, text.as_bytes()).map_err(|e| format!("{e:#}"))?,
+                Some(path) => atomic::write(&path, text.as_bytes())?,
                 None => println!("{text}"),
             }
-            Ok(ExitCode::SUCCESS)
+            Ok(Exit::Success)
         }
         Command::Export {
             design,
@@ -166,19 +166,19 @@ pub fn run(cli: Cli) -> Result<ExitCode, UserError> {
             frame,
         } => {
             if !(rate.is_finite() && rate > 0.0 && rate <= export::MAX_RATE_HZ) {
-                return Err(format!(
+                bail!(
                     "--rate must be a finite number of hertz in (0, {}], found {rate}",
                     export::MAX_RATE_HZ
-                ));
+                );
             }
-            let plan = load_plan(&design)?;
+            let (_, plan) = load_planned(&design)?;
             let options = export::Options {
                 format,
                 rate,
                 frame,
             };
-            export_plan(&plan, &out, &options).map_err(|e| format!("{e:#}"))?;
-            Ok(ExitCode::SUCCESS)
+            export_plan(&plan, &out, &options)?;
+            Ok(Exit::Success)
         }
         Command::Record {
             design,
@@ -187,18 +187,18 @@ pub fn run(cli: Cli) -> Result<ExitCode, UserError> {
         } => {
             let (design, plan) = load_planned(&design)?;
             if let Some(path) = output {
-                let bytes = record::to_bytes(&design, &plan).map_err(|e| format!("{e:#}"))?;
-                write_atomic(&path, &bytes).map_err(|e| format!("{e:#}"))?;
+                let bytes = record::to_bytes(&design, &plan)?;
+                atomic::write(&path, &bytes)?;
                 println!("{}", path.display());
             }
             if let Some(url) = connect {
-                record::stream(&design, &plan, &url).map_err(|e| format!("{e:#}"))?;
+                record::stream(&design, &plan, &url)?;
             }
-            Ok(ExitCode::SUCCESS)
+            Ok(Exit::Success)
         }
         Command::Schema => {
             println!("{}", to_json(&Design::json_schema()));
-            Ok(ExitCode::SUCCESS)
+            Ok(Exit::Success)
         }
         Command::Learn(args) => crate::learn::run(args),
         Command::Serve {
@@ -213,50 +213,14 @@ pub fn run(cli: Cli) -> Result<ExitCode, UserError> {
                 token,
                 open,
                 ..Default::default()
-            })
-            .map_err(|e| format!("{e:#}"))?;
-            Ok(ExitCode::SUCCESS)
+            })?;
+            Ok(Exit::Success)
         }
     }
 }
 
-fn to_json<T: serde::Serialize>(value: &T) -> String {
-    serde_json::to_string_pretty(value).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
-}
-
-/// Reads, validates and plans a design; every problem becomes one line naming the file.
-fn load_plan(path: &Path) -> Result<Plan, UserError> {
-    load_planned(path).map(|(_, plan)| plan)
-}
-
-/// Reads, validates and plans a design, keeping the design.
-fn load_planned(path: &Path) -> Result<(Design, Plan), UserError> {
-    let design = load_design(path)?;
-    let plan = plan(&design).map_err(|errs| format!("{}: {errs}", path.display()))?;
-    Ok((design, plan))
-}
-
-/// Reads and validates a design; every problem becomes one line naming the file.
-pub(crate) fn load_design(path: &Path) -> Result<Design, UserError> {
-    let text = fs::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read the design: {e}", path.display()))?;
-    Design::from_json(&text).map_err(|errs| {
-        errs.0
-            .iter()
-            .map(|e| {
-                if e.path.is_empty() {
-                    format!("{}: {}", path.display(), e.reason)
-                } else {
-                    format!("{}: {}: {}", path.display(), e.path, e.reason)
-                }
-            })
-            .collect::<Vec<_>>()
-            .join("\n")
-    })
-}
-
 fn print_knots(json: bool) {
-    let listing = knots::listing();
+    let listing = library::listing();
     if json {
         println!("{}", to_json(&listing));
         return;
@@ -274,14 +238,14 @@ fn print_knots(json: bool) {
     }
 }
 
-fn describe_move(m: &flyknot::pdata::CrossMove) -> String {
+fn describe_move(m: &flyknot::knot::pdata::CrossMove) -> String {
     let how = if m.over { "over" } else { "under" };
     match m.crossed {
-        flyknot::pdata::Crossed::Bar { rank } => format!(
+        flyknot::knot::pdata::Crossed::Bar { rank } => format!(
             "passage {} {how} the bar (crossing {rank} from the left)",
             m.passage
         ),
-        flyknot::pdata::Crossed::Rope { passage, side } => {
+        flyknot::knot::pdata::Crossed::Rope { passage, side } => {
             format!("passage {} {how} passage {passage} ({side:?})", m.passage)
         }
     }
@@ -346,50 +310,9 @@ fn export_plan(plan: &Plan, out: &Path, options: &export::Options) -> anyhow::Re
         .iter()
         .map(|f| (out.join(&f.name), f.text.as_bytes()))
         .collect();
-    write_all_atomic(&files)?;
+    atomic::write_all(&files)?;
     for (path, _) in files {
         println!("{}", path.display());
-    }
-    Ok(())
-}
-
-/// Writes a file atomically: a temporary file in the same folder, synced, then renamed.
-pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    write_all_atomic(&[(path.to_path_buf(), bytes)])
-}
-
-/// Writes files as a set: each to a temporary name in its folder first (synced), then all
-/// renamed into place; on any failure the temporary files are removed, so nothing
-/// half-written is left.
-pub(crate) fn write_all_atomic(files: &[(PathBuf, &[u8])]) -> anyhow::Result<()> {
-    let temp = |path: &Path| {
-        let dir = path
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        dir.join(format!(".{name}.tmp{}", std::process::id()))
-    };
-    let temps: Vec<PathBuf> = files.iter().map(|(path, _)| temp(path)).collect();
-    let clean_up = |e: std::io::Error, path: &Path| {
-        for t in &temps {
-            let _ = fs::remove_file(t);
-        }
-        anyhow::anyhow!("{}: cannot write: {e}", path.display())
-    };
-    for ((path, bytes), tmp) in files.iter().zip(&temps) {
-        let write = || -> std::io::Result<()> {
-            let mut f = fs::File::create(tmp)?;
-            f.write_all(bytes)?;
-            f.sync_all()
-        };
-        write().map_err(|e| clean_up(e, path))?;
-    }
-    for ((path, _), tmp) in files.iter().zip(&temps) {
-        fs::rename(tmp, path).map_err(|e| clean_up(e, path))?;
     }
     Ok(())
 }

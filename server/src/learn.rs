@@ -5,12 +5,15 @@
 //! 2 invalid input (the design file is then left untouched).
 
 use std::path::PathBuf;
-use std::process::ExitCode;
 
 use clap::Args;
-use flyknot::learning::{self, Measurement, Outcome, Plant, Simulation};
+use flyknot::rope::learning::{self, Measurement, Outcome, Plant, Simulation};
 
-use crate::cli::{UserError, load_design, write_atomic};
+use anyhow::anyhow;
+use flyknot_server::atomic;
+
+use crate::Exit;
+use crate::files::{load_design, to_json};
 
 /// Arguments of `flyknot learn`.
 #[derive(Debug, Args)]
@@ -51,12 +54,12 @@ pub struct LearnArgs {
 }
 
 /// Runs `flyknot learn`.
-pub fn run(args: LearnArgs) -> Result<ExitCode, UserError> {
+pub fn run(args: LearnArgs) -> anyhow::Result<Exit> {
     let mut design = load_design(&args.design)?;
     let path = args.design.display();
     if let Some(n) = args.simulate {
         let sim = learning::simulate(&design, &args.knot, n, args.step, &Plant::default())
-            .map_err(|e| format!("{path}: {e}"))?;
+            .map_err(|e| anyhow!("{path}: {e}"))?;
         print_simulation(&sim, args.json);
         return Ok(match &sim.diverged {
             Some(d) => {
@@ -64,9 +67,9 @@ pub fn run(args: LearnArgs) -> Result<ExitCode, UserError> {
                     "{path}: the learning of knot {} diverged at iteration {}: {}",
                     args.knot, d.iteration, d.reason
                 );
-                ExitCode::from(1)
+                Exit::Infeasible
             }
-            None => ExitCode::SUCCESS,
+            None => Exit::Success,
         });
     }
     // Both are present unless simulating (clap enforces it).
@@ -75,24 +78,21 @@ pub fn run(args: LearnArgs) -> Result<ExitCode, UserError> {
         lateral_error_m: args.lateral_error.unwrap_or(f64::NAN),
     };
     let outcome = learning::step(&design, &args.knot, measured, args.step)
-        .map_err(|e| format!("{path}: {e}"))?;
+        .map_err(|e| anyhow!("{path}: {e}"))?;
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&outcome).map_err(|e| e.to_string())?
-        );
+        println!("{}", to_json(&outcome));
     } else {
         print_outcome(&outcome);
     }
     if args.write {
-        learning::apply(&mut design, &outcome).map_err(|e| format!("{path}: {e}"))?;
+        learning::apply(&mut design, &outcome).map_err(|e| anyhow!("{path}: {e}"))?;
         let text = design.to_json_pretty() + "\n";
-        write_atomic(&args.design, text.as_bytes()).map_err(|e| format!("{e:#}"))?;
+        atomic::write(&args.design, text.as_bytes())?;
         if !args.json {
             println!("wrote {path}");
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(Exit::Success)
 }
 
 fn alpha_text(a: &[f64; 3]) -> String {
@@ -125,10 +125,7 @@ fn print_outcome(o: &Outcome) {
 
 fn print_simulation(sim: &Simulation, json: bool) {
     if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(sim).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
-        );
+        println!("{}", to_json(sim));
         return;
     }
     for (i, it) in sim.iterations.iter().enumerate() {

@@ -23,7 +23,7 @@
 use std::collections::HashMap;
 
 use anyhow::Context as _;
-use flyknot::export::{self, Setpoint};
+use flyknot::output::export::{self, Setpoint};
 use flyknot::plan::{LinkPlan, VehiclePlan};
 use flyknot::{Design, Plan};
 use nalgebra::Vector3;

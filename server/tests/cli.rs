@@ -1,6 +1,9 @@
 //! The `flyknot` command line as a user runs it: exit codes, output formats, and one clear
 //! line per problem for invalid input.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

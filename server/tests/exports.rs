@@ -2,6 +2,9 @@
 //! the setpoints, add up to the plan and join continuously; a crossing pair of vehicles is
 //! delayed until it keeps its separation; bad requests leave no files behind.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -1,6 +1,9 @@
 //! `flyknot learn` as a user runs it: the simulated learning as JSON, a step written to the
 //! design, and bad inputs that leave the design file untouched.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -3,10 +3,14 @@
 //! plan's JSON, and the size of the patch frames that carry the scenes after an edit. Run with
 //! `cargo bench -p flyknot-tests --bench live`.
 
+// A benchmark: `criterion_group!` makes an undocumented function, and bad inputs are bugs.
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::time::{Duration, Instant};
 
 use flyknot::Design;
-use flyknot::scene::{ClientMsg, Edit, ServerMsg};
+use flyknot::design::edit::Edit;
+use flyknot::output::wire::{ClientMsg, ServerMsg};
 use flyknot_server::serve::{Limits, Options, Server};
 use flyknot_tests::{Live, folder, grid_text, options};
 
@@ -134,7 +138,7 @@ async fn run(viewers: usize) -> anyhow::Result<()> {
 
 /// Bytes of a value on the wire.
 fn wire_len<T: serde::Serialize>(value: &T) -> anyhow::Result<usize> {
-    Ok(flyknot::scene::encode(value)?.len())
+    Ok(flyknot::output::wire::encode(value)?.len())
 }
 
 /// Bytes of each part of the scene of `text` on the wire.
@@ -149,8 +153,8 @@ fn breakdown(text: &str) -> anyhow::Result<String> {
     }
     plan_times.sort();
     let t = Instant::now();
-    let scene = flyknot::scene::Scene::build("r", &design, &plan);
-    let frame = flyknot::scene::encode(&scene)?;
+    let scene = flyknot::output::scene::Scene::build("r", &design, &plan);
+    let frame = flyknot::output::wire::encode(&scene)?;
     let build = t.elapsed();
     let samples: usize = scene.vehicles.iter().map(|v| v.times.len()).sum();
     let pieces: usize = scene.vehicles.iter().map(|v| v.pieces.len()).sum();

@@ -1,12 +1,13 @@
 //! Helpers for Flyknot's end-to-end tests: a real server on an ephemeral loopback port over a
 //! temporary designs folder, an HTTP client, and a live (WebSocket) client speaking the binary
-//! protocol of [`flyknot::scene`].
+//! protocol of [`flyknot::output::scene`].
 
 use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{Context as _, bail};
-use flyknot::scene::{self, ClientMsg, Scene, ServerMsg};
+use flyknot::output::scene::Scene;
+use flyknot::output::wire::{self, ClientMsg, ServerMsg};
 use flyknot_server::serve::{Limits, Options, Server};
 use futures_util::{SinkExt as _, StreamExt as _};
 use tokio::net::TcpStream;
@@ -89,7 +90,7 @@ impl Live {
     /// Sends a message as a binary frame.
     pub async fn send(&mut self, msg: &ClientMsg) -> anyhow::Result<()> {
         self.ws
-            .send(Message::Binary(scene::encode(msg)?.into()))
+            .send(Message::Binary(wire::encode(msg)?.into()))
             .await?;
         Ok(())
     }
@@ -136,7 +137,7 @@ impl Live {
                 None | Some(Ok(Message::Close(_))) => return Ok(false),
                 Some(Ok(Message::Binary(b))) => {
                     self.last_frame_len = b.len();
-                    self.keep(scene::decode(&b)?)?;
+                    self.keep(wire::decode(&b)?)?;
                     return Ok(true);
                 }
                 Some(Ok(Message::Text(t))) => bail!("unexpected text frame {t}"),

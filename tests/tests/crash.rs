@@ -3,6 +3,9 @@
 //! exactly one of the revisions that were sent, and so is every file kept in the history.
 //! Stopped by SIGTERM instead, it exits cleanly after finishing the saves in flight.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::io::{BufRead as _, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};

@@ -1,6 +1,9 @@
 //! The HTTP API of `flyknot serve` over real HTTP on an ephemeral port: designs with
 //! revisions and 412s, compute endpoints, every bad input and its status, the token.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use flyknot_server::serve::{Limits, Options, Server};
 use flyknot_tests::{MUNTER, base, folder, options};
 use reqwest::{Client, StatusCode};

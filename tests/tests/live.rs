@@ -2,8 +2,13 @@
 //! edits are rebased or refused, later scenes arrive as patches, viewers resume, hand edits
 //! reach viewers, bad input is answered and floods are dropped.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use flyknot::Design;
-use flyknot::scene::{ClientMsg, Edit, LearnTrial, Scene, ServerMsg};
+use flyknot::design::edit::{Edit, LearnTrial};
+use flyknot::output::scene::Scene;
+use flyknot::output::wire::{ClientMsg, ServerMsg};
 use flyknot_server::serve::Server;
 use flyknot_tests::{Live, MUNTER, base, folder, grid_text, options};
 use tokio_tungstenite::tungstenite::Message;

@@ -1,11 +1,11 @@
 //! The live WebSocket of the browser (`/api/designs/{id}/live`): binary frames of
-//! [`flyknot::scene`], and reconnection with backoff that resumes from the revision shown
+//! [`flyknot::output::scene`], and reconnection with backoff that resumes from the revision shown
 //! (at once and from no revision when a scene patch did not fit the scene shown).
 
 use std::cell::RefCell;
 use std::rc::Rc;
 
-use flyknot::scene::{self, ServerMsg};
+use flyknot::output::wire::{self, ServerMsg};
 use wasm_bindgen::JsCast as _;
 use wasm_bindgen::prelude::Closure;
 use web_sys::{BinaryType, CloseEvent, MessageEvent, WebSocket};
@@ -129,7 +129,7 @@ impl Connection {
         for ev in events {
             match ev {
                 Event::Open => self.attempts = 0,
-                Event::Frame(frame) => match scene::decode::<ServerMsg>(&frame) {
+                Event::Frame(frame) => match wire::decode::<ServerMsg>(&frame) {
                     Ok(msg) => ed.receive(msg),
                     Err(e) => ed.notice = Some(format!("unreadable message from the server: {e}")),
                 },
@@ -159,15 +159,13 @@ impl Connection {
             .is_some_and(|s| s.ready_state() == WebSocket::OPEN);
         if open {
             for msg in std::mem::take(&mut ed.outbox) {
-                let sent = scene::encode(&msg)
-                    .map_err(|e| e.to_string())
-                    .and_then(|f| {
-                        self.socket
-                            .as_ref()
-                            .map_or(Err("no socket".to_owned()), |s| {
-                                s.send_with_u8_array(&f).map_err(|e| format!("{e:?}"))
-                            })
-                    });
+                let sent = wire::encode(&msg).map_err(|e| e.to_string()).and_then(|f| {
+                    self.socket
+                        .as_ref()
+                        .map_or(Err("no socket".to_owned()), |s| {
+                            s.send_with_u8_array(&f).map_err(|e| format!("{e:?}"))
+                        })
+                });
                 if let Err(e) = sent {
                     ed.notice = Some(format!("could not send an edit: {e}"));
                 }

@@ -6,9 +6,12 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use flyknot::scene::{
-    ClientMsg, Edit, LearnReport, LearnTrial, Problem, Scene, ScenePatch, ServerMsg, Viewer,
-};
+use flyknot::design::Problem;
+use flyknot::design::edit::{Edit, LearnReport, LearnTrial};
+use flyknot::knot::library;
+use flyknot::output::patch::ScenePatch;
+use flyknot::output::scene::Scene;
+use flyknot::output::wire::{ClientMsg, ServerMsg, Viewer};
 
 use crate::camera::Camera;
 use crate::timeline::Timeline;
@@ -107,7 +110,8 @@ pub struct Editor {
     pub timeline: Timeline,
     /// The interaction mode.
     pub tool: Tool,
-    /// Knot types offered by the palette.
+    /// Knot types offered by the palette: the library's in its order, but the anchor (a rope's
+    /// start, not placed by hand).
     pub knot_types: Vec<String>,
     /// Text being typed into fields, by field.
     pub drafts: BTreeMap<Field, String>,
@@ -130,16 +134,6 @@ pub struct Editor {
     next_seq: u64,
 }
 
-/// The knot types offered until the server's library has been read.
-pub const DEFAULT_KNOT_TYPES: [&str; 6] = [
-    "over-bar",
-    "half-hitch",
-    "munter-hitch",
-    "clove-hitch",
-    "round-turn",
-    "girth-hitch",
-];
-
 impl Editor {
     /// An editor of design `design`, not yet connected.
     pub fn new(design: &str) -> Editor {
@@ -157,7 +151,10 @@ impl Editor {
             framed: false,
             timeline: Timeline::default(),
             tool: Tool::Select,
-            knot_types: DEFAULT_KNOT_TYPES.iter().map(|&s| s.to_owned()).collect(),
+            knot_types: library::names()
+                .filter(|&n| n != library::ANCHOR)
+                .map(str::to_owned)
+                .collect(),
             drafts: BTreeMap::new(),
             refusals: BTreeMap::new(),
             pending: BTreeMap::new(),
@@ -377,7 +374,7 @@ mod tests {
             name: "d".into(),
             bars: names
                 .iter()
-                .map(|&id| flyknot::scene::SceneBar {
+                .map(|&id| flyknot::output::scene::SceneBar {
                     id: id.into(),
                     from: [0.0; 3],
                     to: [1.0, 0.0, 0.0],

@@ -2,11 +2,11 @@
 //! a bar, a rope or a vehicle. Each sends one edit; refusals show under the form.
 
 use egui::Ui;
+use flyknot::design::edit::{Edit, VehicleSpec};
 use flyknot::design::{Bar, Link, Rope};
-use flyknot::scene::{Edit, VehicleSpec};
 
 use crate::editor::{Editor, Field, Tool};
-use crate::inspector;
+use crate::refusal;
 
 /// Defaults of a new vehicle: the paper's quadcopter (§V-A) with a 40 m spool.
 const NEW_VEHICLE: VehicleSpec = VehicleSpec {
@@ -66,7 +66,7 @@ pub fn show(ui: &mut Ui, ed: &mut Editor) {
             }
         }
     });
-    inspector::refusal(ui, ed, &Field::Place);
+    refusal::show(ui, ed, &Field::Place);
     ui.separator();
     egui::CollapsingHeader::new("Add a bar").show(ui, |ui| add_bar(ui, ed));
     egui::CollapsingHeader::new("Add a rope").show(ui, |ui| add_rope(ui, ed));
@@ -98,7 +98,7 @@ fn add_bar(ui: &mut Ui, ed: &mut Editor) {
             }
         }
     }
-    inspector::refusal(ui, ed, &Field::AddBar);
+    refusal::show(ui, ed, &Field::AddBar);
 }
 
 fn add_rope(ui: &mut Ui, ed: &mut Editor) {
@@ -135,7 +135,7 @@ fn add_rope(ui: &mut Ui, ed: &mut Editor) {
             }
         }
     }
-    inspector::refusal(ui, ed, &Field::AddRope);
+    refusal::show(ui, ed, &Field::AddRope);
 }
 
 fn add_vehicle(ui: &mut Ui, ed: &mut Editor) {
@@ -160,7 +160,7 @@ fn add_vehicle(ui: &mut Ui, ed: &mut Editor) {
             }
         }
     }
-    inspector::refusal(ui, ed, &Field::AddVehicle);
+    refusal::show(ui, ed, &Field::AddVehicle);
 }
 
 #[cfg(test)]

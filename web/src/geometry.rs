@@ -5,7 +5,7 @@
 
 use std::collections::BTreeMap;
 
-use flyknot::scene::{Scene, SceneLink, ScenePath};
+use flyknot::output::scene::{Scene, SceneLink, ScenePath};
 
 use crate::editor::Selection;
 use crate::mesh::Mesh;
@@ -359,7 +359,7 @@ fn vehicle_at(m: &mut Mesh, ctx: &Ctx<'_>, vi: usize, v: &ScenePath, t: f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use flyknot::scene::SceneCatenary;
+    use flyknot::output::scene::SceneCatenary;
 
     fn link(points: Vec<f32>, from: f32, to: f32, h: f32) -> SceneLink {
         SceneLink {

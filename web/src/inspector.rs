@@ -1,14 +1,13 @@
 //! The inspector: the selected element's values, editable with units. Every change is sent to
 //! the server as an edit; a refusal is shown under the field with the server's reason.
 
-use egui::{Color32, RichText, Ui};
-use flyknot::scene::{Edit, Scene};
+use egui::{RichText, Ui};
+use flyknot::design::edit::Edit;
+use flyknot::output::scene::Scene;
 
 use crate::editor::{Editor, Field, Selection};
 use crate::learn;
-
-/// Colour of a refusal.
-pub const REFUSED: Color32 = Color32::from_rgb(255, 110, 110);
+use crate::refusal::{self, REFUSED};
 
 /// A text field of a length or coordinate in metres: returns the parsed value when the user
 /// commits it (Enter or leaving the field). The draft is kept until the server answers.
@@ -57,15 +56,8 @@ pub fn metres_field(
     } else {
         ed.drafts.remove(field);
     }
-    refusal(ui, ed, field);
+    refusal::show(ui, ed, field);
     committed
-}
-
-/// The server's reason for refusing the last edit of `field`, if any.
-pub fn refusal(ui: &mut Ui, ed: &Editor, field: &Field) {
-    if let Some(reason) = ed.refusals.get(field) {
-        ui.label(RichText::new(reason).color(REFUSED).small());
-    }
 }
 
 /// Shows the inspector of the selection.
@@ -217,7 +209,7 @@ fn bar(ui: &mut Ui, ed: &mut Editor, scene: &Scene, id: &str) {
     if ed.is_pending(&field) {
         ui.spinner();
     }
-    refusal(ui, ed, &field);
+    refusal::show(ui, ed, &field);
     if changed {
         ed.send(
             field.clone(),
@@ -291,7 +283,7 @@ fn knot(ui: &mut Ui, ed: &mut Editor, scene: &Scene, id: &str) {
     if ed.is_pending(&field) {
         ui.spinner();
     }
-    refusal(ui, ed, &field);
+    refusal::show(ui, ed, &field);
     if let Some(r) = &k.rope {
         ui.label(format!("tied by rope {r}"));
     }
@@ -397,7 +389,7 @@ fn ropes(ui: &mut Ui, ed: &mut Editor, scene: &Scene, id: &str) {
                     ui.spinner();
                 }
             });
-            refusal(ui, ed, &field);
+            refusal::show(ui, ed, &field);
         });
     }
 }

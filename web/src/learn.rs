@@ -5,11 +5,12 @@
 
 use egui::{Align2, Color32, FontId, Pos2, RichText, Sense, Stroke, Ui, Vec2};
 use flyknot::design::LearningRecord;
-use flyknot::learning::DEFAULT_STEP;
-use flyknot::scene::{Edit, LearnReport, LearnTrial, SceneKnot};
+use flyknot::design::edit::{Edit, LearnReport, LearnTrial};
+use flyknot::output::scene::SceneKnot;
+use flyknot::rope::learning::DEFAULT_STEP;
 
 use crate::editor::{Editor, Field};
-use crate::inspector::{REFUSED, refusal};
+use crate::refusal::{self, REFUSED};
 
 /// Colour of the length error.
 const LENGTH_COLOR: Color32 = Color32::from_rgb(255, 170, 40);
@@ -90,7 +91,7 @@ pub fn panel(ui: &mut Ui, ed: &mut Editor, k: &SceneKnot) {
             }
         }
     }
-    refusal(ui, ed, &field);
+    refusal::show(ui, ed, &field);
     if let Some(r) = ed.learned.get(&k.id) {
         report(ui, r);
     }

@@ -18,6 +18,7 @@ pub mod learn;
 pub mod mesh;
 pub mod palette;
 pub mod pick;
+pub mod refusal;
 pub mod render;
 pub mod review;
 pub mod timeline;

@@ -2,12 +2,12 @@
 //! pause, scrub, speed) and the plot of rope force and speed of the selected vehicle.
 
 use egui::{Align2, Color32, FontId, Pos2, RichText, Sense, Stroke, Ui, Vec2};
-use flyknot::scene::{Scene, SceneViolation};
+use flyknot::output::scene::{Scene, SceneViolation};
 use nalgebra::Vector3;
 
 use crate::editor::{self, Editor, Selection};
 use crate::geometry;
-use crate::inspector::REFUSED;
+use crate::refusal::REFUSED;
 use crate::timeline::{self, SPEEDS};
 
 /// Colour of the speed curve.

@@ -2,7 +2,7 @@
 //! sampled path at a time (position, heading, speed, rope force). Nothing is simulated: the
 //! server's samples are interpolated.
 
-use flyknot::scene::ScenePath;
+use flyknot::output::scene::ScenePath;
 
 /// Playback speeds offered (× real time).
 pub const SPEEDS: [f32; 6] = [0.25, 0.5, 1.0, 2.0, 4.0, 8.0];

@@ -2,10 +2,10 @@
 //! downloads (per-vehicle flight plans, the recording of the build).
 
 use egui::{Color32, RichText, Ui};
-use flyknot::scene::Edit;
+use flyknot::design::edit::Edit;
 
 use crate::editor::{Connection, Editor, Field, Selection};
-use crate::inspector;
+use crate::refusal;
 
 /// Shows the top bar.
 pub fn show(ui: &mut Ui, ed: &mut Editor) {
@@ -50,7 +50,7 @@ pub fn show(ui: &mut Ui, ed: &mut Editor) {
         if ui.button("Redo").clicked() {
             ed.send(Field::History, Edit::Redo);
         }
-        inspector::refusal(ui, ed, &Field::History);
+        refusal::show(ui, ed, &Field::History);
         ui.separator();
         let id = ed.design.clone();
         ui.hyperlink_to(
@@ -81,7 +81,7 @@ pub fn show(ui: &mut Ui, ed: &mut Editor) {
             }
         }
         if let Some(n) = &ed.notice {
-            ui.label(RichText::new(n).color(inspector::REFUSED));
+            ui.label(RichText::new(n).color(refusal::REFUSED));
         }
     });
 }

@@ -4,7 +4,8 @@
 use std::sync::Arc;
 
 use egui::{Align2, Color32, FontId, Pos2, Rect, Sense, Stroke, Ui, Vec2};
-use flyknot::scene::{Edit, Scene};
+use flyknot::design::edit::Edit;
+use flyknot::output::scene::Scene;
 use nalgebra::{Matrix4, Vector3};
 
 use crate::camera::{self, Camera};

@@ -57,19 +57,6 @@ async fn design_id() -> Result<String, JsValue> {
         .ok_or_else(|| "the server lists no designs".into())
 }
 
-/// Knot type names of the server's library, without the anchor.
-async fn knot_types() -> Option<Vec<String>> {
-    let text = fetch_text("/api/knots").await.ok()?;
-    let list: serde_json::Value = serde_json::from_str(&text).ok()?;
-    let names: Vec<String> = list
-        .as_array()?
-        .iter()
-        .filter_map(|k| k.get("name")?.as_str().map(str::to_owned))
-        .filter(|n| n != "anchor")
-        .collect();
-    (!names.is_empty()).then_some(names)
-}
-
 fn now_ms() -> f64 {
     web_sys::window()
         .and_then(|w| w.performance())
@@ -163,7 +150,6 @@ pub async fn start(canvas_id: String) -> Result<(), JsValue> {
         .ok_or("no canvas")?
         .dyn_into()?;
     let id = design_id().await?;
-    let types = knot_types().await;
     let location = window.location();
     let scheme = if location.protocol()? == "https:" {
         "wss"
@@ -180,10 +166,7 @@ pub async fn start(canvas_id: String) -> Result<(), JsValue> {
                 if let Some(rs) = &cc.wgpu_render_state {
                     render::install(rs);
                 }
-                let mut app = App::new(&id);
-                if let Some(t) = types {
-                    app.editor.knot_types = t;
-                }
+                let app = App::new(&id);
                 Ok(Box::new(WebApp {
                     app,
                     connection: Connection::new(url, cc.egui_ctx.clone()),

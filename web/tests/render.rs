@@ -3,11 +3,16 @@
 //! (`tests/snapshots/`, `UPDATE_SNAPSHOTS=1` rewrites them). Pixel tests check the colours of
 //! known elements, so a wrong scene fails even where a snapshot would be regenerated.
 
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use egui::Vec2;
 use egui_kittest::kittest::{Queryable as _, by};
 use egui_kittest::{Harness, SnapshotOptions};
 use flyknot::Design;
-use flyknot::scene::{ClientMsg, Edit, LearnReport, LearnTrial, Scene, ServerMsg, Viewer};
+use flyknot::design::edit::{Edit, LearnReport, LearnTrial};
+use flyknot::output::scene::Scene;
+use flyknot::output::wire::{ClientMsg, ServerMsg, Viewer};
 use flyknot_web::app::App;
 use flyknot_web::editor::{Field, Selection};
 use flyknot_web::{geometry, learn, palette, render};

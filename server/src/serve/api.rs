@@ -1,9 +1,8 @@
-//! The HTTP API (design brief §4): designs with revisions, plans, exports, the live socket
+//! The HTTP API (`docs/server-protocol.md`): designs with revisions, plans, exports, the live socket
 //! and the browser editor.
 
 use std::io::Write as _;
 use std::path::Path as FsPath;
-use std::sync::Arc;
 use std::time::Instant;
 
 use axum::body::Bytes;
@@ -11,40 +10,22 @@ use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
 use axum::extract::ws::WebSocketUpgrade;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::{DefaultBodyLimit, Path, Query, Request, State};
-use axum::http::header::{AUTHORIZATION, CONTENT_DISPOSITION, CONTENT_TYPE, ETAG, IF_MATCH};
+use axum::http::header::{AUTHORIZATION, CONTENT_DISPOSITION, CONTENT_TYPE, ETAG};
 use axum::http::{HeaderMap, HeaderValue, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::{any, get, post};
 use axum::{Json, Router};
-use flyknot::{Design, export, knots};
+use flyknot::knot::library;
+use flyknot::output::export;
 use serde::Deserialize;
-use tokio::sync::watch;
 use tower_http::services::ServeDir;
 
-use super::Limits;
-use super::compute::{Compute, Outcome, run_blocking};
+use super::compute::{Outcome, run_blocking};
 use super::error::ApiError;
+use super::http::{body_text, design_id, etag, if_match, parse_design};
 use super::live::{self, LiveQuery};
-use super::room::Hub;
-use super::store::{DesignId, IfMatch, Store};
-
-/// What every handler shares.
-#[derive(Debug, Clone)]
-pub struct AppState {
-    /// The designs folder.
-    pub store: Arc<Store>,
-    /// The plan cache.
-    pub compute: Arc<Compute>,
-    /// The live sessions.
-    pub hub: Arc<Hub>,
-    /// The token `/api` requests must carry, if any.
-    pub token: Option<Arc<str>>,
-    /// Size and rate limits.
-    pub limits: Limits,
-    /// Becomes true when the server shuts down.
-    pub shutdown: watch::Receiver<bool>,
-}
+use super::state::AppState;
 
 /// The whole application: `/api` routes (token-checked) and the editor at `/`.
 pub fn router(state: AppState, web_dir: &FsPath) -> Router {
@@ -134,56 +115,12 @@ async fn no_such_route() -> ApiError {
     ApiError::new(StatusCode::NOT_FOUND, "no-route", "no such route")
 }
 
-async fn list_knots() -> Json<Vec<knots::KnotListing>> {
-    Json(knots::listing())
+async fn list_knots() -> Json<Vec<library::KnotListing>> {
+    Json(library::listing())
 }
 
 async fn list_designs(State(state): State<AppState>) -> Result<Response, ApiError> {
     Ok(Json(state.store.list().await?).into_response())
-}
-
-pub(super) fn design_id(path: Result<Path<String>, PathRejection>) -> Result<DesignId, ApiError> {
-    let Path(id) = path.map_err(|e| ApiError::malformed(e.body_text()))?;
-    Ok(DesignId::parse(&id)?)
-}
-
-pub(super) fn etag(revision: &str) -> HeaderValue {
-    HeaderValue::from_str(&format!("\"{revision}\"")).unwrap_or(HeaderValue::from_static("\"\""))
-}
-
-pub(super) fn if_match(headers: &HeaderMap) -> Result<Option<IfMatch>, ApiError> {
-    headers
-        .get(IF_MATCH)
-        .map(|v| {
-            v.to_str()
-                .map(IfMatch::parse)
-                .map_err(|_| ApiError::malformed("If-Match is not ASCII text"))
-        })
-        .transpose()
-}
-
-/// The body as text, 413 over the limit, 400 if it is not UTF-8.
-pub(super) fn body_text(body: Result<Bytes, BytesRejection>) -> Result<String, ApiError> {
-    let bytes = body.map_err(|e| {
-        if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-            ApiError::new(
-                StatusCode::PAYLOAD_TOO_LARGE,
-                "too-large",
-                "the body is larger than this server accepts",
-            )
-        } else {
-            ApiError::malformed(e.body_text())
-        }
-    })?;
-    String::from_utf8(bytes.to_vec()).map_err(|_| ApiError::malformed("the body is not UTF-8"))
-}
-
-/// A posted design: 400 if the body is not JSON, 422 with every problem if it is not a
-/// valid design.
-pub(super) fn parse_design(text: &str) -> Result<Design, ApiError> {
-    serde_json::from_str::<serde::de::IgnoredAny>(text)
-        .map_err(|e| ApiError::malformed(format!("the body is not JSON: {e}")))?;
-    Design::from_json(text).map_err(|e| ApiError::invalid(&e))
 }
 
 async fn get_design(

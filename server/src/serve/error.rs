@@ -4,7 +4,7 @@ use axum::Json;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use flyknot::design::DesignErrors;
-use flyknot::scene::Problem;
+use flyknot::design::Problem;
 use serde::Serialize;
 
 use super::compute::Interrupted;

@@ -9,12 +9,13 @@ use axum::extract::{Path, State};
 use axum::http::header::ETAG;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
-use flyknot::learning::{self, Measurement};
+use flyknot::rope::learning::{self, Measurement};
 use serde::Deserialize;
 
-use super::api::{AppState, body_text, etag, if_match, parse_design};
 use super::compute::run_blocking;
 use super::error::ApiError;
+use super::http::{body_text, etag, if_match, parse_design};
+use super::state::AppState;
 use super::store::DesignId;
 
 /// What the client measured after a trial, and how to step.

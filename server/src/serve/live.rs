@@ -1,5 +1,5 @@
 //! The live WebSocket of one viewer (`GET /api/designs/{id}/live?since=<revision>&name=<name>`):
-//! the protocol and wire format are documented in [`flyknot::scene`].
+//! the protocol and wire format are documented in [`flyknot::output::scene`].
 //!
 //! Each connection runs a reader and a writer. The reader decodes the viewer's messages,
 //! enforces the size and rate limits (a viewer over them is told why with
@@ -23,7 +23,7 @@ use tokio::time::Instant;
 use super::Limits;
 use super::room::{Cmd, Hub, Published};
 use super::store::DesignId;
-use flyknot::scene::{self, ClientMsg, ServerMsg};
+use flyknot::output::wire::{self, ClientMsg, ServerMsg};
 
 /// Longest viewer name kept (characters).
 const MAX_NAME: usize = 64;
@@ -74,7 +74,7 @@ async fn send(sink: &mut Sink, frame: Bytes) -> Result<(), End> {
 }
 
 fn encoded(msg: &ServerMsg) -> Bytes {
-    Bytes::from(scene::encode(msg).unwrap_or_default())
+    Bytes::from(wire::encode(msg).unwrap_or_default())
 }
 
 async fn run(
@@ -276,7 +276,7 @@ async fn read(
         }
         let decoded = match msg {
             Message::Text(t) => serde_json::from_str::<ClientMsg>(&t).map_err(|e| e.to_string()),
-            other => scene::decode::<ClientMsg>(&other.into_data()).map_err(|e| e.to_string()),
+            other => wire::decode::<ClientMsg>(&other.into_data()).map_err(|e| e.to_string()),
         };
         let cmd = match decoded {
             Ok(ClientMsg::Edit { seq, base, edit }) => Cmd::Edit {

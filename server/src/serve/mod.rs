@@ -1,18 +1,21 @@
-//! `flyknot serve`: the editor server. It keeps the designs of one folder ([`store`]), plans
-//! them on request ([`compute`]), answers the HTTP API of the design brief §4 ([`api`]) and
-//! streams each design's scene to every viewer that has it open ([`room`], [`live`]).
+//! `flyknot serve`: the editor server. It keeps the designs of one folder (module `store`),
+//! plans them on request (`compute`), answers the HTTP API of `docs/server-protocol.md` (`api`,
+//! with `http` and `state`) and streams each design's scene to every viewer that has it open
+//! (`room`, `live`).
 //!
 //! It binds 127.0.0.1 unless told otherwise and refuses a non-loopback address without a
 //! token. On Ctrl-C or SIGTERM it stops accepting, closes the live sockets, and waits for the saves in
 //! flight before exiting.
 
-pub mod api;
-pub mod compute;
-pub mod error;
-pub mod learn;
-pub mod live;
-pub mod room;
-pub mod store;
+mod api;
+mod compute;
+mod error;
+mod http;
+mod learn;
+mod live;
+mod room;
+mod state;
+mod store;
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -23,9 +26,9 @@ use anyhow::Context as _;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
-use self::api::AppState;
 use self::compute::Compute;
 use self::room::Hub;
+use self::state::AppState;
 use self::store::Store;
 
 /// Size and rate limits of the API.
@@ -106,6 +109,21 @@ impl Server {
             );
         }
         let store = Arc::new(Store::open(&options.dir)?);
+        let census = store.census(|text| {
+            flyknot::Design::from_json(text)
+                .map(drop)
+                .map_err(|e| e.to_string().replace('\n', "; "))
+        })?;
+        if census.problems.is_empty() {
+            tracing::info!(dir = %options.dir.display(), designs = census.designs, "designs folder");
+        } else {
+            tracing::warn!(
+                dir = %options.dir.display(),
+                designs = census.designs,
+                problems = %census.problems.join("; "),
+                "designs folder"
+            );
+        }
         let compute = Arc::new(Compute::default());
         let hub = Arc::new(Hub::new(store.clone(), compute.clone()));
         let (shutdown, stopped) = watch::channel(false);

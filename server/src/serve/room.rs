@@ -14,9 +14,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
 use axum::body::Bytes;
-use flyknot::scene::{
-    self, Edit, LearnReport, LearnTrial, Problem, Scene, ScenePatch, ServerMsg, Touch, Viewer,
-};
+use flyknot::design::Problem;
+use flyknot::design::edit::{Edit, LearnReport, LearnTrial, Touch};
+use flyknot::output::patch::ScenePatch;
+use flyknot::output::scene::Scene;
+use flyknot::output::wire::{self, ServerMsg, Viewer};
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 
 use super::compute::{Compute, Outcome, run_blocking};
@@ -285,7 +287,7 @@ struct Room {
 
 /// Encodes a server message; the message types always encode.
 fn frame(msg: &ServerMsg) -> Bytes {
-    Bytes::from(scene::encode(msg).unwrap_or_default())
+    Bytes::from(wire::encode(msg).unwrap_or_default())
 }
 
 impl Room {

@@ -18,16 +18,17 @@
 //! store last saw and publishes a [`Change`] for every file whose revision changed.
 
 use std::collections::HashMap;
-use std::fs::{self, File, OpenOptions};
-use std::io::{self, Write as _};
+use std::fs::{self};
+use std::io;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError, RwLock};
 use std::time::SystemTime;
 
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 use tokio::sync::broadcast;
+
+use crate::atomic::{self, WriteError};
 
 /// Name of the history folder inside the designs folder.
 pub const HISTORY_DIR: &str = ".history";
@@ -151,6 +152,15 @@ pub struct Summary {
     pub revision: String,
 }
 
+/// What a designs folder holds (see [`Store::census`]).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Census {
+    /// Design files (`<id>.json`) read.
+    pub designs: usize,
+    /// One sentence per file that is not a usable design, naming it.
+    pub problems: Vec<String>,
+}
+
 /// The result of a save.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Saved {
@@ -200,6 +210,15 @@ pub enum StoreError {
     },
 }
 
+impl From<WriteError> for StoreError {
+    fn from(e: WriteError) -> StoreError {
+        StoreError::Io {
+            what: format!("{}: cannot write", e.path.display()),
+            source: e.source,
+        }
+    }
+}
+
 fn io_err(what: impl Into<String>) -> impl FnOnce(io::Error) -> StoreError {
     let what = what.into();
     move |source| StoreError::Io { what, source }
@@ -225,7 +244,6 @@ pub struct Store {
     /// Saves hold it shared; closing takes it exclusively (waiting for saves in flight) and
     /// sets it to true.
     closed: RwLock<bool>,
-    temp_counter: AtomicU64,
 }
 
 impl Store {
@@ -242,15 +260,44 @@ impl Store {
             seen: Mutex::default(),
             changes: broadcast::channel(CHANGE_BUFFER).0,
             closed: RwLock::new(false),
-            temp_counter: AtomicU64::new(0),
         };
         store.scan(false)?;
         Ok(store)
     }
 
-    /// The designs folder.
-    pub fn dir(&self) -> &Path {
-        &self.dir
+    /// How many designs the folder holds, and a sentence for every file that looks like one
+    /// but is not: a `.json` file whose name is not a design id, a file that cannot be read
+    /// as text, or a text that `check` refuses (it gives the reason). For the one line the
+    /// server logs when it opens the folder. Cost: reads every design once.
+    pub fn census(&self, check: impl Fn(&str) -> Result<(), String>) -> Result<Census, StoreError> {
+        let entries = fs::read_dir(&self.dir)
+            .map_err(io_err(format!("{}: cannot list", self.dir.display())))?;
+        let mut names: Vec<String> = entries
+            .filter_map(Result::ok)
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".json") && !n.starts_with('.'))
+            .collect();
+        names.sort();
+        let mut census = Census::default();
+        for name in names {
+            let Some(id) = DesignId::from_file_name(&name) else {
+                census.problems.push(format!(
+                    "{name}: not a design id ([a-z0-9][a-z0-9-]{{0,63}}.json)"
+                ));
+                continue;
+            };
+            match self.locked(&id, || self.read(&id)) {
+                Ok(Some(stored)) => {
+                    census.designs += 1;
+                    if let Err(reason) = check(&stored.text) {
+                        census.problems.push(format!("{name}: {reason}"));
+                    }
+                }
+                Ok(None) => {}
+                Err(e) => census.problems.push(e.to_string()),
+            }
+        }
+        Ok(census)
     }
 
     /// Receives every change from now on.
@@ -328,7 +375,7 @@ impl Store {
         if let Some(old) = &current {
             self.keep_history(id, old)?;
         }
-        self.write_atomic(&self.dir, &id.file_name(), text.as_bytes())?;
+        atomic::write(&self.dir.join(id.file_name()), text.as_bytes())?;
         self.remember(id, &revision);
         tracing::info!(id = %id, revision = %revision, bytes = text.len(), created = current.is_none(), "saved");
         let _ = self.changes.send(Change {
@@ -367,7 +414,7 @@ impl Store {
         self.keep_history(id, &current)?;
         let path = self.dir.join(id.file_name());
         fs::remove_file(&path).map_err(io_err(format!("{}: cannot delete", path.display())))?;
-        sync_dir(&self.dir)?;
+        atomic::sync_folder(&self.dir)?;
         self.seen
             .lock()
             .unwrap_or_else(PoisonError::into_inner)
@@ -476,7 +523,9 @@ impl Store {
             };
             self.remember(id, &now.revision);
             if seen.is_none_or(|s| s.revision != now.revision) {
-                tracing::info!(id = %id, revision = %now.revision, "changed on disk");
+                if publish {
+                    tracing::info!(id = %id, revision = %now.revision, "changed on disk");
+                }
                 changes.push(Change {
                     id: id.clone(),
                     revision: Some(now.revision),
@@ -514,26 +563,7 @@ impl Store {
             return Ok(());
         }
         fs::create_dir_all(&dir).map_err(io_err(format!("{}: cannot create", dir.display())))?;
-        self.write_atomic(&dir, &name, old.text.as_bytes())
-    }
-
-    /// Writes `dir/name` atomically and durably: temporary file in `dir`, sync, rename, sync
-    /// `dir`.
-    fn write_atomic(&self, dir: &Path, name: &str, bytes: &[u8]) -> Result<(), StoreError> {
-        let n = self.temp_counter.fetch_add(1, Ordering::Relaxed);
-        let tmp = dir.join(format!(".{name}.tmp-{}-{n}", std::process::id()));
-        let target = dir.join(name);
-        let write = || -> io::Result<()> {
-            let mut f = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
-            f.write_all(bytes)?;
-            f.sync_all()?;
-            fs::rename(&tmp, &target)
-        };
-        write().map_err(|e| {
-            let _ = fs::remove_file(&tmp);
-            io_err(format!("{}: cannot write", target.display()))(e)
-        })?;
-        sync_dir(dir)
+        Ok(atomic::write(&dir.join(&name), old.text.as_bytes())?)
     }
 }
 
@@ -556,12 +586,6 @@ fn check_precondition(
     }
 }
 
-fn sync_dir(dir: &Path) -> Result<(), StoreError> {
-    File::open(dir)
-        .and_then(|d| d.sync_all())
-        .map_err(io_err(format!("{}: cannot sync the folder", dir.display())))
-}
-
 /// Removes `.<name>.tmp-*` files that a killed process left behind.
 fn remove_temporaries(dir: &Path) {
     let history = dir.join(HISTORY_DIR);
@@ -575,7 +599,7 @@ fn remove_temporaries(dir: &Path) {
         };
         for e in entries.filter_map(Result::ok) {
             let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with('.') && name.contains(".tmp-") {
+            if atomic::is_temporary(&name) {
                 let _ = fs::remove_file(e.path());
             }
         }

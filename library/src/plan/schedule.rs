@@ -9,65 +9,24 @@
 //! both vehicles and the time.
 //!
 //! The separation is guaranteed between samples too: positions are compared every
-//! [`clearance::SAMPLE_DT`] seconds against the separation plus the distance the pair can close
+//! [`track::SAMPLE_DT`] seconds against the separation plus the distance the pair can close
 //! in half a sample at both vehicles' top speeds.
 
 use std::collections::HashMap;
 
 use nalgebra::Vector3;
-use schemars::JsonSchema;
-use serde::Serialize;
 
-use crate::clearance::{self, Track};
+use crate::check::track::{self, Track};
 use crate::design::Design;
-use crate::flight::starts_at_rest;
-use crate::plan::Plan;
-use crate::trajectory::{SegmentKind, Trajectory};
+use crate::motion::flight::starts_at_rest;
+use crate::motion::hold::{Delay, Holds};
+use crate::motion::trajectory::{SegmentKind, Trajectory};
+use crate::plan::output::Plan;
 
 /// Step of the hold durations tried (s).
 pub const HOLD_STEP: f64 = 0.2;
 /// Replans at most, over all vehicles, before the schedule is left as it is.
 const MAX_REPLANS: usize = 200;
-
-/// A hold a vehicle makes at a rest point of its flight to give way to another vehicle.
-#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
-pub struct Delay {
-    /// The rest point held at, counting from 0 = home before take-off: every piece of the
-    /// flight that starts at rest (apart from holds) starts at a rest point.
-    pub rest_point: usize,
-    /// When the hold starts (s from take-off).
-    pub t: f64,
-    /// How long the vehicle hovers (s).
-    pub duration: f64,
-    /// The vehicle it gives way to.
-    pub gives_way_to: String,
-    /// Why, in one sentence.
-    pub reason: String,
-}
-
-/// The holds of every vehicle, by vehicle id.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Holds(HashMap<String, Vec<Delay>>);
-
-impl Holds {
-    /// The holds of vehicle `id`, in no particular order (empty if it has none).
-    pub fn of(&self, id: &str) -> &[Delay] {
-        self.0.get(id).map_or(&[], Vec::as_slice)
-    }
-
-    /// Adds `delay` to vehicle `id`: a hold at a rest point that already has one grows.
-    fn add(&mut self, id: &str, delay: Delay) {
-        let list = self.0.entry(id.to_owned()).or_default();
-        match list.iter_mut().find(|d| d.rest_point == delay.rest_point) {
-            Some(d) => {
-                d.duration += delay.duration;
-                d.gives_way_to = delay.gives_way_to;
-                d.reason = delay.reason;
-            }
-            None => list.push(delay),
-        }
-    }
-}
 
 /// Plans with `plan_with` (the planner, given the holds of every vehicle) until no pair of
 /// vehicles comes closer than its separation, or no hold helps; returns the last plan.
@@ -174,14 +133,14 @@ fn delayed_position(trajectory: &Trajectory, at: f64, h: f64, t: f64) -> Option<
 }
 
 /// The sample times in `[from, to]` at which the flight (held `h` s at `at`) is too close to
-/// one of `others`, in time order. Samples are the multiples of [`clearance::SAMPLE_DT`].
+/// one of `others`, in time order. Samples are the multiples of [`track::SAMPLE_DT`].
 fn conflicts<'a>(
     trajectory: &'a Trajectory,
     (at, h): (f64, f64),
     others: &'a [Other],
     (from, to): (f64, f64),
 ) -> impl Iterator<Item = Conflict> + 'a {
-    let dt = clearance::SAMPLE_DT;
+    let dt = track::SAMPLE_DT;
     let first = (from / dt).floor().max(0.0) as usize;
     let last = (to / dt).ceil().max(0.0) as usize;
     (first..=last).filter_map(move |k| {
@@ -221,7 +180,11 @@ fn next_step(design: &Design, plan: &Plan, floors: &HashMap<usize, Floor>) -> St
     let tracks: &[Track] = if plan.tracks.len() == plan.vehicles.len() {
         &plan.tracks
     } else {
-        sampled = plan.vehicles.iter().map(Track::sample).collect();
+        sampled = plan
+            .vehicles
+            .iter()
+            .map(|v| Track::sample(&v.trajectory))
+            .collect();
         &sampled
     };
     for (i, v) in plan.vehicles.iter().enumerate().skip(1) {
@@ -237,14 +200,14 @@ fn next_step(design: &Design, plan: &Plan, floors: &HashMap<usize, Floor>) -> St
                 Some(Other {
                     id: &o.id,
                     trajectory: &o.trajectory,
-                    need: sep.max(sep_o) + (speed + speed_o) * clearance::SAMPLE_DT / 2.0,
+                    need: sep.max(sep_o) + (speed + speed_o) * track::SAMPLE_DT / 2.0,
                 })
             })
             .collect();
         let floor = floors.get(&i).copied();
         let from = floor.map_or(0.0, |f| f.t);
         let traj = &v.trajectory;
-        let from_sample = (from / clearance::SAMPLE_DT).floor().max(0.0) as usize;
+        let from_sample = (from / track::SAMPLE_DT).floor().max(0.0) as usize;
         let first = others
             .iter()
             .zip(tracks)
@@ -255,7 +218,7 @@ fn next_step(design: &Design, plan: &Plan, floors: &HashMap<usize, Floor>) -> St
                         .get(i)?
                         .first_close(traj, (track, o.trajectory), o.need, from_sample)?;
                 Some(Conflict {
-                    t: s as f64 * clearance::SAMPLE_DT,
+                    t: s as f64 * track::SAMPLE_DT,
                     other,
                     distance,
                 })
@@ -312,7 +275,7 @@ fn next_step(design: &Design, plan: &Plan, floors: &HashMap<usize, Floor>) -> St
             i,
             Floor {
                 rest: stretch.saturating_sub(1).max(lowest),
-                t: stretch_end.min(end) + clearance::SAMPLE_DT,
+                t: stretch_end.min(end) + track::SAMPLE_DT,
             },
         );
     }
@@ -327,9 +290,9 @@ fn kind_name(kind: SegmentKind) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::flight::at_rest;
-    use crate::primitive::{Goal, Primitive};
-    use crate::trajectory::{Role, Shape};
+    use crate::motion::flight::at_rest;
+    use crate::motion::primitive::{Goal, Primitive};
+    use crate::motion::trajectory::{Role, Shape};
 
     fn line(from: [f64; 3], to: [f64; 3], duration: f64) -> Trajectory {
         let mut t = Trajectory::default();

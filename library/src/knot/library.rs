@@ -1,13 +1,13 @@
 //! The library of parameterized knots (§II-B): each type's P-data and default parameters.
 //!
 //! Knot types are data, not code: every type is a P-data matrix, and the same visit policies
-//! realise all of them (see [`crate::policy`]). `anchor` is the rope's fixed start (already
+//! realise all of them (see [`crate::knot::policy`]). `anchor` is the rope's fixed start (already
 //! tied, nothing to fly) and `custom` takes its P-data from the design.
 
 use schemars::JsonSchema;
 use serde::Serialize;
 
-use crate::pdata::{CrossMove, PData};
+use crate::knot::pdata::{CrossMove, PData};
 
 /// Type name of a rope's fixed start: tied beforehand, no cross moves.
 pub const ANCHOR: &str = "anchor";

@@ -1,10 +1,10 @@
 //! Topology from a path: the P-data of a sampled 3D rope path projected on a knot plane.
 //!
-//! This is how a plan proves that it ties the knot it claims (design brief §2): the planned or
+//! This is how a plan proves that it ties the knot it claims (`docs/conventions.md`): the planned or
 //! predicted rope path is projected onto the knot plane and its crossings are read off exactly as
 //! §II-B prescribes.
 //!
-//! Conventions (design brief §2):
+//! Conventions (`docs/conventions.md`):
 //! - Diagram coordinates `(u, v, h)` from [`KnotPlane::to_local`]: `u` along `e_bar` (right),
 //!   `v` along `e_ad` (up), height `h` along `e_n` (towards the viewer, "over").
 //! - The bar is the line `v = 0` of the diagram (its axis through the origin along `e_bar`).
@@ -34,8 +34,8 @@
 
 use nalgebra::Point3;
 
-use crate::pdata::{Column, PData};
-use crate::plane::KnotPlane;
+use crate::knot::pdata::{Column, PData};
+use crate::knot::plane::KnotPlane;
 
 /// Relative tolerance (times the path's coordinate scale) below which two heights, two bar
 /// positions or two crossing positions count as equal.

@@ -14,7 +14,7 @@
 //! (a) its arc keeps clearance `c` from the bar axis, (b) every crossing with rope already laid
 //! clears that rope's own height by at least `d` on the side the sign says, (c) no crossing is
 //! degenerate (through a point already visited), and (d) the P-data of the path so far, computed
-//! by [`crate::topology::pdata_from_path`], equals the knot's P-data restricted to the passages
+//! by [`crate::knot::topology::pdata_from_path`], equals the knot's P-data restricted to the passages
 //! made so far. So every realisation it returns provably ties the knot it claims; several
 //! lateral positions per region arise by themselves where a knot needs them (round turn, clove
 //! and girth hitches).
@@ -23,9 +23,9 @@ use nalgebra::{Point3, Vector2, Vector3};
 use schemars::JsonSchema;
 use serde::Serialize;
 
-use crate::pdata::{CrossMove, Crossed, PData};
-use crate::plane::KnotPlane;
-use crate::topology::pdata_from_path;
+use crate::knot::pdata::{CrossMove, Crossed, PData};
+use crate::knot::plane::KnotPlane;
+use crate::knot::topology::pdata_from_path;
 
 /// A region of the knot plane (Fig. 3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, JsonSchema)]

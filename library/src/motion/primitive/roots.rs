@@ -80,20 +80,6 @@ pub fn eval(coeffs: &[f64], t: f64) -> f64 {
     coeffs.iter().rev().fold(0.0, |acc, &c| acc * t + c)
 }
 
-/// Evaluates the polynomial and its first derivative at `t` (Horner's rule).
-///
-/// Returns `(p(t), p'(t))`. Cost: `2n` multiply-adds.
-#[inline]
-pub fn eval_with_derivative(coeffs: &[f64], t: f64) -> (f64, f64) {
-    let mut p = 0.0;
-    let mut dp = 0.0;
-    for &c in coeffs.iter().rev() {
-        dp = dp * t + p;
-        p = p * t + c;
-    }
-    (p, dp)
-}
-
 /// `(p(t), p'(t), e)` where `e` bounds the rounding error of the Horner
 /// evaluation of `p(t)` (a small multiple of `ε Σ |c_k| |t|^k`).
 #[inline]

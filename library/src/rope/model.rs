@@ -6,7 +6,7 @@
 //! * The vehicle pulls the rope with the spool force `f_u(t) > 0` (N): α1 while it is left of
 //!   the knot, α2 while it is right of it, blended over [`ModelParams::side_blend_m`] so the
 //!   model is smooth in α (the paper asks for a smooth model, §IV-B).
-//! * The link pulls back with its catenary tension `f_r(l, y)` (eq. 5-6, [`crate::catenary`])
+//! * The link pulls back with its catenary tension `f_r(l, y)` (eq. 5-6, [`crate::rope::catenary`])
 //!   at the knot end, along the rope's tangent there.
 //! * `P` (eq. 8) projects each pull onto the two coordinates: the part of the pull transverse
 //!   to the bar draws rope around the bar (the vehicle's out of the link, the link's into it)
@@ -34,13 +34,13 @@ use nalgebra::{Point3, Vector3};
 use ode_solvers::{Rk4, System, Vector5};
 use serde::Serialize;
 
-use crate::catenary::{self, CatenaryError, InvalidReason};
 use crate::design::{Design, DesignErrors, RopeMaterial};
-use crate::friction;
-use crate::knots;
-use crate::pdata::Crossed;
+use crate::knot::library;
+use crate::knot::pdata::Crossed;
+use crate::motion::trajectory::Trajectory;
 use crate::plan::{self, Plan};
-use crate::trajectory::Trajectory;
+use crate::rope::catenary::{self, CatenaryError, InvalidReason};
+use crate::rope::friction;
 
 /// Default effective mass of the rope drawn through the knot, spool inertia included (kg).
 pub const DEFAULT_MASS_KG: f64 = 0.05;
@@ -225,7 +225,7 @@ impl Trial {
             kind: knot.kind.clone(),
             reason: reason.to_owned(),
         };
-        if knot.kind == knots::ANCHOR {
+        if knot.kind == library::ANCHOR {
             return Err(not_covered(
                 "an anchor is tied beforehand and nothing is flown, so there is nothing to learn",
             ));
@@ -282,7 +282,7 @@ impl Trial {
             .ok_or_else(|| not_covered("its vehicle has no trajectory"))?;
         let design_vehicle = design.vehicles.iter().find(|v| &v.id == vehicle_id);
         let hover_margin = design_vehicle.map_or(0.0, |v| {
-            v.thrust_max_n - v.mass_kg * crate::flight::GRAVITY.norm()
+            v.thrust_max_n - v.mass_kg * crate::motion::flight::GRAVITY.norm()
         });
         let t_end = vehicle
             .trajectory
@@ -418,18 +418,6 @@ impl Trial {
             lateral_error_m: y,
         })
     }
-}
-
-/// Plans `design` with knot `knot_id` flown with `alpha` and runs `params` over it: the final
-/// rope state the model predicts. Cost: one plan and one integration.
-pub fn predict(
-    design: &Design,
-    knot_id: &str,
-    alpha: Option<[f64; 3]>,
-    params: &ModelParams,
-) -> Result<KnotState, ModelError> {
-    let trial = Trial::plan(design, knot_id, alpha)?;
-    trial.run(params, trial.steps(params))
 }
 
 /// The right-hand side of eq. 8 in step units: the independent variable is `s = (t − t0)/dt`,

@@ -10,8 +10,8 @@ use super::{AxisPolynomial, Primitive};
 /// [`Primitive::check_input_feasibility`].
 ///
 /// Thrusts are *mass-normalised* collective thrusts (m/s²): divide a thrust
-/// in newtons by the vehicle mass in kilograms (see
-/// [`InputLimits::from_vehicle`]).
+/// in newtons by the vehicle mass in kilograms (the flight builder does so, with the rope
+/// force taken off both thrust bounds).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct InputLimits {
     /// Minimum mass-normalised collective thrust, m/s² (≥ 0 for a real
@@ -26,32 +26,6 @@ pub struct InputLimits {
     /// [`InputFeasibility`]). Values below `T / 65536` (including zero and
     /// NaN) are raised to `T / 65536` to bound the work.
     pub min_time_section: f64,
-}
-
-impl InputLimits {
-    /// Limits from vehicle data: `mass` in kg, thrusts in N, `body_rate_max`
-    /// in rad/s, `min_time_section` in s. The thrusts are divided by the
-    /// mass (a non-positive or non-finite mass gives NaN limits, for which
-    /// every check is [`InputFeasibility::Indeterminable`]).
-    pub fn from_vehicle(
-        mass: f64,
-        thrust_min_newtons: f64,
-        thrust_max_newtons: f64,
-        body_rate_max: f64,
-        min_time_section: f64,
-    ) -> Self {
-        let inv_mass = if mass > 0.0 && mass.is_finite() {
-            1.0 / mass
-        } else {
-            f64::NAN
-        };
-        Self {
-            thrust_min: thrust_min_newtons * inv_mass,
-            thrust_max: thrust_max_newtons * inv_mass,
-            body_rate_max,
-            min_time_section,
-        }
-    }
 }
 
 /// The verdict of [`Primitive::check_input_feasibility`]. The numeric codes
@@ -93,11 +67,6 @@ impl InputFeasibility {
             4 => Some(Self::InfeasibleBodyRate),
             _ => None,
         }
-    }
-
-    /// Whether feasibility was proven.
-    pub fn is_feasible(self) -> bool {
-        self == Self::Feasible
     }
 
     /// Whether infeasibility was proven.

@@ -2,7 +2,7 @@
 //! `Δq = [Δl, Δy]` corrects the trajectory parameters `α = [α0, α1, α2]` by
 //!
 //! ```text
-//! α ← α − σ Jᵀ (J Jᵀ)⁻¹ Δq,        J = ∂q(T)/∂α  of the knot model (crate::model)
+//! α ← α − σ Jᵀ (J Jᵀ)⁻¹ Δq,        J = ∂q(T)/∂α  of the knot model (crate::rope::model)
 //! ```
 //!
 //! * The model is first re-anchored to the trial: the one thing it cannot know, how much rope
@@ -27,7 +27,7 @@ use rand_chacha::rand_core::{Rng, SeedableRng};
 use serde::Serialize;
 
 use crate::design::{Design, LearningRecord, RopeMaterial};
-use crate::model::{KnotState, ModelError, ModelParams, Trial};
+use crate::rope::model::{KnotState, ModelError, ModelParams, Trial};
 
 /// Default step size σ (dimensionless): the full Newton step. The re-anchored model's gain is
 /// close to the knot's, so the error shrinks by an order of magnitude per iteration; a gain

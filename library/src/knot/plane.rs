@@ -39,9 +39,4 @@ impl KnotPlane {
     pub fn to_world(&self, local: &Vector3<f64>) -> Point3<f64> {
         self.origin + self.e_bar * local.x + self.e_ad * local.y + self.e_n * local.z
     }
-
-    /// World direction of a diagram direction `(u, v, h)`.
-    pub fn dir_to_world(&self, local: &Vector3<f64>) -> Vector3<f64> {
-        self.e_bar * local.x + self.e_ad * local.y + self.e_n * local.z
-    }
 }

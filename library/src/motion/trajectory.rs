@@ -5,8 +5,8 @@ use nalgebra::{Point3, Vector3};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize, Serializer};
 
-use crate::cross::CrossArc;
-use crate::primitive::{Primitive, State};
+use crate::motion::cross::CrossArc;
+use crate::motion::primitive::{Primitive, State};
 
 /// What a piece of trajectory is for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
@@ -150,15 +150,6 @@ impl Segment {
         match &self.shape {
             Shape::Polynomial(p) => p.position(t),
             Shape::Arc(a) => a.position(t),
-        }
-    }
-
-    /// Jerk at local time `t` (m/s³).
-    pub fn jerk_local(&self, t: f64) -> Vector3<f64> {
-        let t = t.clamp(0.0, self.duration());
-        match &self.shape {
-            Shape::Polynomial(p) => p.jerk(t),
-            Shape::Arc(a) => a.jerk(t),
         }
     }
 }

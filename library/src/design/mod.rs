@@ -5,6 +5,10 @@
 //! is reported with its path) and then validates the whole document, collecting *every* semantic
 //! problem (unknown references, non-finite numbers, lengths ≤ 0, duplicate ids, invalid P-data…)
 //! as one [`DesignError`] each, so a user can fix them all in one pass.
+//!
+//! [`edit`] holds the edits an editor makes to a design.
+
+pub mod edit;
 
 use std::collections::{HashMap, HashSet};
 use std::fmt;
@@ -13,8 +17,8 @@ use nalgebra::{Point3, Vector3};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::knots;
-use crate::pdata::PData;
+use crate::knot::library;
+use crate::knot::pdata::PData;
 
 /// The only document format this version reads and writes.
 pub const FORMAT: &str = "flyknot/1";
@@ -152,13 +156,13 @@ pub struct Knot {
     /// P-data (3 rows) of a `custom` knot.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pdata: Option<Vec<Vec<i64>>>,
-    /// Clearance d from bar and rope (m); default [`knots::DEFAULT_CLEARANCE_M`].
+    /// Clearance d from bar and rope (m); default [`library::DEFAULT_CLEARANCE_M`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clearance_m: Option<f64>,
     /// Approach direction (unit vector); default: from the previous knot of its rope.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub approach: Option<[f64; 3]>,
-    /// Speed along the cross arcs (m/s); default [`knots::DEFAULT_ARC_SPEED`].
+    /// Speed along the cross arcs (m/s); default [`library::DEFAULT_ARC_SPEED`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arc_speed: Option<f64>,
     /// Learned parameters [α0 lateral shift of N (m), α1 rope force left (N), α2 rope force
@@ -166,7 +170,7 @@ pub struct Knot {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alpha: Option<[f64; 3]>,
     /// The learning history of this knot (§IV-A), oldest first: one record per measured trial,
-    /// so that learning survives restarts. Written by [`crate::learning::apply`].
+    /// so that learning survives restarts. Written by [`crate::rope::learning::apply`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub learning: Option<Vec<LearningRecord>>,
 }
@@ -444,7 +448,7 @@ impl Design {
     }
 
     fn validate_knot_type(&self, v: &mut Validator, p: &str, k: &Knot) {
-        if k.kind == knots::CUSTOM {
+        if k.kind == library::CUSTOM {
             match &k.pdata {
                 None => v.err(
                     format!("{p}.pdata"),
@@ -458,13 +462,13 @@ impl Design {
                     }
                 }
             }
-        } else if knots::find(&k.kind).is_none() {
+        } else if library::find(&k.kind).is_none() {
             v.err(
                 format!("{p}.type"),
                 format!(
                     "unknown knot type \"{}\"; known: {}, or \"custom\" with pdata",
                     k.kind,
-                    knots::names().collect::<Vec<_>>().join(", ")
+                    library::names().collect::<Vec<_>>().join(", ")
                 ),
             );
         } else if k.pdata.is_some() {
@@ -504,7 +508,7 @@ impl Design {
                     format!("{p}.start"),
                     format!("unknown knot \"{}\"", r.start),
                 ),
-                Some(k) if k.kind != knots::ANCHOR => v.err(
+                Some(k) if k.kind != library::ANCHOR => v.err(
                     format!("{p}.start"),
                     format!(
                         "a rope starts at an anchor knot; \"{}\" is a {}",
@@ -524,7 +528,7 @@ impl Design {
                 v.positive(&format!("{lp}.length_m"), l.length_m);
                 match knots.get(l.to.as_str()) {
                     None => v.err(format!("{lp}.to"), format!("unknown knot \"{}\"", l.to)),
-                    Some(k) if k.kind == knots::ANCHOR => v.err(
+                    Some(k) if k.kind == library::ANCHOR => v.err(
                         format!("{lp}.to"),
                         format!(
                             "\"{}\" is an anchor: anchors start ropes, links end at tied knots",
@@ -684,5 +688,28 @@ impl Validator {
         } else if !seen.insert(id) {
             self.err(path, format!("duplicate {what} id \"{id}\""));
         }
+    }
+}
+
+/// A problem that makes a design invalid: its JSON path and the reason.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Problem {
+    /// JSON path (`knots[3].bar`), empty for the whole document.
+    pub path: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+impl Problem {
+    /// The problems of a rejected design.
+    pub fn list(errors: &DesignErrors) -> Vec<Problem> {
+        errors
+            .0
+            .iter()
+            .map(|e| Problem {
+                path: e.path.clone(),
+                reason: e.reason.clone(),
+            })
+            .collect()
     }
 }

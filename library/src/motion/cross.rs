@@ -3,7 +3,7 @@
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::primitive::State;
+use crate::motion::primitive::State;
 
 /// A semicircle from `p0` to `p1` on the plane spanned by `e_par` and `e_perp` (orthogonal to
 /// the knot plane), flown at constant angular velocity `omega`:

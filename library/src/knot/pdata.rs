@@ -1,7 +1,7 @@
 //! The P-data matrix of §II-A/§II-B: a knot diagram around a bar as a 3 × M integer matrix.
 //!
 //! Each column is one passage of the rope through a crossing of the projected diagram, in order
-//! from the start terminal (design brief §2):
+//! from the start terminal (`docs/conventions.md`):
 //!
 //! - row 1: the passage label, `1..=M` in order along the rope;
 //! - row 2: for a rope-rope crossing the label of the other passage through the same crossing,
@@ -48,12 +48,6 @@ impl Column {
     /// Whether this passage goes over the other element (`attr > 0`). Cost: O(1).
     pub fn over(&self) -> bool {
         self.attr > 0
-    }
-
-    /// The bar rank (1 = leftmost) of a rope-bar crossing, `None` for a rope-rope crossing.
-    /// Cost: O(1).
-    pub fn bar_rank(&self) -> Option<u32> {
-        self.is_bar().then(|| self.attr.unsigned_abs())
     }
 
     /// The side of a rope-rope crossing (`|attr|` 1 or 2), `None` for a rope-bar crossing or an

@@ -17,10 +17,10 @@ use std::str::FromStr;
 use nalgebra::{DMatrix, DVector, Matrix4, Matrix4x3, Vector3};
 use serde::Serialize;
 
-use crate::heading;
+use crate::motion::heading;
+use crate::motion::hold::Delay;
+use crate::motion::trajectory::{Segment, SegmentKind, Shape};
 use crate::plan::{Plan, VehiclePlan};
-use crate::schedule::Delay;
-use crate::trajectory::{Segment, SegmentKind, Shape};
 
 /// Highest setpoint rate accepted (Hz).
 pub const MAX_RATE_HZ: f64 = 10_000.0;

@@ -3,13 +3,15 @@
 
 use nalgebra::{Point3, Vector3};
 
-use crate::clearance::Obstacles;
-use crate::cross::CrossArc;
+use crate::check::clearance::Obstacles;
+use crate::check::feasibility::{Code, Violation};
 use crate::design::Vehicle;
-use crate::feasibility::{Code, Violation};
-use crate::primitive::{AxisPolynomial, Goal, InputFeasibility, InputLimits, Primitive, State};
-use crate::schedule::Delay;
-use crate::trajectory::{Role, RopeForce, Segment, SegmentKind, Shape, Trajectory};
+use crate::motion::cross::CrossArc;
+use crate::motion::hold::Delay;
+use crate::motion::primitive::{
+    AxisPolynomial, Goal, InputFeasibility, InputLimits, Primitive, State,
+};
+use crate::motion::trajectory::{Role, RopeForce, Segment, SegmentKind, Shape, Trajectory};
 
 /// Gravity in the world frame (m/s²).
 pub const GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
@@ -481,7 +483,7 @@ fn is_at_rest(s: &State) -> bool {
 }
 
 /// Whether a piece is a polynomial (not a hold) that starts at rest: such pieces start at the
-/// rest points where a vehicle can hold to give way (see [`crate::schedule`]).
+/// rest points where a vehicle can hold to give way (see [`crate::plan::schedule`]).
 pub fn starts_at_rest(seg: &Segment) -> bool {
     matches!(seg.shape, Shape::Polynomial(_))
         && seg.kind != SegmentKind::Hold

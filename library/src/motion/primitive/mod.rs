@@ -125,15 +125,6 @@ impl Goal {
         }
     }
 
-    /// End position (m) and acceleration (m/s²) fixed; velocity free.
-    pub fn position_acceleration(pos: Vector3<f64>, acc: Vector3<f64>) -> Self {
-        Self {
-            pos: fixed(&pos),
-            acc: fixed(&acc),
-            ..Self::default()
-        }
-    }
-
     /// End velocity (m/s) and acceleration (m/s²) fixed; position free.
     pub fn velocity_acceleration(vel: Vector3<f64>, acc: Vector3<f64>) -> Self {
         Self {

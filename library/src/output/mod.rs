@@ -1,0 +1,9 @@
+//! What leaves the library.
+//!
+//! - [`scene`]: what the browser editor draws, its patches and the live wire protocol;
+//! - [`export`]: per-vehicle flight plans (setpoint CSV, Crazyflie polynomials, segments JSON).
+
+pub mod export;
+pub mod patch;
+pub mod scene;
+pub mod wire;

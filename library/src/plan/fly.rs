@@ -1,0 +1,455 @@
+//! Flying a vehicle: its knots' cross arcs and joins, the routes between them, or the flight
+//! of the previous plan when nothing it depends on changed.
+
+use std::collections::HashMap;
+use std::f64::consts::PI;
+
+use nalgebra::{Point3, Vector3};
+
+use crate::check::clearance::KNOT_ZONE;
+use crate::check::feasibility::{Code, Violation};
+use crate::knot::topology::pdata_from_path;
+use crate::motion::flight::{FlightBuilder, at_rest};
+use crate::motion::primitive::Primitive;
+use crate::motion::trajectory::{Role, RopeForce, SegmentKind, Shape};
+
+use super::cache::*;
+use super::output::*;
+use super::planner::*;
+use super::proof::*;
+
+impl Planner<'_> {
+    /// Flies vehicle `v` (see [`Self::fly_vehicle`]), or, planning with a cache, reuses its
+    /// previous flight if nothing it depends on changed; keeps the flight in `flights`.
+    pub(super) fn fly_or_reuse(
+        &mut self,
+        v: &crate::design::Vehicle,
+        knots: &mut [KnotPlan],
+        links: &[LinkPlan],
+        link_done: &mut [Option<f64>],
+        flights: &mut HashMap<String, Flight>,
+    ) -> VehiclePlan {
+        if self.cache.is_none() {
+            return self.fly_vehicle(v, knots, links, link_done);
+        }
+        let own = self.links_of(&v.id);
+        let signature = self.signature(v, knots, links, &own);
+        if let Some(old) = self.previous.remove(&v.id)
+            && signature.as_ref() == Some(&old.signature)
+            && self.obstacles.seen(&old.footprint, &own).as_ref() == Some(&old.seen)
+        {
+            for &(l, t) in &old.done {
+                self.complete_link(l, t, links, link_done);
+            }
+            for &(k, w) in &old.windows {
+                if let Some(plan) = knots.get_mut(k) {
+                    plan.window = Some(w);
+                }
+            }
+            self.violations.extend(old.violations.iter().cloned());
+            let plan = old.plan.clone();
+            flights.insert(
+                v.id.clone(),
+                Flight {
+                    reused: true,
+                    ..old
+                },
+            );
+            return plan;
+        }
+        self.obstacles.record();
+        let before = self.violations.len();
+        let plan = self.fly_vehicle(v, knots, links, link_done);
+        let footprint = self.obstacles.take_footprint();
+        if let (Some(signature), Some(seen)) = (signature, self.obstacles.seen(&footprint, &own)) {
+            let windows = knots
+                .iter()
+                .enumerate()
+                .filter(|(_, k)| k.vehicle.as_deref() == Some(v.id.as_str()))
+                .filter_map(|(i, k)| Some((i, k.window?)))
+                .collect();
+            let flight = Flight {
+                signature,
+                footprint,
+                seen,
+                plan: plan.clone(),
+                violations: self.violations.get(before..).unwrap_or_default().to_vec(),
+                done: own
+                    .iter()
+                    .filter_map(|&l| Some((l, link_done.get(l).copied().flatten()?)))
+                    .collect(),
+                windows,
+                reused: false,
+                proven: None,
+                track: None,
+            };
+            flights.insert(v.id.clone(), flight);
+        }
+        plan
+    }
+
+    /// Link `l` is complete at `t` (s): noted in `link_done`, and its rope is an obstacle from
+    /// then on.
+    pub(super) fn complete_link(
+        &mut self,
+        l: usize,
+        t: f64,
+        links: &[LinkPlan],
+        link_done: &mut [Option<f64>],
+    ) {
+        let Some(slot) = link_done.get_mut(l) else {
+            return;
+        };
+        *slot = Some(t);
+        if let Some(c) = links.get(l).and_then(|l| l.catenary.as_ref()) {
+            self.obstacles.add_rope(l, &c.points, t);
+        }
+    }
+
+    /// The indices of the links vehicle `id` lays.
+    pub(super) fn links_of(&self, id: &str) -> Vec<usize> {
+        let mut first = 0;
+        let mut out = Vec::new();
+        for rope in &self.design.ropes {
+            if rope.vehicle == id {
+                out.extend(first..first + rope.links.len());
+            }
+            first += rope.links.len();
+        }
+        out
+    }
+
+    /// Everything vehicle `v`'s flight reads but the obstacles: the vehicle and its holds, the
+    /// routing parameters, its knots (plans, places and bars) and its links (`own`); `None` if
+    /// they cannot be encoded (then the flight is never reused).
+    pub(super) fn signature(
+        &self,
+        v: &crate::design::Vehicle,
+        knots: &[KnotPlan],
+        links: &[LinkPlan],
+        own: &[usize],
+    ) -> Option<Vec<u8>> {
+        let mine: Vec<(usize, &KnotPlan, Option<Point3<f64>>, f64)> = knots
+            .iter()
+            .enumerate()
+            .filter(|(_, k)| k.vehicle.as_deref() == Some(v.id.as_str()))
+            .map(|(i, k)| (i, k, self.origin(i), self.bar_radius(i)))
+            .collect();
+        let laid: Vec<(usize, Option<&LinkPlan>)> =
+            own.iter().map(|&l| (l, links.get(l))).collect();
+        let inputs = (
+            v,
+            self.holds.of(&v.id),
+            self.obstacles.grid(),
+            self.route_clearance,
+            self.design.rope.weight_per_m,
+            mine,
+            laid,
+        );
+        postcard::to_allocvec(&inputs).ok()
+    }
+
+    pub(super) fn fly_vehicle(
+        &mut self,
+        v: &crate::design::Vehicle,
+        knots: &mut [KnotPlan],
+        links: &[LinkPlan],
+        link_done: &mut [Option<f64>],
+    ) -> VehiclePlan {
+        let mut flight = FlightBuilder::new(v).holding(self.holds.of(&v.id));
+        if v.thrust_max_n <= v.mass_kg * crate::motion::flight::GRAVITY.norm() {
+            self.violations.push(
+                Violation::new(
+                    Code::VehicleCannotHover,
+                    format!(
+                        "vehicle {} has {:.2} N of thrust for a weight of {:.2} N: it cannot hover, so nothing is planned for it",
+                        v.id,
+                        v.thrust_max_n,
+                        v.mass_kg * crate::motion::flight::GRAVITY.norm()
+                    ),
+                )
+                .with_vehicle(&v.id),
+            );
+            return VehiclePlan {
+                id: v.id.clone(),
+                duration: 0.0,
+                yaw_rate_max: v.yaw_rate_limit(),
+                knots: Vec::new(),
+                delays: Vec::new(),
+                trajectory: flight.trajectory,
+            };
+        }
+        let mut tied = Vec::new();
+        let w = self.design.rope.weight_per_m;
+        let mut rope_total = 0.0;
+        for rope in self.design.ropes.iter().filter(|r| r.vehicle == v.id) {
+            let Some(&anchor) = self.knot_index.get(rope.start.as_str()) else {
+                continue;
+            };
+            rope_total += rope.links.iter().map(|l| l.length_m).sum::<f64>();
+            let (Some(a_origin), Some(a_plan)) = (self.origin(anchor), knots.get(anchor)) else {
+                continue;
+            };
+            let c_anchor = a_plan.clearance_m + self.bar_radius(anchor);
+            // The rope leaves the anchor towards its first knot: start there, at clearance.
+            let departure = a_plan
+                .plane
+                .map_or(a_origin + Vector3::z() * c_anchor, |plane| {
+                    plane.to_world(&Vector3::new(0.0, c_anchor, 0.0))
+                });
+            flight.route_to(
+                &at_rest(departure.coords),
+                &self.obstacles,
+                self.route_clearance,
+                KNOT_ZONE * self.route_clearance,
+                Role::transit(Some(anchor)),
+            );
+            let mut prev_origin = a_origin;
+            for link in &rope.links {
+                let Some(&k) = self.knot_index.get(link.to.as_str()) else {
+                    continue;
+                };
+                let Some(place) = self.places.get(k).copied().flatten() else {
+                    continue;
+                };
+                let tension = place
+                    .link
+                    .and_then(|l| self.tensions.get(l).copied().flatten())
+                    .unwrap_or(w * link.length_m);
+                let done = self.fly_knot(&mut flight, k, prev_origin, tension, knots);
+                if let (Some(l), Some(t)) = (place.link, done) {
+                    self.complete_link(l, t, links, link_done);
+                }
+                tied.push(link.to.clone());
+                prev_origin = self.origin(k).unwrap_or(prev_origin);
+            }
+        }
+        if rope_total > v.spool_m {
+            self.violations.push(
+                Violation::new(
+                    Code::SpoolCapacity,
+                    format!(
+                        "vehicle {} lays {rope_total:.2} m of rope but its spool holds {:.2} m",
+                        v.id, v.spool_m
+                    ),
+                )
+                .with_vehicle(&v.id),
+            );
+        }
+        let home = Vector3::from(v.home);
+        flight.route_to(
+            &at_rest(home + Vector3::z() * LANDING_HEIGHT_M),
+            &self.obstacles,
+            self.route_clearance,
+            KNOT_ZONE * self.route_clearance,
+            Role::transit(None),
+        );
+        flight.fly_to(&at_rest(home), 0.0, Role::transit(None));
+        self.violations.append(&mut flight.violations);
+        VehiclePlan {
+            id: v.id.clone(),
+            duration: flight.trajectory.duration(),
+            yaw_rate_max: v.yaw_rate_limit(),
+            knots: tied,
+            delays: flight.delays,
+            trajectory: flight.trajectory,
+        }
+    }
+
+    pub(super) fn bar_radius(&self, k: usize) -> f64 {
+        self.design
+            .knots
+            .get(k)
+            .and_then(|knot| self.bar_of(knot))
+            .map_or(0.0, |b| b.radius_m)
+    }
+
+    /// Flies the approach to knot `k` and its cross arcs and joins; returns when the last arc
+    /// ends (s), or `None` when the knot could not be laid out (the vehicle then only
+    /// approaches it).
+    pub(super) fn fly_knot(
+        &mut self,
+        flight: &mut FlightBuilder,
+        k: usize,
+        prev: Point3<f64>,
+        tension: f64,
+        knots: &mut [KnotPlan],
+    ) -> Option<f64> {
+        let plan = knots.get_mut(k)?;
+        let arcs = knot_arcs(plan);
+        let Some(first) = arcs.first() else {
+            let origin = self.origin(k)?;
+            let back = (prev - origin)
+                .try_normalize(1e-9)
+                .unwrap_or_else(Vector3::z);
+            let stop = origin + back * (plan.clearance_m + self.bar_radius(k));
+            let role = Role {
+                kind: SegmentKind::Approach,
+                support: Some(prev),
+                rope_force: RopeForce::Constant(tension),
+                knot: Some(k),
+            };
+            flight.fly_to(&at_rest(stop.coords), 0.0, role);
+            return None;
+        };
+        let plane = plan.plane?;
+        let origin = plane.origin;
+        let sided = RopeForce::Sided {
+            origin,
+            e_bar: plane.e_bar,
+            left: plan.alpha[1],
+            right: plan.alpha[2],
+        };
+        let speed = plan.arc_speed;
+        let clearance = plan.clearance_m;
+        let entry = first.trimmed(ARC_TRIM).state(0.0);
+        let ready = at_rest(entry.pos - entry.vel * (SETTLE_TIME / 2.0));
+        let approach = Role {
+            kind: SegmentKind::Approach,
+            support: Some(prev),
+            rope_force: RopeForce::Constant(tension),
+            knot: Some(k),
+        };
+        let tying = Role {
+            kind: SegmentKind::Join,
+            support: Some(origin),
+            rope_force: sided,
+            knot: Some(k),
+        };
+        let zone = KNOT_ZONE * (clearance + self.bar_radius(k));
+        flight.route_to(&ready, &self.obstacles, clearance, zone, approach);
+        flight.fly_to(&entry, SETTLE_TIME, approach);
+        let t_start = flight.trajectory.duration();
+        let mut start_trim = ARC_TRIM;
+        let pdata = plan.pdata.clone();
+        // The knot's rope as drawn so far: the standing part, then every piece flown.
+        let c = plan
+            .points
+            .map_or(plan.clearance_m, |p| (Point3::from(p.S) - origin).norm());
+        let mut drawn = standing_part(&plane, c);
+        // Knots laid out alike, in the same orientation, by the same vehicle fly alike: reuse
+        // the joins found for the first one (each is still proven feasible here, and the
+        // flown path's topology is proven for every knot at the end).
+        let key = JoinKey::of(plan, &plane, &flight.limits());
+        let mut choices = Vec::new();
+        let mut clean_joins = true;
+        let violations_before = flight.violations.len();
+        // While every join so far is the cached one, the arcs are those of a knot already
+        // flown within the limits: no need to check them again.
+        let mut as_cached = self.joins.get(&key).is_some_and(|j| j.arcs_ok);
+        let fly_arc = |flight: &mut FlightBuilder, arc, duration, role, checked: bool| {
+            if checked {
+                flight.fly_arc_checked(arc, duration, role);
+            } else {
+                flight.fly_arc(arc, duration, role);
+            }
+        };
+        for (i, arc) in arcs.iter().enumerate() {
+            let support = if i == 0 { prev } else { origin };
+            let role = Role {
+                support: Some(support),
+                ..tying
+            };
+            let flying = arc.trimmed(start_trim);
+            let Some(next) = arcs.get(i + 1) else {
+                let duration = flying.duration_for(PI - ARC_TRIM - start_trim);
+                fly_arc(flight, flying, duration, role, as_cached);
+                break;
+            };
+            // Choose where this arc ends, where the next begins and the join between them so
+            // that the join is feasible and the flown path so far, with the next arc, has
+            // exactly the knot's P-data up to that arc's passage: no kink, no extra crossing.
+            let target = plan
+                .cross_moves
+                .get(i + 1)
+                .and_then(|m| pdata.as_ref()?.prefix(m.passage));
+            let cached = self
+                .joins
+                .get(&key)
+                .and_then(|c| c.choices.get(i))
+                .and_then(|&(end_trim, next_trim, duration)| {
+                    let end = flying.duration_for(PI - end_trim - start_trim);
+                    let to = next.trimmed(next_trim);
+                    let join = flight.piece_of_duration(
+                        &flying.state(end),
+                        &to.state(0.0),
+                        duration,
+                        sided,
+                    )?;
+                    Some((end, next_trim, join))
+                });
+            as_cached &= cached.is_some();
+            let found = cached.or_else(|| {
+                JOIN_TRIMS.iter().find_map(|&(end_trim, next_trim)| {
+                    let end = flying.duration_for(PI - end_trim - start_trim);
+                    let to = next.trimmed(next_trim);
+                    let min = (end_trim * arc.radius + next_trim * next.radius) / speed;
+                    let clean = |join: &Primitive| {
+                        let mut path = drawn.clone();
+                        sample_into(&mut path, end, |t| flying.state(t).pos);
+                        sample_into(&mut path, join.duration(), |t| join.position(t));
+                        sample_into(&mut path, to.duration_for(PI - ARC_TRIM - next_trim), |t| {
+                            to.state(t).pos
+                        });
+                        target.as_ref().is_some_and(|want| {
+                            pdata_from_path(&path, &plane).is_ok_and(|got| &got == want)
+                        })
+                    };
+                    let join = flight.feasible_piece(
+                        &flying.state(end),
+                        &to.state(0.0),
+                        min,
+                        sided,
+                        &clean,
+                    )?;
+                    Some((end, next_trim, join))
+                })
+            });
+            let (end, next_trim) = match found {
+                Some((end, next_trim, join)) => {
+                    let end_trim = PI - start_trim - end * flying.omega;
+                    choices.push((end_trim, next_trim, join.duration()));
+                    fly_arc(flight, flying, end, role, as_cached);
+                    flight.push_piece(join, tying);
+                    (end, next_trim)
+                }
+                None => {
+                    // No clean join: fly the default one; the topology proof reports it.
+                    let end = flying.duration_for(PI - ARC_TRIM - start_trim);
+                    flight.fly_arc(flying, end, role);
+                    let min = ARC_TRIM * (arc.radius + next.radius) / speed;
+                    flight.fly_to(&next.trimmed(ARC_TRIM).state(0.0), min, tying);
+                    clean_joins = false;
+                    (end, ARC_TRIM)
+                }
+            };
+            sample_into(&mut drawn, end, |t| flying.state(t).pos);
+            if let Some(Shape::Polynomial(join)) =
+                flight.trajectory.segments.last().map(|s| &s.shape)
+            {
+                sample_into(&mut drawn, join.duration(), |t| join.position(t));
+            }
+            start_trim = next_trim;
+        }
+        if clean_joins {
+            let arcs_ok = flight.violations.len() == violations_before;
+            self.joins.entry(key).or_insert(Joins { choices, arcs_ok });
+        }
+        let t_end = flight.trajectory.duration();
+        plan.window = Some([t_start, t_end]);
+        // Come to rest on the last visited point, then leave the knot in its plane, away from
+        // the bar and the standing part, before any long move.
+        let last = plan
+            .visit_points
+            .last()
+            .map_or(flight.current().pos, |p| Vector3::from(*p));
+        flight.fly_to(&at_rest(last), SETTLE_TIME, tying);
+        let local = plane.to_local(&Point3::from(last));
+        let away = plane.e_bar * local.x.signum() * f64::from(u8::from(local.y < 0.0))
+            + plane.e_ad * local.y.signum();
+        let c = (Point3::from(last) - origin).norm().max(plan.clearance_m);
+        let out = last + away.try_normalize(1e-9).unwrap_or(plane.e_ad) * (EXIT_CLEARANCES * c);
+        flight.fly_to(&at_rest(out), 0.0, tying);
+        Some(t_end)
+    }
+}

@@ -1,0 +1,393 @@
+//! The planner: a design's knots laid out, its links solved and its vehicles flown in order.
+
+use std::collections::HashMap;
+
+use nalgebra::{Point3, Vector3};
+
+use crate::check::clearance::{self, Obstacles};
+use crate::check::feasibility::{Code, Feasibility, Violation};
+use crate::check::track::Track;
+use crate::design::{Bar, Design, Knot};
+use crate::knot::library;
+use crate::knot::pdata::PData;
+use crate::knot::plane::KnotPlane;
+use crate::knot::policy::{self};
+use crate::motion::hold::Holds;
+use crate::rope::catenary;
+
+use super::cache::*;
+use super::output::*;
+use super::proof::*;
+
+/// Angle trimmed from each end of a cross arc (rad): the arcs are entered and left through
+/// minimum-jerk joins (§III-B) so the path stays continuous up to acceleration.
+pub const ARC_TRIM: f64 = 0.3;
+/// Time to come to rest after a knot's last arc, and to reach the first arc from rest (s):
+/// the long moves between knots are then rest-to-rest, straight and monotone in duration.
+pub(super) const SETTLE_TIME: f64 = 0.6;
+/// How far the vehicle leaves a finished knot in its plane, in distances of the last point
+/// from the knot.
+pub(super) const EXIT_CLEARANCES: f64 = 1.5;
+/// Height above home the vehicle returns to before landing (m).
+pub(super) const LANDING_HEIGHT_M: f64 = 1.0;
+/// Points per link catenary in the plan.
+pub const CATENARY_POINTS: usize = 33;
+/// Samples per cross arc and per join in the knot topology proof.
+pub(super) const PROOF_SAMPLES: usize = 24;
+
+/// Where a knot sits in the ropes: its rope, its vehicle, and the knot before it.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Place {
+    pub(super) rope: usize,
+    pub(super) prev: Option<usize>,
+    pub(super) next: Option<usize>,
+    pub(super) link: Option<usize>,
+}
+
+pub(super) struct Planner<'a> {
+    pub(super) design: &'a Design,
+    /// Where the flights are kept for the next plan, and the previous ones (see [`replan`]).
+    pub(super) cache: Option<&'a mut PlanCache>,
+    pub(super) previous: HashMap<String, Flight>,
+    /// The holds each vehicle makes (from [`schedule::separate`]).
+    pub(super) holds: &'a Holds,
+    /// Joins chosen for knots flown so far, per knot geometry.
+    pub(super) joins: HashMap<JoinKey, Joins>,
+    /// Knot layouts found so far.
+    pub(super) layouts: Layouts,
+    pub(super) knot_index: HashMap<&'a str, usize>,
+    pub(super) bar_index: HashMap<&'a str, &'a Bar>,
+    pub(super) places: Vec<Option<Place>>,
+    /// Tension at the end knot of each link (N), where its catenary exists.
+    pub(super) tensions: Vec<Option<f64>>,
+    /// The bars, indexed for routing.
+    pub(super) obstacles: Obstacles,
+    /// Clearance kept from bars by transits (m).
+    pub(super) route_clearance: f64,
+    pub(super) violations: Vec<Violation>,
+}
+
+impl<'a> Planner<'a> {
+    pub(super) fn new(
+        design: &'a Design,
+        holds: &'a Holds,
+        mut cache: Option<&'a mut PlanCache>,
+    ) -> Planner<'a> {
+        let knot_index: HashMap<&str, usize> = design
+            .knots
+            .iter()
+            .enumerate()
+            .map(|(i, k)| (k.id.as_str(), i))
+            .collect();
+        let mut places = vec![None; design.knots.len()];
+        let mut link_no = 0;
+        for (r, rope) in design.ropes.iter().enumerate() {
+            let chain: Vec<usize> = std::iter::once(rope.start.as_str())
+                .chain(rope.links.iter().map(|l| l.to.as_str()))
+                .filter_map(|id| knot_index.get(id).copied())
+                .collect();
+            for (j, &k) in chain.iter().enumerate() {
+                if let Some(slot) = places.get_mut(k) {
+                    *slot = Some(Place {
+                        rope: r,
+                        prev: j.checked_sub(1).and_then(|p| chain.get(p).copied()),
+                        next: chain.get(j + 1).copied(),
+                        link: (j > 0).then(|| link_no + j - 1),
+                    });
+                }
+            }
+            link_no += rope.links.len();
+        }
+        let route_clearance = design
+            .knots
+            .iter()
+            .filter_map(|k| k.clearance_m)
+            .fold(library::DEFAULT_CLEARANCE_M, f64::max);
+        let (joins, layouts, previous) = cache.as_deref_mut().map_or_else(Default::default, |c| {
+            if c.joins.len() > JOINS_KEPT {
+                c.joins.clear();
+            }
+            if c.layouts.len() > JOINS_KEPT {
+                c.layouts.clear();
+            }
+            (
+                std::mem::take(&mut c.joins),
+                std::mem::take(&mut c.layouts),
+                std::mem::take(&mut c.flights),
+            )
+        });
+        Planner {
+            design,
+            cache,
+            previous,
+            holds,
+            joins,
+            layouts,
+            knot_index,
+            bar_index: design.bars.iter().map(|b| (b.id.as_str(), b)).collect(),
+            places,
+            tensions: Vec::new(),
+            obstacles: Obstacles::new(design, route_clearance),
+            route_clearance,
+            violations: Vec::new(),
+        }
+    }
+
+    pub(super) fn bar_of(&self, knot: &Knot) -> Option<&'a Bar> {
+        self.bar_index.get(knot.bar.as_str()).copied()
+    }
+
+    pub(super) fn origin(&self, k: usize) -> Option<Point3<f64>> {
+        let knot = self.design.knots.get(k)?;
+        Some(self.bar_of(knot)?.point_at(knot.at_m))
+    }
+
+    pub(super) fn run(mut self) -> Plan {
+        let links = self.links();
+        self.tensions = links
+            .iter()
+            .map(|l| l.catenary.as_ref().map(|c| c.tension_to))
+            .collect();
+        let mut knots = self.knots(&links);
+        let mut vehicles = Vec::new();
+        let mut link_done = vec![None; links.len()];
+        let mut flights = HashMap::new();
+        for v in &self.design.vehicles {
+            vehicles.push(self.fly_or_reuse(v, &mut knots, &links, &mut link_done, &mut flights));
+        }
+        let mut links = links;
+        for (l, t) in links.iter_mut().zip(link_done) {
+            l.t_done = t;
+        }
+        self.prove_topology(&knots, &vehicles, &mut flights);
+        let tracks: Vec<Track> = vehicles
+            .iter()
+            .map(|v| {
+                let flight = flights.get_mut(&v.id);
+                match flight {
+                    Some(Flight {
+                        reused: true,
+                        track: Some(t),
+                        ..
+                    }) => t.clone(),
+                    Some(f) => f.track.insert(Track::sample(&v.trajectory)).clone(),
+                    None => Track::sample(&v.trajectory),
+                }
+            })
+            .collect();
+        if let Some(cache) = self.cache.as_deref_mut() {
+            cache.reused = flights.values().filter(|f| f.reused).count();
+            cache.flown = self.design.vehicles.len() - cache.reused;
+            cache.flights = flights;
+            cache.joins = std::mem::take(&mut self.joins);
+            cache.layouts = std::mem::take(&mut self.layouts);
+        }
+        self.violations.extend(clearance::check_tracks(
+            self.design,
+            &knots,
+            &links,
+            &vehicles,
+            &tracks,
+            &self.obstacles,
+        ));
+        Plan {
+            name: self.design.name.clone(),
+            knots,
+            links,
+            vehicles,
+            feasibility: Feasibility::from_violations(self.violations),
+            tracks,
+        }
+    }
+
+    pub(super) fn links(&mut self) -> Vec<LinkPlan> {
+        let w = self.design.rope.weight_per_m;
+        let breaking = self.design.rope.breaking_load_n;
+        let mut out = Vec::new();
+        for rope in &self.design.ropes {
+            let mut prev = rope.start.as_str();
+            for link in &rope.links {
+                let id = format!("{prev}->{}", link.to);
+                let ends = self.knot_index.get(prev).and_then(|&a| self.origin(a)).zip(
+                    self.knot_index
+                        .get(link.to.as_str())
+                        .and_then(|&b| self.origin(b)),
+                );
+                let Some((from, to)) = ends else {
+                    prev = &link.to;
+                    continue;
+                };
+                let chord = (to - from).norm();
+                let catenary = match catenary::between(&from, &to, link.length_m, w) {
+                    Ok(c) => {
+                        let t_max = c.catenary.tension_from.max(c.catenary.tension_to);
+                        if t_max > breaking {
+                            self.violations.push(
+                                Violation::new(
+                                    Code::RopeBreakingLoad,
+                                    format!("link {id} pulls {t_max:.1} N, above the rope's breaking load of {breaking:.1} N"),
+                                )
+                                .with_link(&id)
+                                .with_vehicle(&rope.vehicle),
+                            );
+                        }
+                        Some(CatenaryPlan {
+                            a: c.catenary.a,
+                            horizontal_tension: c.catenary.horizontal_tension,
+                            tension_from: c.catenary.tension_from,
+                            tension_to: c.catenary.tension_to,
+                            sag: c.catenary.sag,
+                            points: c
+                                .sample(CATENARY_POINTS)
+                                .into_iter()
+                                .map(|p| p.coords.into())
+                                .collect(),
+                        })
+                    }
+                    Err(catenary::CatenaryError::TooShort { length, chord }) => {
+                        self.violations.push(
+                            Violation::new(
+                                Code::LinkTooShort,
+                                format!("link {id} is {length:.3} m of rope for {chord:.3} m between its knots: the rope must be longer than the chord"),
+                            )
+                            .with_link(&id)
+                            .with_vehicle(&rope.vehicle),
+                        );
+                        None
+                    }
+                    Err(e) => {
+                        self.violations.push(
+                            Violation::new(Code::LinkCatenary, format!("link {id}: {e}"))
+                                .with_link(&id)
+                                .with_vehicle(&rope.vehicle),
+                        );
+                        None
+                    }
+                };
+                out.push(LinkPlan {
+                    id,
+                    rope: rope.id.clone(),
+                    vehicle: rope.vehicle.clone(),
+                    from: prev.to_owned(),
+                    to: link.to.clone(),
+                    length: link.length_m,
+                    chord,
+                    catenary,
+                    t_done: None,
+                });
+                prev = &link.to;
+            }
+        }
+        out
+    }
+
+    pub(super) fn knots(&mut self, links: &[LinkPlan]) -> Vec<KnotPlan> {
+        let mut out = Vec::with_capacity(self.design.knots.len());
+        for (i, knot) in self.design.knots.iter().enumerate() {
+            let place = self.places.get(i).copied().flatten();
+            if place.is_none() {
+                self.violations.push(
+                    Violation::new(
+                        Code::KnotUnused,
+                        format!("knot {} is on no rope and will not be tied", knot.id),
+                    )
+                    .with_knot(&knot.id),
+                );
+            }
+            let pdata = knot_pdata(knot);
+            let bar_radius = self.bar_of(knot).map_or(0.0, |b| b.radius_m);
+            let clearance_m = knot.clearance_m.unwrap_or(library::DEFAULT_CLEARANCE_M);
+            let c = clearance_m + bar_radius;
+            let rope = place.and_then(|p| self.design.ropes.get(p.rope));
+            let tension = place
+                .and_then(|p| p.link)
+                .and_then(|l| links.get(l))
+                .and_then(|l| l.catenary.as_ref())
+                .map_or(0.0, |c| c.tension_to);
+            let alpha = knot.alpha.unwrap_or([0.0, tension, tension]);
+            let plane = self.plane(i, knot, place);
+            let mut plan = KnotPlan {
+                id: knot.id.clone(),
+                kind: knot.kind.clone(),
+                bar: knot.bar.clone(),
+                rope: rope.map(|r| r.id.clone()),
+                vehicle: rope.map(|r| r.vehicle.clone()),
+                cross_moves: pdata.as_ref().map(PData::cross_moves).unwrap_or_default(),
+                pdata: pdata.clone(),
+                plane,
+                points: plane.map(|p| KnotPoints {
+                    N: p.to_world(&Vector3::new(0.0, c, 0.0)).coords.into(),
+                    SW: p.to_world(&Vector3::new(-c, -c, 0.0)).coords.into(),
+                    SE: p.to_world(&Vector3::new(c, -c, 0.0)).coords.into(),
+                    S: p.to_world(&Vector3::new(0.0, -c, 0.0)).coords.into(),
+                }),
+                visits: Vec::new(),
+                visit_points: Vec::new(),
+                clearance_m,
+                arc_speed: knot.arc_speed.unwrap_or(library::DEFAULT_ARC_SPEED),
+                alpha,
+                window: None,
+            };
+            if plane.is_none() && knot.kind != library::ANCHOR {
+                self.violations.push(
+                    Violation::new(
+                        Code::KnotPlane,
+                        format!("knot {}: the approach direction is parallel to its bar, so the knot plane is undefined; give an `approach`", knot.id),
+                    )
+                    .with_knot(&knot.id),
+                );
+            }
+            if let (Some(p), Some(plane)) = (&pdata, plane) {
+                let layout = self
+                    .layouts
+                    .entry(p.rows())
+                    .or_insert_with(|| policy::realize(p));
+                match layout {
+                    Ok(layout) => {
+                        for v in &layout.visits {
+                            let u = v.u * c
+                                + if v.region == policy::Region::N {
+                                    alpha[0]
+                                } else {
+                                    0.0
+                                };
+                            plan.visits.push(v.region.name());
+                            plan.visit_points
+                                .push(plane.to_world(&Vector3::new(u, v.v * c, 0.0)).coords.into());
+                        }
+                    }
+                    Err(e) => self.violations.push(
+                        Violation::new(
+                            Code::KnotUnrealizable,
+                            format!("knot {} ({}): {e}", knot.id, knot.kind),
+                        )
+                        .with_knot(&knot.id),
+                    ),
+                }
+            }
+            out.push(plan);
+        }
+        out
+    }
+
+    /// The knot plane: `e_bar` along the bar, `e_ad` from the design or from the previous knot
+    /// of the rope (for an anchor: towards the next knot), made orthogonal to `e_bar`.
+    pub(super) fn plane(&self, i: usize, knot: &Knot, place: Option<Place>) -> Option<KnotPlane> {
+        let origin = self.origin(i)?;
+        let e_bar = self.bar_of(knot)?.direction();
+        let wanted = match (knot.approach, place) {
+            (Some(a), _) => Vector3::from(a),
+            (None, Some(Place { prev: Some(p), .. })) => origin - self.origin(p)?,
+            (None, Some(Place { next: Some(n), .. })) => self.origin(n)? - origin,
+            _ => Vector3::z(),
+        };
+        let e_ad =
+            (wanted - e_bar * wanted.dot(&e_bar)).try_normalize(1e-6 * wanted.norm().max(1e-12))?;
+        Some(KnotPlane {
+            origin,
+            e_bar,
+            e_ad,
+            e_n: e_bar.cross(&e_ad),
+        })
+    }
+}
