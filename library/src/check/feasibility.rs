@@ -43,6 +43,11 @@ pub enum Code {
     KnotTopology,
     /// A knot is on no rope and will not be tied.
     KnotUnused,
+    /// A knot's cross arcs and joins reach past an end of its bar (minus the clearance): the
+    /// rope would slip off the bar.
+    KnotPastBarEnd,
+    /// A knot's wrap around its bar does not hold its link's tension by friction (eq. 7).
+    KnotSlips,
 }
 
 /// One reason the plan is not feasible.

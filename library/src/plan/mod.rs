@@ -13,6 +13,7 @@
 
 mod cache;
 mod fly;
+mod knot_checks;
 pub(crate) mod output;
 mod planner;
 mod proof;

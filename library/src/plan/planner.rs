@@ -160,6 +160,7 @@ impl<'a> Planner<'a> {
             l.t_done = t;
         }
         self.prove_topology(&knots, &vehicles, &mut flights);
+        self.check_knots(&knots, &links, &vehicles);
         let tracks: Vec<Track> = vehicles
             .iter()
             .map(|v| {

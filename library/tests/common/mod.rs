@@ -12,7 +12,9 @@ pub mod synthetic;
 pub fn single_knot(kind: &str, bar_dir: Vector3<f64>, approach: Vector3<f64>, span: f64) -> Design {
     let a = Vector3::new(0.0, 0.0, 3.0);
     let k = a + approach.normalize() * span;
-    let half = bar_dir.normalize();
+    // The knot's bar is 4 m long with the knot in its middle: long enough for every library
+    // and test knot to stay its clearance inside the bar's ends.
+    let half = bar_dir.normalize() * 2.0;
     let along_a = (approach.cross(&Vector3::z()))
         .try_normalize(1e-9)
         .unwrap_or(Vector3::x());
@@ -37,7 +39,7 @@ pub fn single_knot(kind: &str, bar_dir: Vector3<f64>, approach: Vector3<f64>, sp
         ],
         knots: vec![
             Knot::new("k0", "b0", 1.0, "anchor"),
-            Knot::new("k1", "b1", 1.0, kind),
+            Knot::new("k1", "b1", 2.0, kind),
         ],
         ropes: vec![Rope {
             id: "r1".into(),

@@ -1,0 +1,128 @@
+//! The checks of each tied knot against its bar and its link: a knot must stay its clearance
+//! inside its bar's ends, and its wrap must hold its link by friction (capstan, eq. 7).
+
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use flyknot::Design;
+use flyknot::check::feasibility::Code;
+use flyknot::design::{Bar, Knot, Link};
+use nalgebra::Vector3;
+
+use common::single_knot;
+
+fn codes_of(design: &Design, knot: &str) -> Vec<Code> {
+    let plan = flyknot::plan(design).expect("valid design");
+    plan.feasibility
+        .violations
+        .iter()
+        .filter(|v| v.knot.as_deref() == Some(knot))
+        .map(|v| v.code)
+        .collect()
+}
+
+fn munter() -> Design {
+    single_knot(
+        "munter-hitch",
+        Vector3::new(0.0, -1.0, 0.0),
+        Vector3::new(1.0, 0.0, 0.0),
+        6.0,
+    )
+}
+
+#[test]
+fn a_knot_in_the_middle_of_its_bar_is_within_its_ends() {
+    assert!(!codes_of(&munter(), "k1").contains(&Code::KnotPastBarEnd));
+}
+
+#[test]
+fn a_knot_near_its_bar_end_reaches_past_it() {
+    let mut design = munter();
+    // 0.25 m from the bar's `to` end: the munter hitch's arcs spread wider than that.
+    design.knots[1].at_m = 3.75;
+    let plan = flyknot::plan(&design).unwrap();
+    let past: Vec<_> = plan
+        .feasibility
+        .violations
+        .iter()
+        .filter(|v| v.code == Code::KnotPastBarEnd)
+        .collect();
+    assert_eq!(past.len(), 1, "{:?}", plan.feasibility.violations);
+    assert_eq!(past[0].knot.as_deref(), Some("k1"));
+    assert!(
+        past[0].message.contains("`to` end of bar b1"),
+        "{}",
+        past[0].message
+    );
+    // The same at the other end names the `from` end.
+    design.knots[1].at_m = 0.25;
+    let plan = flyknot::plan(&design).unwrap();
+    assert!(
+        plan.feasibility
+            .violations
+            .iter()
+            .any(|v| v.code == Code::KnotPastBarEnd && v.message.contains("`from` end of bar b1"))
+    );
+}
+
+/// A rope anchored at k0, over the bar at k1, on to k2: the first link slack (1.2 times its
+/// span), the second of the given slack.
+fn two_links(second_slack: f64) -> Design {
+    let mut d = single_knot(
+        "over-bar",
+        Vector3::new(0.0, -1.0, 0.0),
+        Vector3::new(1.0, 0.0, 0.0),
+        6.0,
+    );
+    d.ropes[0].links[0].length_m = 6.0 * 1.2;
+    let k1 = d.bars[1].point_at(2.0);
+    let end = k1 + Vector3::new(6.0, 0.0, 0.0);
+    d.bars.push(Bar {
+        id: "b2".into(),
+        from: (end - Vector3::new(0.0, 2.0, 0.0)).into(),
+        to: (end + Vector3::new(0.0, 2.0, 0.0)).into(),
+        radius_m: 0.02,
+    });
+    d.knots.push(Knot::new("k2", "b2", 2.0, "over-bar"));
+    d.ropes[0].links.push(Link {
+        to: "k2".into(),
+        length_m: 6.0 * second_slack,
+    });
+    d
+}
+
+#[test]
+fn a_single_wrap_holds_a_link_of_like_tension() {
+    assert!(!codes_of(&two_links(1.2), "k1").contains(&Code::KnotSlips));
+}
+
+#[test]
+fn a_single_wrap_does_not_hold_a_much_tighter_link() {
+    // The second link nearly taut pulls many times the first link's tension; one wrap over
+    // the bar (θ ≈ π, μ = the rope's static friction) holds only exp(μπ) times.
+    let design = two_links(1.0005);
+    let plan = flyknot::plan(&design).unwrap();
+    let ratio = (design.rope.static_friction * std::f64::consts::PI).exp();
+    let (first, second) = (&plan.links[0], &plan.links[1]);
+    let pull = first.catenary.as_ref().unwrap().tension_to;
+    let beyond = second.catenary.as_ref().unwrap().tension_from;
+    assert!(
+        beyond > 1.5 * ratio * pull,
+        "{beyond} vs {pull}: make the second link tighter"
+    );
+    let slips: Vec<_> = plan
+        .feasibility
+        .violations
+        .iter()
+        .filter(|v| v.code == Code::KnotSlips)
+        .collect();
+    assert_eq!(slips.len(), 1, "{:?}", plan.feasibility.violations);
+    assert_eq!(slips[0].knot.as_deref(), Some("k1"));
+    assert!(
+        slips[0].message.contains("k1 slips"),
+        "{}",
+        slips[0].message
+    );
+}
