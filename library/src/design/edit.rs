@@ -7,7 +7,9 @@ use serde::{Deserialize, Serialize};
 use crate::design::{Bar, Design, DesignErrors, Knot, Rope, Vehicle};
 use crate::rope::learning::{self, LearningError, Measurement, Outcome};
 
-/// The errors measured after a trial of one knot, and the step to take (§IV, eq. 4).
+/// The errors measured after a trial of one knot, and the step to take (§IV, eq. 4): the one
+/// learning request. The editor sends it ([`Edit::Learn`], and `ClientMsg::Preview` to see a
+/// step before saving it); the HTTP route and `flyknot learn` build it from their inputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LearnTrial {
     /// Knot id.
@@ -24,12 +26,12 @@ impl LearnTrial {
     /// The learning step for this trial on `design` (nothing is changed).
     ///
     /// Cost: about fifty runs of the knot model.
-    pub fn outcome(&self, design: &Design) -> Result<Outcome, EditError> {
+    pub fn outcome(&self, design: &Design) -> Result<Outcome, LearningError> {
         let measured = Measurement {
             length_error_m: self.length_error_m,
             lateral_error_m: self.lateral_error_m,
         };
-        Ok(learning::step(design, &self.knot, measured, self.step)?)
+        learning::step(design, &self.knot, measured, self.step)
     }
 }
 

@@ -9,7 +9,8 @@ use axum::extract::{Path, State};
 use axum::http::header::ETAG;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
-use flyknot::rope::learning::{self, Measurement};
+use flyknot::design::edit::LearnTrial;
+use flyknot::rope::learning;
 use serde::Deserialize;
 
 use super::compute::run_blocking;
@@ -18,7 +19,8 @@ use super::http::{body_text, etag, if_match, parse_design};
 use super::state::AppState;
 use super::store::DesignId;
 
-/// What the client measured after a trial, and how to step.
+/// The body of a learning request: the [`LearnTrial`] of the knot named in the path, and
+/// whether to save the step.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct LearnRequest {
@@ -55,15 +57,16 @@ pub async fn learn_knot(
     let design = parse_design(&stored.text)?;
     let write = request.write;
     let (outcome, updated) = run_blocking(move || {
-        let measured = Measurement {
+        let trial = LearnTrial {
+            knot,
             length_error_m: request.length_error,
             lateral_error_m: request.lateral_error,
+            step: request.step,
         };
         let unprocessable = |e: learning::LearningError| {
             ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, "learning", e.to_string())
         };
-        let outcome =
-            learning::step(&design, &knot, measured, request.step).map_err(unprocessable)?;
+        let outcome = trial.outcome(&design).map_err(unprocessable)?;
         let updated = if write {
             let mut d = design;
             learning::apply(&mut d, &outcome).map_err(unprocessable)?;
