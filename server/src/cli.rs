@@ -11,7 +11,7 @@ use flyknot::{Design, Plan};
 use flyknot_server::{atomic, record};
 
 use crate::Exit;
-use crate::files::{load_planned, to_json};
+use crate::files::{emit, load_planned, to_json};
 
 /// Flyknot: plan knot-tying flights for tensile structures built by quadcopters.
 #[derive(Debug, Parser)]
@@ -113,30 +113,30 @@ fn parse_frame(s: &str) -> Result<export::Frame, String> {
 pub fn run(cli: Cli) -> anyhow::Result<Exit> {
     match cli.command {
         Command::Knots { json } => {
-            print_knots(json);
+            print_knots(json)?;
             Ok(Exit::Success)
         }
         Command::Check { design, json } => {
             let (_, plan) = load_planned(&design)?;
             if json {
-                println!("{}", to_json(&plan.feasibility));
+                emit!("{}", to_json(&plan.feasibility))?;
             } else if plan.feasibility.ok {
-                println!("{}: feasible", design.display());
+                emit!("{}: feasible", design.display())?;
             } else {
-                println!(
+                emit!(
                     "{}: infeasible ({} violations)",
                     design.display(),
                     plan.feasibility.violations.len()
-                );
+                )?;
                 for v in &plan.feasibility.violations {
-                    println!(
+                    emit!(
                         "  {}: {}",
                         serde_json::to_value(v.code)
                             .ok()
                             .and_then(|c| c.as_str().map(str::to_owned))
                             .unwrap_or_default(),
                         v.message
-                    );
+                    )?;
                 }
             }
             Ok(if plan.feasibility.ok {
@@ -154,7 +154,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Exit> {
             let text = if json { to_json(&plan) } else { summary(&plan) };
             match output {
                 Some(path) => atomic::write(&path, text.as_bytes())?,
-                None => println!("{text}"),
+                None => emit!("{text}")?,
             }
             Ok(Exit::Success)
         }
@@ -189,7 +189,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Exit> {
             if let Some(path) = output {
                 let bytes = record::to_bytes(&design, &plan)?;
                 atomic::write(&path, &bytes)?;
-                println!("{}", path.display());
+                emit!("{}", path.display())?;
             }
             if let Some(url) = connect {
                 record::stream(&design, &plan, &url)?;
@@ -197,7 +197,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Exit> {
             Ok(Exit::Success)
         }
         Command::Schema => {
-            println!("{}", to_json(&Design::json_schema()));
+            emit!("{}", to_json(&Design::json_schema()))?;
             Ok(Exit::Success)
         }
         Command::Learn(args) => crate::learn::run(args),
@@ -219,23 +219,24 @@ pub fn run(cli: Cli) -> anyhow::Result<Exit> {
     }
 }
 
-fn print_knots(json: bool) {
+fn print_knots(json: bool) -> anyhow::Result<()> {
     let listing = library::listing();
     if json {
-        println!("{}", to_json(&listing));
-        return;
+        emit!("{}", to_json(&listing))?;
+        return Ok(());
     }
     for k in listing {
         let pdata = k
             .pdata
             .as_ref()
             .map_or_else(|| "-".to_owned(), ToString::to_string);
-        println!("{:<13} {pdata}", k.name);
-        println!("{:<13} {}", "", k.description);
+        emit!("{:<13} {pdata}", k.name)?;
+        emit!("{:<13} {}", "", k.description)?;
         for (i, m) in k.cross_moves.iter().enumerate() {
-            println!("{:<13} move {}: {}", "", i + 1, describe_move(m));
+            emit!("{:<13} move {}: {}", "", i + 1, describe_move(m))?;
         }
     }
+    Ok(())
 }
 
 fn describe_move(m: &flyknot::knot::pdata::CrossMove) -> String {
@@ -312,7 +313,7 @@ fn export_plan(plan: &Plan, out: &Path, options: &export::Options) -> anyhow::Re
         .collect();
     atomic::write_all(&files)?;
     for (path, _) in files {
-        println!("{}", path.display());
+        emit!("{}", path.display())?;
     }
     Ok(())
 }

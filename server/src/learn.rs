@@ -7,13 +7,14 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use flyknot::rope::learning::{self, Measurement, Outcome, Plant, Simulation};
+use flyknot::design::edit::LearnTrial;
+use flyknot::rope::learning::{self, Outcome, Plant, Simulation};
 
 use anyhow::anyhow;
 use flyknot_server::atomic;
 
 use crate::Exit;
-use crate::files::{load_design, to_json};
+use crate::files::{emit, load_design, to_json};
 
 /// Arguments of `flyknot learn`.
 #[derive(Debug, Args)]
@@ -60,7 +61,7 @@ pub fn run(args: LearnArgs) -> anyhow::Result<Exit> {
     if let Some(n) = args.simulate {
         let sim = learning::simulate(&design, &args.knot, n, args.step, &Plant::default())
             .map_err(|e| anyhow!("{path}: {e}"))?;
-        print_simulation(&sim, args.json);
+        print_simulation(&sim, args.json)?;
         return Ok(match &sim.diverged {
             Some(d) => {
                 eprintln!(
@@ -73,23 +74,24 @@ pub fn run(args: LearnArgs) -> anyhow::Result<Exit> {
         });
     }
     // Both are present unless simulating (clap enforces it).
-    let measured = Measurement {
+    let trial = LearnTrial {
+        knot: args.knot.clone(),
         length_error_m: args.length_error.unwrap_or(f64::NAN),
         lateral_error_m: args.lateral_error.unwrap_or(f64::NAN),
+        step: args.step,
     };
-    let outcome = learning::step(&design, &args.knot, measured, args.step)
-        .map_err(|e| anyhow!("{path}: {e}"))?;
+    let outcome = trial.outcome(&design).map_err(|e| anyhow!("{path}: {e}"))?;
     if args.json {
-        println!("{}", to_json(&outcome));
+        emit!("{}", to_json(&outcome))?;
     } else {
-        print_outcome(&outcome);
+        print_outcome(&outcome)?;
     }
     if args.write {
         learning::apply(&mut design, &outcome).map_err(|e| anyhow!("{path}: {e}"))?;
         let text = design.to_json_pretty() + "\n";
         atomic::write(&args.design, text.as_bytes())?;
         if !args.json {
-            println!("wrote {path}");
+            emit!("wrote {path}")?;
         }
     }
     Ok(Exit::Success)
@@ -102,38 +104,44 @@ fn alpha_text(a: &[f64; 3]) -> String {
     )
 }
 
-fn print_outcome(o: &Outcome) {
-    println!(
+fn print_outcome(o: &Outcome) -> anyhow::Result<()> {
+    emit!(
         "knot {}: measured length error {:+.4} m, lateral error {:+.4} m (step σ = {})",
-        o.knot, o.measured.length_error_m, o.measured.lateral_error_m, o.step
-    );
-    println!("  before: {}", alpha_text(&o.alpha_before));
-    println!("  after:  {}", alpha_text(&o.alpha_after));
-    println!(
+        o.knot,
+        o.measured.length_error_m,
+        o.measured.lateral_error_m,
+        o.step
+    )?;
+    emit!("  before: {}", alpha_text(&o.alpha_before))?;
+    emit!("  after:  {}", alpha_text(&o.alpha_after))?;
+    emit!(
         "  predicted error: length {:+.4} m, lateral {:+.4} m",
-        o.predicted.length_error_m, o.predicted.lateral_error_m
-    );
+        o.predicted.length_error_m,
+        o.predicted.lateral_error_m
+    )?;
     if !o.clamped.is_empty() {
-        println!("  held at a bound: {}", o.clamped.join(", "));
+        emit!("  held at a bound: {}", o.clamped.join(", "))?;
     }
     if let Some(g) = o.error_growth.filter(|g| *g > 1.0) {
-        println!(
+        emit!(
             "  warning: the error grew {g:.2} times since the last iteration; a smaller --step may be needed"
-        );
+        )?;
     }
+    Ok(())
 }
 
-fn print_simulation(sim: &Simulation, json: bool) {
+fn print_simulation(sim: &Simulation, json: bool) -> anyhow::Result<()> {
     if json {
-        println!("{}", to_json(sim));
-        return;
+        emit!("{}", to_json(sim))?;
+        return Ok(());
     }
     for (i, it) in sim.iterations.iter().enumerate() {
-        println!(
+        emit!(
             "iteration {i}: {}: length error {:+.4} m, lateral error {:+.4} m",
             alpha_text(&it.alpha),
             it.length_error,
             it.lateral_error
-        );
+        )?;
     }
+    Ok(())
 }

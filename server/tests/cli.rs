@@ -252,3 +252,50 @@ fn knots_lists_the_library() {
         assert!(names.contains(&n), "{n}");
     }
 }
+
+/// A reader that stops reading (`flyknot plan … --json | head -1`) ends the output quietly:
+/// exit 0, nothing on standard error, no panic. The plan is far larger than a pipe holds, so
+/// the writer does meet the closed pipe.
+#[test]
+fn a_closed_pipe_ends_the_output_quietly() {
+    use std::io::{BufRead as _, BufReader};
+    let canopy = designs().join("canopy.json");
+    let mut child = Command::new(BIN)
+        .args(["plan", canopy.to_str().unwrap(), "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert_eq!(first.trim(), "{");
+    // The pipe's read end is dropped here, before the listing is written to the end.
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{:?}: {}",
+        out.status,
+        text(&out.stderr)
+    );
+    assert!(
+        !text(&out.stderr).contains("panicked"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
+#[test]
+fn a_design_is_an_object_not_a_positional_array() {
+    let dir = temp_dir("array");
+    let file = dir.join("array.json");
+    std::fs::write(&file, "[\"flyknot/1\", \"name\"]").unwrap();
+    let out = run(&["check", file.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("a design is a JSON object"),
+        "{}",
+        text(&out.stderr)
+    );
+}

@@ -425,3 +425,122 @@ async fn a_knot_learns_from_measured_errors_and_saves_on_request() {
         "α and the trial are stored"
     );
 }
+
+/// Files in the designs folder that are not regular files are never followed or read: a link
+/// (even to a file outside), a folder and a FIFO named like designs are refused with 422 and
+/// their kind, left out of the listing, and reported once at start-up; a history folder that
+/// is a link is never written through; a file over the body limit is refused, not read.
+#[tokio::test]
+async fn files_that_are_not_regular_designs_are_never_followed_or_read() {
+    let outside = tempfile::tempdir().unwrap();
+    let secret = outside.path().join("secret.json");
+    std::fs::write(&secret, MUNTER).unwrap();
+    let dir = folder(&[(ID, MUNTER)]).unwrap();
+    let p = dir.path();
+    std::os::unix::fs::symlink(&secret, p.join("evil.json")).unwrap();
+    std::fs::create_dir(p.join("folder.json")).unwrap();
+    let fifo = std::process::Command::new("mkfifo")
+        .arg(p.join("pipe.json"))
+        .status()
+        .unwrap();
+    assert!(fifo.success());
+    std::fs::write(p.join("huge.json"), " ".repeat(5000) + MUNTER).unwrap();
+    // The history folder of one design is a link to the outside folder.
+    std::fs::create_dir_all(p.join(".history")).unwrap();
+    std::os::unix::fs::symlink(outside.path(), p.join(".history").join(ID)).unwrap();
+
+    let mut opts = options(p);
+    opts.limits = Limits {
+        body_bytes: 4000,
+        ..Limits::default()
+    };
+    let server = Server::start(opts).await.unwrap();
+    let http = Client::new();
+    let api = format!("{}/api/designs", base(&server));
+    for (id, kind) in [
+        ("evil", "a symbolic link"),
+        ("folder", "a folder"),
+        ("pipe", "a FIFO"),
+    ] {
+        let (status, err) = refusal(http.get(format!("{api}/{id}"))).await;
+        assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{id}: {err}");
+        assert_eq!(err["code"], "not-a-file", "{id}: {err}");
+        let message = err["message"].as_str().unwrap();
+        assert!(message.contains(kind), "{id}: {message}");
+        assert!(
+            !message.contains(&*p.to_string_lossy()),
+            "no server path: {message}"
+        );
+    }
+    refused(
+        http.get(format!("{api}/huge")),
+        StatusCode::UNPROCESSABLE_ENTITY,
+        "file-too-large",
+    )
+    .await;
+    let listed: Value = http.get(&api).send().await.unwrap().json().await.unwrap();
+    let ids: Vec<&str> = listed
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|d| d["id"].as_str())
+        .collect();
+    assert!(
+        !ids.contains(&"evil") && !ids.contains(&"folder") && !ids.contains(&"pipe"),
+        "{ids:?}"
+    );
+    // A save that would keep the old revision through the linked history folder is refused,
+    // and nothing is written outside.
+    let current = http.get(format!("{api}/{ID}")).send().await.unwrap();
+    let tag = etag(&current);
+    let (status, _) = refusal(
+        http.put(format!("{api}/{ID}"))
+            .header("If-Match", tag)
+            .body(MUNTER.replace("Munter hitch experiment", "Edited")),
+    )
+    .await;
+    assert_eq!(status, StatusCode::INTERNAL_SERVER_ERROR);
+    let outside_files: Vec<_> = std::fs::read_dir(outside.path()).unwrap().collect();
+    assert_eq!(outside_files.len(), 1, "only the secret: {outside_files:?}");
+    assert_eq!(
+        std::fs::read_to_string(p.join(format!("{ID}.json"))).unwrap(),
+        MUNTER
+    );
+    server.stop().await.unwrap();
+}
+
+/// Smaller holes: a design as a JSON array, a weak If-Match tag, a method a route does not
+/// answer: each a JSON error with its status, and nothing changes.
+#[tokio::test]
+async fn arrays_weak_tags_and_wrong_methods_are_refused_as_json() {
+    let dir = folder(&[(ID, MUNTER)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let http = Client::new();
+    let url = format!("{}/api/designs/{ID}", base(&server));
+    let design: Value = serde_json::from_str(MUNTER).unwrap();
+    let positional: Vec<Value> = design.as_object().unwrap().values().cloned().collect();
+    refused(
+        http.post(format!("{}/api/plan", base(&server)))
+            .body(serde_json::to_string(&positional).unwrap()),
+        StatusCode::UNPROCESSABLE_ENTITY,
+        "invalid-design",
+    )
+    .await;
+    let tag = etag(&http.get(&url).send().await.unwrap());
+    refused(
+        http.put(&url)
+            .header("If-Match", format!("W/{tag}"))
+            .body(MUNTER.replace("Munter hitch experiment", "Edited")),
+        StatusCode::PRECONDITION_FAILED,
+        "stale-revision",
+    )
+    .await;
+    let (status, err) = refusal(http.patch(&url)).await;
+    assert_eq!(status, StatusCode::METHOD_NOT_ALLOWED);
+    assert_eq!(err["code"], "method-not-allowed", "{err}");
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join(format!("{ID}.json"))).unwrap(),
+        MUNTER
+    );
+    server.stop().await.unwrap();
+}

@@ -272,6 +272,14 @@ impl Design {
     /// Returns every problem found: a syntax or type error (with its JSON path) stops parsing;
     /// otherwise every semantic problem of [`Design::validate`] is listed.
     pub fn from_json(text: &str) -> Result<Design, DesignErrors> {
+        // serde reads a struct from a JSON array too (fields by position): a design is an
+        // object with named fields only.
+        if !text.trim_start().starts_with('{') {
+            return Err(DesignErrors(vec![DesignError {
+                path: String::new(),
+                reason: "a design is a JSON object (`{\"format\": \"flyknot/1\", …}`)".into(),
+            }]));
+        }
         let mut de = serde_json::Deserializer::from_str(text);
         let design: Design = serde_path_to_error::deserialize(&mut de).map_err(|e| {
             let path = e.path().to_string();

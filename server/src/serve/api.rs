@@ -46,6 +46,7 @@ pub fn router(state: AppState, web_dir: &FsPath) -> Router {
         )
         .route("/api/plan", post(plan_posted))
         .route("/api/{*rest}", any(no_such_route))
+        .method_not_allowed_fallback(method_not_allowed)
         .layer(middleware::from_fn_with_state(state.clone(), check_token))
         .layer(DefaultBodyLimit::max(state.limits.body_bytes));
     let app = if web_dir.join("index.html").is_file() {
@@ -113,6 +114,15 @@ async fn editor_missing() -> Html<&'static str> {
 
 async fn no_such_route() -> ApiError {
     ApiError::new(StatusCode::NOT_FOUND, "no-route", "no such route")
+}
+
+/// A route that exists, asked with a method it does not answer (axum adds `Allow`).
+async fn method_not_allowed(method: axum::http::Method) -> ApiError {
+    ApiError::new(
+        StatusCode::METHOD_NOT_ALLOWED,
+        "method-not-allowed",
+        format!("this route does not answer {method}"),
+    )
 }
 
 async fn list_knots() -> Json<Vec<library::KnotListing>> {

@@ -88,6 +88,12 @@ impl From<StoreError> for ApiError {
             StoreError::Stale { .. } => {
                 ApiError::new(StatusCode::PRECONDITION_FAILED, "stale-revision", message)
             }
+            StoreError::NotRegular(..) => {
+                ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, "not-a-file", message)
+            }
+            StoreError::TooLarge { .. } => {
+                ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, "file-too-large", message)
+            }
             StoreError::NotText(_) => {
                 ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, "not-text", message)
             }

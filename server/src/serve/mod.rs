@@ -108,7 +108,10 @@ impl Server {
                 options.addr
             );
         }
-        let store = Arc::new(Store::open(&options.dir)?);
+        let store = Arc::new(Store::open(
+            &options.dir,
+            u64::try_from(options.limits.body_bytes).unwrap_or(u64::MAX),
+        )?);
         let census = store.census(|text| {
             flyknot::Design::from_json(text)
                 .map(drop)

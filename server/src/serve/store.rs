@@ -18,8 +18,8 @@
 //! store last saw and publishes a [`Change`] for every file whose revision changed.
 
 use std::collections::HashMap;
-use std::fs::{self};
-use std::io;
+use std::fs::{self, OpenOptions};
+use std::io::{self, Read as _};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, PoisonError, RwLock};
 use std::time::SystemTime;
@@ -97,16 +97,16 @@ pub fn revision_of(bytes: &[u8]) -> String {
 pub struct IfMatch(Vec<String>);
 
 impl IfMatch {
-    /// Parses a header value: `"rev"`, `W/"rev"`, comma-separated lists, or `*`.
+    /// Parses a header value: `"rev"`, comma-separated lists, or `*`. A weak tag (`W/"rev"`)
+    /// is dropped: `If-Match` compares strongly (RFC 9110 §13.1.1), so it never matches, and
+    /// a header of weak tags only is a stale precondition (412), never a match.
     pub fn parse(header: &str) -> IfMatch {
         IfMatch(
             header
                 .split(',')
-                .map(|t| {
-                    let t = t.trim();
-                    let t = t.strip_prefix("W/").unwrap_or(t);
-                    t.trim_matches('"').to_owned()
-                })
+                .map(str::trim)
+                .filter(|t| !t.starts_with("W/"))
+                .map(|t| t.trim_matches('"').to_owned())
                 .filter(|t| !t.is_empty())
                 .collect(),
         )
@@ -194,6 +194,24 @@ pub enum StoreError {
         /// Its current revision (`none` if it does not exist).
         current: String,
     },
+    /// A design's name in the folder is not a regular file (a link, a folder, a FIFO, a
+    /// device): the store never follows or opens it.
+    #[error(
+        "{0}.json is {1}: the server reads and writes regular files only, never links, folders or devices; replace it with a regular file"
+    )]
+    NotRegular(DesignId, &'static str),
+    /// A design file is larger than the store reads.
+    #[error(
+        "{id}.json is {bytes} bytes, more than the {limit} bytes the server reads; split or shrink it"
+    )]
+    TooLarge {
+        /// The design.
+        id: DesignId,
+        /// Its size.
+        bytes: u64,
+        /// The limit (the request body limit).
+        limit: u64,
+    },
     /// A file is not UTF-8 text.
     #[error("design \"{0}\" is not UTF-8 text")]
     NotText(DesignId),
@@ -244,11 +262,14 @@ pub struct Store {
     /// Saves hold it shared; closing takes it exclusively (waiting for saves in flight) and
     /// sets it to true.
     closed: RwLock<bool>,
+    /// Largest design file read (bytes); a larger one is refused, never read.
+    max_file_bytes: u64,
 }
 
 impl Store {
     /// Opens (creating if needed) a designs folder, removing temporary files left by a crash.
-    pub fn open(dir: &Path) -> Result<Store, StoreError> {
+    /// Design files larger than `max_file_bytes` are refused, not read.
+    pub fn open(dir: &Path, max_file_bytes: u64) -> Result<Store, StoreError> {
         fs::create_dir_all(dir.join(HISTORY_DIR)).map_err(io_err(format!(
             "{}: cannot create the folder",
             dir.display()
@@ -260,6 +281,7 @@ impl Store {
             seen: Mutex::default(),
             changes: broadcast::channel(CHANGE_BUFFER).0,
             closed: RwLock::new(false),
+            max_file_bytes,
         };
         store.scan(false)?;
         Ok(store)
@@ -455,17 +477,57 @@ impl Store {
         f()
     }
 
+    /// Reads design `id`: only a regular file, opened without following a link (and without
+    /// blocking on a FIFO swapped in), and at most [`Store::max_file_bytes`] of it.
     fn read(&self, id: &DesignId) -> Result<Option<Stored>, StoreError> {
         let path = self.dir.join(id.file_name());
-        match fs::read(&path) {
-            Ok(bytes) => {
-                let revision = revision_of(&bytes);
-                let text = String::from_utf8(bytes).map_err(|_| StoreError::NotText(id.clone()))?;
-                Ok(Some(Stored { revision, text }))
+        let cannot = || io_err(format!("{}: cannot read", id.file_name()));
+        let meta = match fs::symlink_metadata(&path) {
+            Ok(m) => m,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(cannot()(e)),
+        };
+        let regular = |m: &fs::Metadata| {
+            if m.file_type().is_file() {
+                Ok(())
+            } else {
+                Err(StoreError::NotRegular(id.clone(), kind_of(&m.file_type())))
             }
-            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(io_err(format!("{}: cannot read", path.display()))(e)),
+        };
+        regular(&meta)?;
+        let mut options = OpenOptions::new();
+        options.read(true);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::OpenOptionsExt as _;
+            options.custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK);
         }
+        let file = match options.open(&path) {
+            Ok(f) => f,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(cannot()(e)),
+        };
+        // What was opened is what was looked at: a regular file, within the limit.
+        let opened = file.metadata().map_err(cannot())?;
+        regular(&opened)?;
+        let too_large = |bytes: u64| StoreError::TooLarge {
+            id: id.clone(),
+            bytes,
+            limit: self.max_file_bytes,
+        };
+        if opened.len() > self.max_file_bytes {
+            return Err(too_large(opened.len()));
+        }
+        let mut bytes = Vec::new();
+        file.take(self.max_file_bytes + 1)
+            .read_to_end(&mut bytes)
+            .map_err(cannot())?;
+        if bytes.len() as u64 > self.max_file_bytes {
+            return Err(too_large(bytes.len() as u64));
+        }
+        let revision = revision_of(&bytes);
+        let text = String::from_utf8(bytes).map_err(|_| StoreError::NotText(id.clone()))?;
+        Ok(Some(Stored { revision, text }))
     }
 
     /// Every design id in the folder, sorted.
@@ -563,6 +625,18 @@ impl Store {
             return Ok(());
         }
         fs::create_dir_all(&dir).map_err(io_err(format!("{}: cannot create", dir.display())))?;
+        // Never write through a link: `.history` and `.history/<id>` must be real folders.
+        for d in [self.dir.join(HISTORY_DIR), dir.clone()] {
+            let t = fs::symlink_metadata(&d)
+                .map_err(io_err(format!("{}: cannot inspect", d.display())))?
+                .file_type();
+            if !t.is_dir() {
+                return Err(StoreError::Io {
+                    what: format!("{HISTORY_DIR}/{id}: the history folder is {}", kind_of(&t)),
+                    source: io::Error::other("refusing to write through it"),
+                });
+            }
+        }
         Ok(atomic::write(&dir.join(&name), old.text.as_bytes())?)
     }
 }
@@ -583,6 +657,30 @@ fn check_precondition(
             id: id.clone(),
             current: c.map_or_else(|| "none".to_owned(), |c| c.revision.clone()),
         }),
+    }
+}
+
+/// What a file type is, in words, for [`StoreError::NotRegular`].
+fn kind_of(t: &fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt as _;
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+        if t.is_block_device() || t.is_char_device() {
+            return "a device";
+        }
+    }
+    if t.is_symlink() {
+        "a symbolic link"
+    } else if t.is_dir() {
+        "a folder"
+    } else {
+        "not a regular file"
     }
 }
 
@@ -646,7 +744,9 @@ mod tests {
     #[test]
     fn if_match_parses_tags() {
         let m = IfMatch::parse("W/\"abc\", \"def\"");
-        assert!(m.matches("abc") && m.matches("def") && !m.matches("x"));
+        // A weak tag never matches (strong comparison); the strong one in the list does.
+        assert!(!m.matches("abc") && m.matches("def") && !m.matches("x"));
+        assert!(!IfMatch::parse("W/\"abc\"").matches("abc"));
         assert!(IfMatch::parse("*").matches("anything"));
         assert!(!IfMatch::parse("").matches(""));
     }
