@@ -350,6 +350,10 @@ async fn a_token_guards_the_api_and_is_required_off_loopback() {
         http.get(&url).send().await.unwrap().status(),
         StatusCode::UNAUTHORIZED
     );
+    for wrong in ["s3cre", "s3cret!", "S3cret", ""] {
+        let r = http.get(&url).bearer_auth(wrong).send().await.unwrap();
+        assert_eq!(r.status(), StatusCode::UNAUTHORIZED, "{wrong:?}");
+    }
     let ok = http.get(&url).bearer_auth("s3cret").send().await.unwrap();
     assert_eq!(ok.status(), StatusCode::OK);
     let ok = http

@@ -9,6 +9,7 @@
 //!   reusing its previous flight;
 //! - `cache`: what [`replan`] keeps between plans ([`PlanCache`]);
 //! - `proof`: the topology proof, the P-data of every flown knot path read back;
+//! - `knot_checks`: each tied knot within its bar's ends and holding its link (eq. 7);
 //! - [`schedule`]: the holds that keep every pair of vehicles apart.
 
 mod cache;

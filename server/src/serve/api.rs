@@ -91,7 +91,7 @@ async fn check_token(State(state): State<AppState>, request: Request, next: Next
             .map(str::to_owned)
     });
     let given = bearer.map(str::to_owned).or(query);
-    if given.as_deref() == Some(&**token) {
+    if given.is_some_and(|g| token_matches(&g, token)) {
         next.run(request).await
     } else {
         ApiError::new(
@@ -101,6 +101,18 @@ async fn check_token(State(state): State<AppState>, request: Request, next: Next
         )
         .into_response()
     }
+}
+
+/// Whether `given` is the token, in a time that does not depend on where they differ: both
+/// are hashed (SHA-256, so of one length) and every byte of the digests is compared.
+fn token_matches(given: &str, token: &str) -> bool {
+    use sha2::{Digest as _, Sha256};
+    let (a, b) = (Sha256::digest(given), Sha256::digest(token));
+    let differ = a
+        .iter()
+        .zip(b.iter())
+        .fold(0u8, |acc, (x, y)| std::hint::black_box(acc | (x ^ y)));
+    differ == 0
 }
 
 async fn editor_missing() -> Html<&'static str> {
