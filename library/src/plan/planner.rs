@@ -159,8 +159,7 @@ impl<'a> Planner<'a> {
         for (l, t) in links.iter_mut().zip(link_done) {
             l.t_done = t;
         }
-        self.prove_topology(&knots, &vehicles, &mut flights);
-        self.check_knots(&knots, &links, &vehicles);
+        self.prove_topology(&knots, &links, &vehicles, &mut flights);
         let tracks: Vec<Track> = vehicles
             .iter()
             .map(|v| {

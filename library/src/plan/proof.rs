@@ -23,6 +23,7 @@ impl Planner<'_> {
     pub(super) fn prove_topology(
         &mut self,
         knots: &[KnotPlan],
+        links: &[LinkPlan],
         vehicles: &[VehiclePlan],
         flights: &mut HashMap<String, Flight>,
     ) {
@@ -55,17 +56,24 @@ impl Planner<'_> {
             else {
                 continue;
             };
+            let mut violations = self.knot_checks(k, plan, &path, links);
             let message = match pdata_from_path(&path, &plane) {
-                Ok(p) if &p == pdata => continue,
-                Ok(p) => format!("knot {}: the flown path ties {p}, not {pdata}", plan.id),
-                Err(e) => format!(
+                Ok(p) if &p == pdata => None,
+                Ok(p) => Some(format!(
+                    "knot {}: the flown path ties {p}, not {pdata}",
+                    plan.id
+                )),
+                Err(e) => Some(format!(
                     "knot {}: the flown path's topology is undetermined: {e}",
                     plan.id
-                ),
+                )),
             };
-            let violation = Violation::new(Code::KnotTopology, message).with_knot(&plan.id);
-            found.push((k, violation.clone()));
-            self.violations.push(violation);
+            violations
+                .extend(message.map(|m| Violation::new(Code::KnotTopology, m).with_knot(&plan.id)));
+            for violation in violations {
+                found.push((k, violation.clone()));
+                self.violations.push(violation);
+            }
         }
         for (vid, proven) in fresh {
             if let Some(f) = flights.get_mut(vid) {

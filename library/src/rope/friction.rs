@@ -48,16 +48,34 @@ pub fn winding_angle(
     axis_dir: &Vector3<f64>,
     path: &[Point3<f64>],
 ) -> Vec<f64> {
+    windings(axis_point, axis_dir, path).collect()
+}
+
+/// The last value of [`winding_angle`]: the net angle (rad) `path` turns around the axis,
+/// `0` for an empty path. Cost: O(n), no allocation.
+pub fn net_winding(axis_point: &Point3<f64>, axis_dir: &Vector3<f64>, path: &[Point3<f64>]) -> f64 {
+    windings(axis_point, axis_dir, path).last().unwrap_or(0.0)
+}
+
+/// The running winding angle at each point of `path` (see [`winding_angle`]).
+fn windings<'a>(
+    axis_point: &'a Point3<f64>,
+    axis_dir: &Vector3<f64>,
+    path: &'a [Point3<f64>],
+) -> impl Iterator<Item = f64> + 'a {
     let norm = axis_dir.norm();
-    let mut out = Vec::with_capacity(path.len());
-    if !(norm.is_finite() && norm > 0.0) {
-        out.resize(path.len(), 0.0);
-        return out;
-    }
-    let e = axis_dir / norm;
+    // A zero or non-finite axis winds nothing: every point projects to nothing usable.
+    let e = if norm.is_finite() && norm > 0.0 {
+        Some(axis_dir / norm)
+    } else {
+        None
+    };
     let mut last: Option<Vector3<f64>> = None;
     let mut theta = 0.0;
-    for p in path {
+    path.iter().map(move |p| {
+        let Some(e) = e else {
+            return 0.0;
+        };
         let v = p - axis_point;
         let perp = v - e * v.dot(&e);
         let len = perp.norm();
@@ -71,9 +89,8 @@ pub fn winding_angle(
             }
             last = Some(u);
         }
-        out.push(theta);
-    }
-    out
+        theta
+    })
 }
 
 #[cfg(test)]
