@@ -10,6 +10,10 @@ if ! rustup toolchain list 2>/dev/null | grep -q "^$pinned"; then
     host=$(rustc +stable -vV | sed -n 's/^host: //p')
     toolchains="${RUSTUP_HOME:-$HOME/.rustup}/toolchains"
     ln -sfn "stable-$host" "$toolchains/$pinned-$host"
+  else
+    # No way to the pinned toolchain here: build with the machine's own rather than not at all.
+    echo "== warning: toolchain $pinned is not installed; using stable ($(rustc +stable --version 2>/dev/null))"
+    export RUSTUP_TOOLCHAIN=stable
   fi
 fi
 mkdir -p "$CARGO_TARGET_DIR"
