@@ -2,14 +2,14 @@
 //! a bar, a rope or a vehicle. Each sends one edit; refusals show under the form.
 
 use egui::Ui;
-use flyknot::design::edit::{Edit, VehicleSpec};
-use flyknot::design::{Bar, Link, Rope};
+use flyknot::design::edit::Edit;
+use flyknot::design::{Bar, Link, Rope, Vehicle};
 
 use crate::editor::{Editor, Field, Tool};
 use crate::refusal;
 
 /// Defaults of a new vehicle: the paper's quadcopter (§V-A) with a 40 m spool.
-const NEW_VEHICLE: VehicleSpec = VehicleSpec {
+const NEW_VEHICLE: Vehicle = Vehicle {
     id: String::new(),
     mass_kg: 0.6,
     thrust_min_n: 1.5,
@@ -145,7 +145,7 @@ fn add_vehicle(ui: &mut Ui, ed: &mut Editor) {
     if ui.button("Add vehicle").clicked() {
         match numbers(&home) {
             Some(h) if h.len() == 3 => {
-                let spec = VehicleSpec {
+                let spec = Vehicle {
                     id: id.trim().to_owned(),
                     home: [h[0], h[1], h[2]],
                     ..NEW_VEHICLE

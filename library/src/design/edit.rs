@@ -81,29 +81,24 @@ impl LearnReport {
     }
 }
 
-/// A vehicle to add (every field of the design's vehicle, the optional ones as `Option`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct VehicleSpec {
-    /// Unique vehicle id.
-    pub id: String,
-    /// Mass including spool and rope (kg).
-    pub mass_kg: f64,
-    /// Minimum collective thrust (N).
-    pub thrust_min_n: f64,
-    /// Maximum collective thrust (N).
-    pub thrust_max_n: f64,
-    /// Maximum body rate (rad/s).
-    pub body_rate_max: f64,
-    /// Maximum speed (m/s).
-    pub speed_max: f64,
-    /// Rope on the spool (m).
-    pub spool_m: f64,
-    /// Take-off and landing position (m).
-    pub home: [f64; 3],
-    /// Minimum distance to any other vehicle (m).
-    pub separation_m: f64,
-    /// Heading slew-rate limit (rad/s), if not the default.
-    pub yaw_rate_max: Option<f64>,
+/// Serde adapter for a [`Vehicle`] inside an edit: carried as the vehicle's own JSON text.
+///
+/// The design file leaves out an absent `yaw_rate_max` (`skip_serializing_if`), which a
+/// format without field names (the postcard wire) cannot read back; the JSON text keeps the
+/// design type as the one definition of a vehicle, with its own validation of fields.
+mod vehicle_as_json {
+    use serde::{Deserialize as _, Deserializer, Serializer, de::Error as _, ser::Error as _};
+
+    use crate::design::Vehicle;
+
+    pub(super) fn serialize<S: Serializer>(v: &Vehicle, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&serde_json::to_string(v).map_err(S::Error::custom)?)
+    }
+
+    pub(super) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vehicle, D::Error> {
+        let text = String::deserialize(d)?;
+        serde_json::from_str(&text).map_err(D::Error::custom)
+    }
 }
 
 /// One change a viewer makes to a design. Lengths in metres, points in world coordinates.
@@ -165,8 +160,8 @@ pub enum Edit {
     },
     /// Add a rope.
     AddRope(Rope),
-    /// Add a vehicle.
-    AddVehicle(VehicleSpec),
+    /// Add a vehicle (carried on the wire as the vehicle's JSON text, see `vehicle_as_json`).
+    AddVehicle(#[serde(with = "vehicle_as_json")] Vehicle),
     /// Give a rope to another vehicle. The rope keeps its place in the design order, so the
     /// new vehicle lays it where it stands among its own ropes.
     SetRopeVehicle {
@@ -355,18 +350,7 @@ impl Edit {
             }
             Edit::AddVehicle(v) => {
                 fresh("vehicle", &v.id, design.vehicles.iter().map(|x| &x.id))?;
-                design.vehicles.push(Vehicle {
-                    id: v.id.clone(),
-                    mass_kg: v.mass_kg,
-                    thrust_min_n: v.thrust_min_n,
-                    thrust_max_n: v.thrust_max_n,
-                    body_rate_max: v.body_rate_max,
-                    speed_max: v.speed_max,
-                    spool_m: v.spool_m,
-                    home: v.home,
-                    separation_m: v.separation_m,
-                    yaw_rate_max: v.yaw_rate_max,
-                });
+                design.vehicles.push(v.clone());
             }
             Edit::SetRopeVehicle { rope, from, to } => {
                 if !design.vehicles.iter().any(|v| &v.id == to) {

@@ -49,7 +49,7 @@ use crate::output::patch::ScenePatch;
 use crate::output::scene::Scene;
 
 /// Version byte that starts every binary frame (see the module docs).
-pub const WIRE_VERSION: u8 = 4;
+pub const WIRE_VERSION: u8 = 5;
 /// A viewer of a design, as listed in [`ServerMsg::Presence`].
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Viewer {
@@ -244,6 +244,22 @@ mod tests {
         assert_eq!(decode::<ClientMsg>(&frame).unwrap(), msg);
     }
 
+    /// A vehicle edit crosses the wire as the design's own vehicle, with or without the
+    /// optional heading limit the design file leaves out when absent.
+    #[test]
+    fn an_added_vehicle_round_trips_through_the_wire() {
+        let mut vehicle = design().vehicles[0].clone();
+        for yaw_rate_max in [None, Some(1.5)] {
+            vehicle.yaw_rate_max = yaw_rate_max;
+            let msg = ClientMsg::Edit {
+                seq: 7,
+                base: "r".into(),
+                edit: Edit::AddVehicle(vehicle.clone()),
+            };
+            assert_eq!(decode::<ClientMsg>(&encode(&msg).unwrap()).unwrap(), msg);
+        }
+    }
+
     /// A scene with one of everything, every number exact in f32.
     fn small_scene() -> Scene {
         use crate::design::LearningRecord;
@@ -354,21 +370,21 @@ mod tests {
             .unwrap()
         });
         assert_eq!(
-            WIRE_VERSION, 4,
+            WIRE_VERSION, 5,
             "a new version: update the bytes below to its format"
         );
         assert_eq!(
-            scene, SCENE_V4,
+            scene, SCENE_V5,
             "the scene's wire format changed: bump WIRE_VERSION"
         );
         assert_eq!(
-            edit, EDIT_V4,
+            edit, EDIT_V5,
             "the edit's wire format changed: bump WIRE_VERSION"
         );
     }
 
-    const SCENE_V4: &str = concat!(
-        "0401027231016e010162000000000000803f0000004000000000000080bf000000400000003f01016b0c6d75",
+    const SCENE_V5: &str = concat!(
+        "0501027231016e010162000000000000803f0000004000000000000080bf000000400000003f01016b0c6d75",
         "6e7465722d686974636801620101720100000000000000000000004000000000000080bf000000000000803f",
         "000000000000000000000000000000000000803f010000803f0000000000000040000080bf0000803f000000",
         "40000080bf000080bf00000040000080bf0000000000000040020153014e06000080bf000000000000004000",
@@ -379,5 +395,5 @@ mod tests {
         "40020000000000000040060000000000000000000000000000803f0000000000000040010200000000000000",
         "400001016b01020000003f0000003f00010163016d010171000104612d3e6b010000c03f",
     );
-    const EDIT_V4: &str = "0400ac02027231020162";
+    const EDIT_V5: &str = "0500ac02027231020162";
 }
