@@ -108,15 +108,16 @@ impl Server {
                 options.addr
             );
         }
-        let store = Arc::new(Store::open(
+        let (store, census) = Store::open(
             &options.dir,
             u64::try_from(options.limits.body_bytes).unwrap_or(u64::MAX),
-        )?);
-        let census = store.census(|text| {
-            flyknot::Design::from_json(text)
-                .map(drop)
-                .map_err(|e| e.to_string().replace('\n', "; "))
-        })?;
+            |text| {
+                flyknot::Design::from_json(text)
+                    .map(drop)
+                    .map_err(|e| e.to_string().replace('\n', "; "))
+            },
+        )?;
+        let store = Arc::new(store);
         if census.problems.is_empty() {
             tracing::info!(dir = %options.dir.display(), designs = census.designs, "designs folder");
         } else {

@@ -267,9 +267,15 @@ pub struct Store {
 }
 
 impl Store {
-    /// Opens (creating if needed) a designs folder, removing temporary files left by a crash.
-    /// Design files larger than `max_file_bytes` are refused, not read.
-    pub fn open(dir: &Path, max_file_bytes: u64) -> Result<Store, StoreError> {
+    /// Opens (creating if needed) a designs folder, removing temporary files left by a crash,
+    /// and reads every design in it once: what it holds is the returned [`Census`], `check`
+    /// giving the reason a design's text is not usable. Design files larger than
+    /// `max_file_bytes` are refused, not read.
+    pub fn open(
+        dir: &Path,
+        max_file_bytes: u64,
+        check: impl Fn(&str) -> Result<(), String>,
+    ) -> Result<(Store, Census), StoreError> {
         fs::create_dir_all(dir.join(HISTORY_DIR)).map_err(io_err(format!(
             "{}: cannot create the folder",
             dir.display()
@@ -283,15 +289,15 @@ impl Store {
             closed: RwLock::new(false),
             max_file_bytes,
         };
-        store.scan(false)?;
-        Ok(store)
+        let census = store.census(check)?;
+        Ok((store, census))
     }
 
-    /// How many designs the folder holds, and a sentence for every file that looks like one
-    /// but is not: a `.json` file whose name is not a design id, a file that cannot be read
-    /// as text, or a text that `check` refuses (it gives the reason). For the one line the
-    /// server logs when it opens the folder. Cost: reads every design once.
-    pub fn census(&self, check: impl Fn(&str) -> Result<(), String>) -> Result<Census, StoreError> {
+    /// The first look at the folder: remembers every design as it is (so that [`Store::poll`]
+    /// reports only later hand edits), and counts them, with a sentence for every file that
+    /// looks like one but is not: a `.json` file whose name is not a design id, a file that
+    /// cannot be read as text, or a text that `check` refuses. Cost: reads every design once.
+    fn census(&self, check: impl Fn(&str) -> Result<(), String>) -> Result<Census, StoreError> {
         let entries = fs::read_dir(&self.dir)
             .map_err(io_err(format!("{}: cannot list", self.dir.display())))?;
         let mut names: Vec<String> = entries
@@ -310,6 +316,7 @@ impl Store {
             };
             match self.locked(&id, || self.read(&id)) {
                 Ok(Some(stored)) => {
+                    self.remember(&id, &stored.revision);
                     census.designs += 1;
                     if let Err(reason) = check(&stored.text) {
                         census.problems.push(format!("{name}: {reason}"));
@@ -452,7 +459,7 @@ impl Store {
     /// Looks for files changed by hand since the last look and publishes their changes.
     pub async fn poll(self: &Arc<Self>) -> Result<(), StoreError> {
         let me = self.clone();
-        blocking(move || me.scan(true)).await
+        blocking(move || me.scan()).await
     }
 
     /// Refuses further saves and waits for the saves in flight to finish.
@@ -559,8 +566,8 @@ impl Store {
             );
     }
 
-    /// Compares the folder with what was last seen; publishes changes if `publish`.
-    fn scan(&self, publish: bool) -> Result<(), StoreError> {
+    /// Compares the folder with what was last seen and publishes every change.
+    fn scan(&self) -> Result<(), StoreError> {
         let ids = self.ids()?;
         let mut changes = Vec::new();
         for id in &ids {
@@ -585,9 +592,7 @@ impl Store {
             };
             self.remember(id, &now.revision);
             if seen.is_none_or(|s| s.revision != now.revision) {
-                if publish {
-                    tracing::info!(id = %id, revision = %now.revision, "changed on disk");
-                }
+                tracing::info!(id = %id, revision = %now.revision, "changed on disk");
                 changes.push(Change {
                     id: id.clone(),
                     revision: Some(now.revision),
@@ -610,10 +615,8 @@ impl Store {
             tracing::info!(id = %id, "removed on disk");
             changes.push(Change { id, revision: None });
         }
-        if publish {
-            for c in changes {
-                let _ = self.changes.send(c);
-            }
+        for c in changes {
+            let _ = self.changes.send(c);
         }
         Ok(())
     }
