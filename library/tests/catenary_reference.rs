@@ -400,3 +400,47 @@ proptest! {
         }
     }
 }
+
+/// The fold is the catenary's limit as the span closes: tensions and sag of ever narrower
+/// spans converge to it, and it refuses what `solve` refuses.
+#[test]
+fn the_fold_is_the_limit_of_narrowing_catenaries() {
+    for (dz, l, w) in [(2.0, 3.0, 0.012), (-1.5, 4.0, 0.1), (0.0, 1.0, 1.0)] {
+        let f = catenary::fold(dz, l, w).unwrap();
+        assert!((f.tension_to - f.tension_from - w * dz).abs() < 1e-12);
+        assert!((f.z_at_length(l) - dz).abs() < 1e-12);
+        assert!((f.z_at_length(-f.lowest_z) - f.lowest_z).abs() < 1e-12);
+        // Tensions and the lowest point converge fast; the sag (measured from the slanted
+        // chord, whose top end the rope leaves over a width ~a) only as 1/ln(1/dx).
+        let (mut last, mut last_sag) = (f64::INFINITY, f64::INFINITY);
+        for dx in [1e-1, 1e-2, 1e-3, 1e-4, 1e-8] {
+            let c = catenary::solve(dx, dz, l, w).unwrap();
+            let off = [
+                rel(c.tension_from, f.tension_from),
+                rel(c.tension_to, f.tension_to),
+                rel(c.lowest_z, f.lowest_z),
+            ]
+            .into_iter()
+            .fold(0.0, f64::max);
+            let off_sag = rel(c.sag, f.sag);
+            assert!(
+                off <= last && off_sag <= last_sag,
+                "dx {dx}: {off} {off_sag}"
+            );
+            (last, last_sag) = (off, off_sag);
+        }
+        assert!(last < 1e-6, "{dz} {l}: {last}");
+        assert!(last_sag < 0.1, "{dz} {l}: {last_sag}");
+    }
+    assert!(matches!(
+        catenary::fold(2.0, 2.0, 1.0),
+        Err(CatenaryError::TooShort { .. })
+    ));
+    assert!(matches!(
+        catenary::fold(0.0, 1.0, 0.0),
+        Err(CatenaryError::Invalid {
+            field: "weight_per_m",
+            ..
+        })
+    ));
+}

@@ -31,6 +31,12 @@ pub enum Code {
     LinkTooShort,
     /// A link's catenary has no solution (e.g. vertically aligned knots).
     LinkCatenary,
+    /// A link's rope hangs below the ground (z < 0).
+    LinkBelowGround,
+    /// A link's rope passes through a bar it is not tied to.
+    LinkThroughBar,
+    /// Two links' ropes touch away from any knot they share.
+    LinkCrossing,
     /// A rope tension exceeds the breaking load.
     RopeBreakingLoad,
     /// A vehicle's ropes need more rope than its spool holds.

@@ -2,8 +2,12 @@
 //!
 //! - [`feasibility`]: violation codes and verdicts;
 //! - [`clearance`]: bars and laid rope as obstacles, and the clearance queries on them;
+//! - `grid`: straight obstacle pieces and the hash grid the queries search;
+//! - [`rope_shapes`]: the links' predicted ropes against the ground, the bars and each other;
 //! - [`track`]: a vehicle's sampled positions, for the clearance and separation checks.
 
 pub mod clearance;
 pub mod feasibility;
+mod grid;
+pub mod rope_shapes;
 pub mod track;

@@ -104,9 +104,10 @@ pub struct LinkPlan {
 /// A link's catenary (§IV-B, eq. 5-6).
 #[derive(Debug, Clone, Serialize, JsonSchema)]
 pub struct CatenaryPlan {
-    /// Catenary parameter a = H/w (m).
+    /// Catenary parameter a = H/w (m); 0 where the ends are vertically aligned and the rope
+    /// hangs folded below the lower one (the catenary's limit).
     pub a: f64,
-    /// Horizontal tension H (N).
+    /// Horizontal tension H (N; 0 for a folded rope).
     pub horizontal_tension: f64,
     /// Tension at the `from` knot (N).
     pub tension_from: f64,

@@ -149,6 +149,11 @@ impl<'a> Planner<'a> {
             .map(|l| l.catenary.as_ref().map(|c| c.tension_to))
             .collect();
         let mut knots = self.knots(&links);
+        self.violations.extend(crate::check::rope_shapes::check(
+            self.design,
+            &knots,
+            &links,
+        ));
         let mut vehicles = Vec::new();
         let mut link_done = vec![None; links.len()];
         let mut flights = HashMap::new();
@@ -218,9 +223,9 @@ impl<'a> Planner<'a> {
                     continue;
                 };
                 let chord = (to - from).norm();
-                let catenary = match catenary::between(&from, &to, link.length_m, w) {
+                let catenary = match link_shape(&from, &to, link.length_m, w) {
                     Ok(c) => {
-                        let t_max = c.catenary.tension_from.max(c.catenary.tension_to);
+                        let t_max = c.tension_from.max(c.tension_to);
                         if t_max > breaking {
                             self.violations.push(
                                 Violation::new(
@@ -231,18 +236,7 @@ impl<'a> Planner<'a> {
                                 .with_vehicle(&rope.vehicle),
                             );
                         }
-                        Some(CatenaryPlan {
-                            a: c.catenary.a,
-                            horizontal_tension: c.catenary.horizontal_tension,
-                            tension_from: c.catenary.tension_from,
-                            tension_to: c.catenary.tension_to,
-                            sag: c.catenary.sag,
-                            points: c
-                                .sample(CATENARY_POINTS)
-                                .into_iter()
-                                .map(|p| p.coords.into())
-                                .collect(),
-                        })
+                        Some(c)
                     }
                     Err(catenary::CatenaryError::TooShort { length, chord }) => {
                         self.violations.push(
@@ -389,5 +383,55 @@ impl<'a> Planner<'a> {
             e_ad,
             e_n: e_bar.cross(&e_ad),
         })
+    }
+}
+
+/// The shape and tensions of a link of `length` (m) and weight `w` (N/m) hanging from `from` to
+/// `to`: its catenary, or where the ends are vertically aligned the catenary's limit, the rope
+/// folded below the lower end ([`catenary::fold`]), sampled evenly along the rope with the
+/// fold among the points.
+fn link_shape(
+    from: &Point3<f64>,
+    to: &Point3<f64>,
+    length: f64,
+    w: f64,
+) -> Result<CatenaryPlan, catenary::CatenaryError> {
+    match catenary::between(from, to, length, w) {
+        Ok(c) => Ok(CatenaryPlan {
+            a: c.catenary.a,
+            horizontal_tension: c.catenary.horizontal_tension,
+            tension_from: c.catenary.tension_from,
+            tension_to: c.catenary.tension_to,
+            sag: c.catenary.sag,
+            points: c
+                .sample(CATENARY_POINTS)
+                .into_iter()
+                .map(|p| p.coords.into())
+                .collect(),
+        }),
+        Err(catenary::CatenaryError::VerticallyAligned) => {
+            let f = catenary::fold(to.z - from.z, length, w)?;
+            let last = (CATENARY_POINTS - 1) as f64;
+            let fold_at = (-f.lowest_z / length * last).round();
+            let points = (0..CATENARY_POINTS)
+                .map(|i| {
+                    let s = if i as f64 == fold_at {
+                        -f.lowest_z
+                    } else {
+                        length * i as f64 / last
+                    };
+                    [from.x, from.y, from.z + f.z_at_length(s)]
+                })
+                .collect();
+            Ok(CatenaryPlan {
+                a: 0.0,
+                horizontal_tension: 0.0,
+                tension_from: f.tension_from,
+                tension_to: f.tension_to,
+                sag: f.sag,
+                points,
+            })
+        }
+        Err(e) => Err(e),
     }
 }

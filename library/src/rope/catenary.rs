@@ -369,6 +369,80 @@ pub fn between(
     })
 }
 
+/// The limit of a catenary as its horizontal span goes to zero: a rope whose ends are vertically
+/// aligned hangs straight down from both ends to a fold below the lower one.
+///
+/// Heights are relative to the start, z up, as in [`Catenary`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, JsonSchema)]
+#[non_exhaustive]
+pub struct Fold {
+    /// Height of the end above the start (m, may be negative).
+    pub dz: f64,
+    /// Rope length (m).
+    pub length: f64,
+    /// Tension at the start (N): the weight of the strand below it.
+    pub tension_from: f64,
+    /// Tension at the end (N): the weight of the strand below it.
+    pub tension_to: f64,
+    /// Height of the fold, relative to the start (m): `(dz − length)/2`.
+    pub lowest_z: f64,
+    /// Largest vertical drop below the (vertical) chord (m): the fold's depth below the higher
+    /// end, `(length + |dz|)/2`, the limit of [`Catenary::sag`] as the span closes.
+    pub sag: f64,
+}
+
+impl Fold {
+    /// Height above the start (m) of the point at rope length `s` (m) from the start, `s`
+    /// clamped to `[0, length]`: down the start's strand, then up the end's. Cost: O(1).
+    pub fn z_at_length(&self, s: f64) -> f64 {
+        let s = s.clamp(0.0, self.length);
+        let down = -self.lowest_z;
+        if s <= down {
+            -s
+        } else {
+            self.lowest_z + (s - down)
+        }
+    }
+}
+
+/// The [`Fold`] of a rope of `length` (m) and weight `weight_per_m` (N/m) between two vertically
+/// aligned ends, the end `dz` (m) above the start. The two strands, of lengths `(l ∓ dz)/2`,
+/// hang from the ends, so the tensions are `w (l − dz)/2` at the start and `w (l + dz)/2` at the
+/// end, and differ by `w dz` as on any catenary.
+///
+/// Errors as [`solve`]: [`CatenaryError::TooShort`] when `length ≤ |dz|`,
+/// [`CatenaryError::Invalid`] for a non-finite or non-positive argument. Cost: O(1).
+pub fn fold(dz: f64, length: f64, weight_per_m: f64) -> Result<Fold, CatenaryError> {
+    check_finite("dz", dz)?;
+    check_finite("length", length)?;
+    check_finite("weight_per_m", weight_per_m)?;
+    if length <= 0.0 {
+        return Err(invalid("length", length, InvalidReason::NotPositive));
+    }
+    if weight_per_m <= 0.0 {
+        return Err(invalid(
+            "weight_per_m",
+            weight_per_m,
+            InvalidReason::NotPositive,
+        ));
+    }
+    if length <= dz.abs() {
+        return Err(CatenaryError::TooShort {
+            length,
+            chord: dz.abs(),
+        });
+    }
+    let w = weight_per_m;
+    Ok(Fold {
+        dz,
+        length,
+        tension_from: w * (length - dz) / 2.0,
+        tension_to: w * (length + dz) / 2.0,
+        lowest_z: (dz - length) / 2.0,
+        sag: (length + dz.abs()) / 2.0,
+    })
+}
+
 // ---------------------------------------------------------------------------------------------
 // Numerics.
 
