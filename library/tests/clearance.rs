@@ -144,3 +144,33 @@ fn going_below_the_ground_is_reported() {
         "reported where the vehicle is above the ground"
     );
 }
+
+/// A route ignores only the rope the vehicle works on (its own links, near its ends): another
+/// link's rope there is an obstacle.
+#[test]
+fn only_the_vehicles_own_rope_near_its_work_is_no_obstacle() {
+    let (design, _) = planned();
+    let mut obstacles = clearance::Obstacles::new(&design, DEFAULT_CLEARANCE_M);
+    // Two ropes laid at t = 1 s, 0.1 m and 0.2 m from p.
+    let p = Point3::new(20.0, 20.0, 2.0);
+    obstacles.add_rope(0, &[[19.0, 20.1, 2.0], [21.0, 20.1, 2.0]], 1.0);
+    obstacles.add_rope(1, &[[19.0, 19.8, 2.0], [21.0, 19.8, 2.0]], 1.0);
+    let ends = [p];
+    let own = |links: &'static [usize], radius| clearance::OwnWork {
+        links,
+        around: &ends,
+        radius,
+    };
+    let at = |own: &clearance::OwnWork, t| obstacles.clearance_at(&p, t, own);
+    assert!((at(&own(&[], 0.0), 2.0) - 0.1).abs() < 1e-12);
+    // Before it is laid, no rope counts.
+    assert_eq!(at(&own(&[], 0.0), 0.5), f64::INFINITY);
+    // Link 0 is the vehicle's own work near p: link 1 is still there.
+    assert!((at(&own(&[0], 1.0), 2.0) - 0.2).abs() < 1e-12);
+    // Farther than the radius from the work, its own rope counts again.
+    assert!((at(&own(&[0], 0.05), 2.0) - 0.1).abs() < 1e-12);
+    let path = [p, Point3::new(20.0, 20.0, 2.5)];
+    assert!(!obstacles.path_clear(&path, 2.0, &own(&[0], 1.0), 0.25));
+    assert!(obstacles.path_clear(&path, 2.0, &own(&[0, 1], 1.0), 0.25));
+    assert!(!obstacles.segment_clear([&path[0], &path[1]], 2.0, &own(&[0], 1.0), 0.25));
+}

@@ -140,7 +140,14 @@ fn plan_json_carries_the_contract_fields() {
         assert!(knot["points"][p].is_array(), "points.{p}");
     }
     assert_eq!(knot["plane"]["e_bar"], serde_json::json!([0.0, -1.0, 0.0]));
-    assert_eq!(knot["plane"]["e_ad"], serde_json::json!([1.0, 0.0, 0.0]));
+    // The rope arrives along its catenary: 6.06 m over 6.03 m level, 9.84° above the chord.
+    let e_ad: Vec<f64> = serde_json::from_value(knot["plane"]["e_ad"].clone()).expect("e_ad");
+    let up = 9.84f64.to_radians();
+    assert!(
+        (e_ad[0] - up.cos()).abs() < 1e-4 && e_ad[1] == 0.0,
+        "{e_ad:?}"
+    );
+    assert!((e_ad[2] - up.sin()).abs() < 1e-4, "{e_ad:?}");
     let c = &plan["links"][0]["catenary"];
     for f in [
         "a",

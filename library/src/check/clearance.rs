@@ -24,9 +24,36 @@ use crate::plan::output::{KnotPlan, LinkPlan, VehiclePlan};
 
 /// Fraction of the clearance d below which a vehicle is too close to a bar or rope.
 pub const CLEARANCE_FRACTION: f64 = 0.5;
+/// Shortfall of the clearance (m) still taken as kept: the rounding of points placed at exactly
+/// d (the arcs, the visited points), far below any flying precision.
+pub const CLEARANCE_TOLERANCE_M: f64 = 1e-6;
 /// Radius around a knot, in knot clearances `c = d + bar radius`, where the rope ends at that
 /// knot are not obstacles.
 pub const KNOT_ZONE: f64 = 3.0;
+
+/// Rope a vehicle handles on purpose while it routes: the links `links` (indices in the plan),
+/// within `radius` (m) of any point of `around` (the route's ends, at the knots it works at).
+/// All other laid rope is an obstacle everywhere.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct OwnWork<'a> {
+    /// The links whose rope is the vehicle's own work near `around`.
+    pub links: &'a [usize],
+    /// Where the vehicle works (m).
+    pub around: &'a [Point3<f64>],
+    /// How far from `around` the own rope is ignored (m).
+    pub radius: f64,
+}
+
+impl OwnWork<'_> {
+    /// Whether rope piece `c` is the vehicle's own work.
+    fn covers(&self, c: &Capsule) -> bool {
+        self.links.contains(&c.owner)
+            && self
+                .around
+                .iter()
+                .any(|q| (nalgebra::center(&c.a, &c.b) - q).norm() < self.radius)
+    }
+}
 
 /// What a vehicle must keep clear of while routing: the bars of a design and the rope laid so
 /// far (each link from the time it is complete), indexed for fast queries.
@@ -176,45 +203,25 @@ impl Obstacles {
     }
 
     /// Distance from `p` at time `t` to the nearest bar or laid rope within the reach (m),
-    /// ignoring rope within `radius` of any point of `ignore` (the knots the vehicle is
-    /// working at, where it handles rope on purpose).
-    pub fn clearance_at(
-        &self,
-        p: &Point3<f64>,
-        t: f64,
-        ignore: &[Point3<f64>],
-        radius: f64,
-    ) -> f64 {
+    /// the vehicle's `own` work excepted.
+    pub fn clearance_at(&self, p: &Point3<f64>, t: f64, own: &OwnWork) -> f64 {
         let rope = self
             .ropes
             .near(p)
-            .filter(|c| self.counts(c, t, ignore, radius))
+            .filter(|c| self.counts(c, t, own))
             .map(|c| c.distance(p));
         rope.fold(self.clearance(p), f64::min)
     }
 
     /// Whether every point of `path`, at time `t`, keeps `clearance` (m, at most the indexed
-    /// reach) from every bar and laid rope, rope within `radius` of `ignore` excepted as in
-    /// [`Self::clearance_at`]. Points are tested in chunks: only obstacles whose boxes come
-    /// within `clearance` of a chunk's box are measured. Cost: O(points + cells covered).
-    pub fn path_clear(
-        &self,
-        path: &[Point3<f64>],
-        t: f64,
-        ignore: &[Point3<f64>],
-        radius: f64,
-        clearance: f64,
-    ) -> bool {
+    /// reach) from every bar and laid rope, the vehicle's `own` work excepted. Points are
+    /// tested in chunks: only obstacles whose boxes come within `clearance` of a chunk's box
+    /// are measured. Cost: O(points + cells covered).
+    pub fn path_clear(&self, path: &[Point3<f64>], t: f64, own: &OwnWork, clearance: f64) -> bool {
         let mut near = Near::default();
         path.chunks(CHUNK).all(|chunk| {
             let (lo, hi) = bounds(chunk.iter().map(|p| &p.coords));
-            self.near_box(
-                &lo,
-                &hi,
-                clearance,
-                |c| self.counts(c, t, ignore, radius),
-                &mut near,
-            );
+            self.near_box(&lo, &hi, clearance, |c| self.counts(c, t, own), &mut near);
             chunk
                 .iter()
                 .all(|p| self.capsules(&near).all(|c| c.distance(p) >= clearance))
@@ -222,15 +229,14 @@ impl Obstacles {
     }
 
     /// Whether the straight segment `[from, to]` flown at time `t` keeps `clearance` (m, at
-    /// most the indexed reach) from every bar and laid rope, rope within `radius` of `ignore`
-    /// excepted as in [`Self::clearance_at`]: exact distances between segments, on pieces of
-    /// the segment no longer than a grid cell. Cost: O(length / cell × nearby obstacles).
+    /// most the indexed reach) from every bar and laid rope, the vehicle's `own` work
+    /// excepted: exact distances between segments, on pieces of the segment no longer than a
+    /// grid cell. Cost: O(length / cell × nearby obstacles).
     pub fn segment_clear(
         &self,
         [from, to]: [&Point3<f64>; 2],
         t: f64,
-        ignore: &[Point3<f64>],
-        radius: f64,
+        own: &OwnWork,
         clearance: f64,
     ) -> bool {
         let pieces = ((to - from).norm() / self.bars.cell).ceil().clamp(1.0, 1e6) as usize;
@@ -239,13 +245,7 @@ impl Obstacles {
             let p = from + (to - from) * (i as f64 / pieces as f64);
             let q = from + (to - from) * ((i + 1) as f64 / pieces as f64);
             let (lo, hi) = (p.coords.inf(&q.coords), p.coords.sup(&q.coords));
-            self.near_box(
-                &lo,
-                &hi,
-                clearance,
-                |c| self.counts(c, t, ignore, radius),
-                &mut near,
-            );
+            self.near_box(&lo, &hi, clearance, |c| self.counts(c, t, own), &mut near);
             self.capsules(&near)
                 .all(|c| c.segment_distance(&p, &q) >= clearance)
         })
@@ -281,13 +281,10 @@ impl Obstacles {
         bars.chain(near.ropes.iter().filter_map(|&i| self.ropes.item(i)))
     }
 
-    /// Whether rope piece `c` is an obstacle at time `t`: laid by then, and not within
-    /// `radius` of any point of `ignore`.
-    fn counts(&self, c: &Capsule, t: f64, ignore: &[Point3<f64>], radius: f64) -> bool {
-        self.done.get(&c.owner).is_some_and(|&d| d <= t)
-            && ignore
-                .iter()
-                .all(|q| (nalgebra::center(&c.a, &c.b) - q).norm() >= radius)
+    /// Whether rope piece `c` is an obstacle at time `t`: laid by then, and not the vehicle's
+    /// `own` work.
+    fn counts(&self, c: &Capsule, t: f64, own: &OwnWork) -> bool {
+        self.done.get(&c.owner).is_some_and(|&d| d <= t) && !own.covers(c)
     }
 }
 

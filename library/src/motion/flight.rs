@@ -3,7 +3,7 @@
 
 use nalgebra::{Point3, Vector3};
 
-use crate::check::clearance::Obstacles;
+use crate::check::clearance::{Obstacles, OwnWork};
 use crate::check::feasibility::{Code, Violation};
 use crate::design::Vehicle;
 use crate::motion::cross::CrossArc;
@@ -117,26 +117,31 @@ impl<'a> FlightBuilder<'a> {
     }
 
     /// Flies from the current state to `goal` avoiding bars and laid rope: directly if the
-    /// primitive keeps `clearance` (m) from every obstacle (rope near the start and goal, the
-    /// vehicle's own work, excepted within `radius`) and stays above the ground, otherwise
-    /// through the first collision-free route of stop points above the start and the goal
-    /// (rest-to-rest primitives fly straight lines). If no route is clear the direct piece is
-    /// flown and the clearance check reports it.
+    /// primitive keeps `clearance` (m) from every obstacle (the rope of the links `own`, the
+    /// vehicle's own work, excepted within `radius` of the start and the goal) and stays above
+    /// the ground, otherwise through the first collision-free route of stop points above the
+    /// start and the goal (rest-to-rest primitives fly straight lines). If no route is clear the
+    /// direct piece is flown and the clearance check reports it.
     pub fn route_to(
         &mut self,
         goal: &State,
         obstacles: &Obstacles,
         clearance: f64,
-        radius: f64,
+        (own, radius): (&[usize], f64),
         role: Role,
     ) {
         let start = self.current();
         let ends = [Point3::from(start.pos), Point3::from(goal.pos)];
+        let own = OwnWork {
+            links: own,
+            around: &ends,
+            radius,
+        };
         let t0 = self.trajectory.duration();
         // The ends are where they must be: never ask more clearance than they have.
         let at_ends = obstacles
-            .clearance_at(&ends[0], t0, &ends, radius)
-            .min(obstacles.clearance_at(&ends[1], t0, &ends, radius));
+            .clearance_at(&ends[0], t0, &own)
+            .min(obstacles.clearance_at(&ends[1], t0, &own));
         let clearance = clearance.min(0.95 * at_ends);
         let clear = |p: &Primitive| {
             let (a, b) = (p.state(0.0), p.state(p.duration()));
@@ -146,20 +151,13 @@ impl<'a> FlightBuilder<'a> {
                 let stray = 2.0 * REST_TOLERANCE * (p.duration() + p.duration().powi(2));
                 let line = [Point3::from(a.pos), Point3::from(b.pos)];
                 return line.iter().all(|x| x.z >= -1e-9)
-                    && obstacles.segment_clear(
-                        [&line[0], &line[1]],
-                        t0,
-                        &ends,
-                        radius,
-                        clearance + stray,
-                    );
+                    && obstacles.segment_clear([&line[0], &line[1]], t0, &own, clearance + stray);
             }
             let n = (p.duration() / ROUTE_DT).ceil().max(1.0) as usize;
             let path: Vec<Point3<f64>> = (0..=n)
                 .map(|i| Point3::from(p.position(p.duration() * i as f64 / n as f64)))
                 .collect();
-            path.iter().all(|x| x.z >= -1e-9)
-                && obstacles.path_clear(&path, t0, &ends, radius, clearance)
+            path.iter().all(|x| x.z >= -1e-9) && obstacles.path_clear(&path, t0, &own, clearance)
         };
         let direct = self.timed(&start, goal, 0.0, role.rope_force);
         if direct.as_ref().is_some_and(|(p, _)| clear(p)) {

@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 
 use nalgebra::{Point3, Vector3};
 
-use crate::check::clearance::KNOT_ZONE;
+use crate::check::clearance::{CLEARANCE_TOLERANCE_M, KNOT_ZONE};
 use crate::check::feasibility::{Code, Violation};
 use crate::knot::topology::pdata_from_path;
 use crate::motion::flight::{FlightBuilder, at_rest};
@@ -180,6 +180,8 @@ impl Planner<'_> {
             };
         }
         let mut tied = Vec::new();
+        // The link the vehicle finished last: near its knot, that rope is its own work.
+        let mut last_link: Option<usize> = None;
         let w = self.design.rope.weight_per_m;
         let mut rope_total = 0.0;
         for rope in self.design.ropes.iter().filter(|r| r.vehicle == v.id) {
@@ -197,13 +199,18 @@ impl Planner<'_> {
                 .map_or(a_origin + Vector3::z() * c_anchor, |plane| {
                     plane.to_world(&Vector3::new(0.0, c_anchor, 0.0))
                 });
+            // Routed to twice that distance, then straight in along the rope's way out, so the
+            // anchor's bar is kept at d all the way.
+            let outside = a_origin + (departure - a_origin) * 2.0;
+            let own = Vec::from_iter(last_link);
             flight.route_to(
-                &at_rest(departure.coords),
+                &at_rest(outside.coords),
                 &self.obstacles,
                 self.route_clearance,
-                KNOT_ZONE * self.route_clearance,
+                (&own, KNOT_ZONE * self.route_clearance),
                 Role::transit(Some(anchor)),
             );
+            flight.fly_to(&at_rest(departure.coords), 0.0, Role::transit(Some(anchor)));
             let mut prev_origin = a_origin;
             for link in &rope.links {
                 let Some(&k) = self.knot_index.get(link.to.as_str()) else {
@@ -216,10 +223,12 @@ impl Planner<'_> {
                     .link
                     .and_then(|l| self.tensions.get(l).copied().flatten())
                     .unwrap_or(w * link.length_m);
-                let done = self.fly_knot(&mut flight, k, prev_origin, tension, knots);
+                let own = Vec::from_iter(last_link);
+                let done = self.fly_knot(&mut flight, k, (prev_origin, &own), tension, knots);
                 if let (Some(l), Some(t)) = (place.link, done) {
                     self.complete_link(l, t, links, link_done);
                 }
+                last_link = place.link.or(last_link);
                 tied.push(link.to.clone());
                 prev_origin = self.origin(k).unwrap_or(prev_origin);
             }
@@ -237,11 +246,12 @@ impl Planner<'_> {
             );
         }
         let home = Vector3::from(v.home);
+        let own = Vec::from_iter(last_link);
         flight.route_to(
             &at_rest(home + Vector3::z() * LANDING_HEIGHT_M),
             &self.obstacles,
             self.route_clearance,
-            KNOT_ZONE * self.route_clearance,
+            (&own, KNOT_ZONE * self.route_clearance),
             Role::transit(None),
         );
         flight.fly_to(&at_rest(home), 0.0, Role::transit(None));
@@ -264,14 +274,15 @@ impl Planner<'_> {
             .map_or(0.0, |b| b.radius_m)
     }
 
-    /// Flies the approach to knot `k` and its cross arcs and joins; returns when the last arc
-    /// ends (s), or `None` when the knot could not be laid out (the vehicle then only
-    /// approaches it).
+    /// Flies the approach to knot `k` from the previous knot at `prev` (whose links `own`, the
+    /// vehicle's own work, are no obstacle near it) and its cross arcs and joins; returns when
+    /// the last arc ends (s), or `None` when the knot could not be laid out (the vehicle then
+    /// only approaches it).
     pub(super) fn fly_knot(
         &mut self,
         flight: &mut FlightBuilder,
         k: usize,
-        prev: Point3<f64>,
+        (prev, own): (Point3<f64>, &[usize]),
         tension: f64,
         knots: &mut [KnotPlan],
     ) -> Option<f64> {
@@ -316,8 +327,10 @@ impl Planner<'_> {
             rope_force: sided,
             knot: Some(k),
         };
-        let zone = KNOT_ZONE * (clearance + self.bar_radius(k));
-        flight.route_to(&ready, &self.obstacles, clearance, zone, approach);
+        // Distance from the bar axis the flown knot keeps: d from the bar's surface.
+        let bar_clearance = clearance + self.bar_radius(k);
+        let zone = KNOT_ZONE * bar_clearance;
+        flight.route_to(&ready, &self.obstacles, clearance, (own, zone), approach);
         flight.fly_to(&entry, SETTLE_TIME, approach);
         let t_start = flight.trajectory.duration();
         let mut start_trim = ARC_TRIM;
@@ -379,30 +392,43 @@ impl Planner<'_> {
                     Some((end, next_trim, join))
                 });
             as_cached &= cached.is_some();
+            // Joins that keep d from the knot's bar (proven on the polynomial, as the arcs keep
+            // it) are preferred; where none does, the clean join closest in trims is flown and
+            // the clearance check reports how close it comes.
             let found = cached.or_else(|| {
-                JOIN_TRIMS.iter().find_map(|&(end_trim, next_trim)| {
-                    let end = flying.duration_for(PI - end_trim - start_trim);
-                    let to = next.trimmed(next_trim);
-                    let min = (end_trim * arc.radius + next_trim * next.radius) / speed;
-                    let clean = |join: &Primitive| {
-                        let mut path = drawn.clone();
-                        sample_into(&mut path, end, |t| flying.state(t).pos);
-                        sample_into(&mut path, join.duration(), |t| join.position(t));
-                        sample_into(&mut path, to.duration_for(PI - ARC_TRIM - next_trim), |t| {
-                            to.state(t).pos
-                        });
-                        target.as_ref().is_some_and(|want| {
-                            pdata_from_path(&path, &plane).is_ok_and(|got| &got == want)
-                        })
-                    };
-                    let join = flight.feasible_piece(
-                        &flying.state(end),
-                        &to.state(0.0),
-                        min,
-                        sided,
-                        &clean,
-                    )?;
-                    Some((end, next_trim, join))
+                [true, false].into_iter().find_map(|keep_d| {
+                    JOIN_TRIMS.iter().find_map(|&(end_trim, next_trim)| {
+                        let end = flying.duration_for(PI - end_trim - start_trim);
+                        let to = next.trimmed(next_trim);
+                        let min = (end_trim * arc.radius + next_trim * next.radius) / speed;
+                        let clean = |join: &Primitive| {
+                            if keep_d
+                                && join.min_distance_to_line(&origin.coords, &plane.e_bar)
+                                    < bar_clearance - CLEARANCE_TOLERANCE_M
+                            {
+                                return false;
+                            }
+                            let mut path = drawn.clone();
+                            sample_into(&mut path, end, |t| flying.state(t).pos);
+                            sample_into(&mut path, join.duration(), |t| join.position(t));
+                            sample_into(
+                                &mut path,
+                                to.duration_for(PI - ARC_TRIM - next_trim),
+                                |t| to.state(t).pos,
+                            );
+                            target.as_ref().is_some_and(|want| {
+                                pdata_from_path(&path, &plane).is_ok_and(|got| &got == want)
+                            })
+                        };
+                        let join = flight.feasible_piece(
+                            &flying.state(end),
+                            &to.state(0.0),
+                            min,
+                            sided,
+                            &clean,
+                        )?;
+                        Some((end, next_trim, join))
+                    })
                 })
             });
             let (end, next_trim) = match found {

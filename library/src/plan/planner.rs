@@ -299,7 +299,7 @@ impl<'a> Planner<'a> {
                 .and_then(|l| l.catenary.as_ref())
                 .map_or(0.0, |c| c.tension_to);
             let alpha = knot.alpha.unwrap_or([0.0, tension, tension]);
-            let plane = self.plane(i, knot, place);
+            let plane = self.plane(i, knot, place, links);
             let mut plan = KnotPlan {
                 id: knot.id.clone(),
                 kind: knot.kind.clone(),
@@ -364,15 +364,36 @@ impl<'a> Planner<'a> {
         out
     }
 
-    /// The knot plane: `e_bar` along the bar, `e_ad` from the design or from the previous knot
-    /// of the rope (for an anchor: towards the next knot), made orthogonal to `e_bar`.
-    pub(super) fn plane(&self, i: usize, knot: &Knot, place: Option<Place>) -> Option<KnotPlane> {
+    /// The knot plane: `e_bar` along the bar, `e_ad` from the design or, as the paper has it
+    /// (§III-A), the direction the rope arrives in from the previous knot: the tangent of the
+    /// link's catenary at the knot (for an anchor: the direction the rope leaves it towards the
+    /// next knot), made orthogonal to `e_bar`. Where the link has no catenary (too short), the
+    /// chord stands in for the tangent.
+    pub(super) fn plane(
+        &self,
+        i: usize,
+        knot: &Knot,
+        place: Option<Place>,
+        links: &[LinkPlan],
+    ) -> Option<KnotPlane> {
         let origin = self.origin(i)?;
         let e_bar = self.bar_of(knot)?.direction();
+        let next_link = |n: usize| self.places.get(n).copied().flatten()?.link;
         let wanted = match (knot.approach, place) {
             (Some(a), _) => Vector3::from(a),
-            (None, Some(Place { prev: Some(p), .. })) => origin - self.origin(p)?,
-            (None, Some(Place { next: Some(n), .. })) => self.origin(n)? - origin,
+            (
+                None,
+                Some(Place {
+                    prev: Some(p),
+                    link,
+                    ..
+                }),
+            ) => link
+                .and_then(|l| self.tangent(links.get(l)?, 1.0))
+                .unwrap_or(origin - self.origin(p)?),
+            (None, Some(Place { next: Some(n), .. })) => next_link(n)
+                .and_then(|l| self.tangent(links.get(l)?, 0.0))
+                .unwrap_or(self.origin(n)? - origin),
             _ => Vector3::z(),
         };
         let e_ad =
@@ -383,6 +404,24 @@ impl<'a> Planner<'a> {
             e_ad,
             e_n: e_bar.cross(&e_ad),
         })
+    }
+
+    /// The unit tangent of `link`'s rope at horizontal progress `s` (0 at its `from` knot, 1 at
+    /// its `to` knot), pointing from `from` to `to`: its catenary's, or for a fold (vertically
+    /// aligned knots) the strand's: down from `from`, up into `to`. `None` without a catenary.
+    fn tangent(&self, link: &LinkPlan, s: f64) -> Option<Vector3<f64>> {
+        let c = link.catenary.as_ref()?;
+        let (a, b) = (
+            Point3::from(*c.points.first()?),
+            Point3::from(*c.points.last()?),
+        );
+        match catenary::between(&a, &b, link.length, self.design.rope.weight_per_m) {
+            Ok(c) => Some(c.tangent_at(s)),
+            Err(catenary::CatenaryError::VerticallyAligned) => {
+                Some(Vector3::z() * if s < 0.5 { -1.0 } else { 1.0 })
+            }
+            Err(_) => None,
+        }
     }
 }
 

@@ -331,6 +331,20 @@ impl Catenary3 {
         self.from + self.direction * x + Vector3::new(0.0, 0.0, z)
     }
 
+    /// Unit tangent of the rope at horizontal progress `s` (clamped to `[0, 1]`), pointing the
+    /// way from `from` to `to`: `(direction + z·slope)/‖…‖` with the slope `dz/dx` there, so at
+    /// `s = 1` the direction in which the rope arrives at `to`. A slope beyond the range of
+    /// doubles gives the vertical. Cost: O(1).
+    pub fn tangent_at(&self, s: f64) -> Vector3<f64> {
+        let slope = self.catenary.slope_at(s.clamp(0.0, 1.0) * self.catenary.dx);
+        let n = slope.hypot(1.0);
+        if n.is_finite() {
+            (self.direction + Vector3::z() * slope) / n
+        } else {
+            Vector3::z() * slope.signum()
+        }
+    }
+
     /// `n` points of the rope (at least 2) at evenly spaced horizontal progress, the first
     /// exactly `from` and the last exactly `to`. Cost: O(n), one allocation.
     pub fn sample(&self, n: usize) -> Vec<Point3<f64>> {

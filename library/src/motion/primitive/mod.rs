@@ -590,6 +590,51 @@ impl Primitive {
             .map(|&t| self.velocity(t).norm())
             .fold(0.0, f64::max)
     }
+
+    /// The exact smallest distance (m) from the piece's path over `[0, T]` to the infinite line
+    /// through `point` along `direction` (m; any non-zero length): a lower bound of its
+    /// distance to a bar of that axis, so `min_distance_to_line(..) − radius` bounds its
+    /// clearance from the bar's surface from below.
+    ///
+    /// The squared distance is a degree-10 polynomial in `t`; it is evaluated at both ends and
+    /// at the real roots in `(0, T)` of its derivative (see [`roots::real_roots_in`]). A zero or
+    /// non-finite direction gives NaN. Cost: a few microseconds; no allocation.
+    pub fn min_distance_to_line(&self, point: &Vector3<f64>, direction: &Vector3<f64>) -> f64 {
+        let Some(e) = direction
+            .try_normalize(0.0)
+            .filter(|e| e.iter().all(|x| x.is_finite()))
+        else {
+            return f64::NAN;
+        };
+        // q(t) = p(t) − point, per axis, and its part across the line r = q − (q·e) e.
+        let q: [[f64; 6]; 3] = std::array::from_fn(|i| {
+            let mut c = self.axes[i].monomial_coefficients();
+            c[0] -= point[i];
+            c
+        });
+        let along: [f64; 6] = std::array::from_fn(|k| (0..3).map(|i| e[i] * q[i][k]).sum());
+        let mut sq = [0.0; 11];
+        for (c, &ei) in q.iter().zip(e.iter()) {
+            let r: [f64; 6] = std::array::from_fn(|k| c[k] - ei * along[k]);
+            for (j, rj) in r.iter().enumerate() {
+                for (k, rk) in r.iter().enumerate() {
+                    sq[j + k] += rj * rk;
+                }
+            }
+        }
+        let deriv: [f64; 10] = std::array::from_fn(|k| (k + 1) as f64 * sq[k + 1]);
+        // The distance itself at the candidates, free of the expanded square's cancellation.
+        let across = |t: f64| {
+            let d = self.position(t) - point;
+            (d - e * d.dot(&e)).norm()
+        };
+        roots::real_roots_in(&deriv, 0.0, self.duration)
+            .as_slice()
+            .iter()
+            .chain([0.0, self.duration].iter())
+            .map(|&t| across(t))
+            .fold(f64::INFINITY, f64::min)
+    }
 }
 
 #[cfg(test)]

@@ -325,6 +325,34 @@ fn max_speed_matches_dense_sampling() {
 }
 
 #[test]
+fn min_distance_to_line_matches_dense_sampling() {
+    let mut rng = Rng(9191);
+    for i in 0..40 {
+        let t_end = rng.range(0.3, 3.0);
+        let prim = Primitive::generate(&rng.state(), &Goal::state(&rng.state()), t_end).unwrap();
+        let point = rng.vec(1.5);
+        // Any length: the direction is normalised.
+        let direction = rng.vec(1.0) * if i % 2 == 0 { 1.0 } else { 30.0 };
+        let exact = prim.min_distance_to_line(&point, &direction);
+        let e = direction.normalize();
+        let n = 20_000;
+        let sampled = (0..=n)
+            .map(|k| {
+                let d = prim.position(t_end * k as f64 / n as f64) - point;
+                (d - e * d.dot(&e)).norm()
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(exact <= sampled + 1e-12, "case {i}: {exact} > {sampled}");
+        assert!(exact >= sampled - 1e-6, "case {i}: {exact} << {sampled}");
+    }
+    let prim = Primitive::generate(&rng.state(), &Goal::state(&rng.state()), 1.0).unwrap();
+    assert!(
+        prim.min_distance_to_line(&Vector3::zeros(), &Vector3::zeros())
+            .is_nan()
+    );
+}
+
+#[test]
 fn changing_duration_gives_fresh_verdicts() {
     // The stale-cache pitfall: extrema computed for one duration reused for
     // another. Regenerate the same boundary problem with many durations.
