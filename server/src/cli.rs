@@ -96,6 +96,14 @@ enum Command {
         /// Open the editor in the browser.
         #[arg(long)]
         open: bool,
+        /// Also answer requests from pages of this origin (`http://host:port`; repeatable).
+        /// Without it only the editor the server serves may use the API.
+        #[arg(long = "allow-origin", value_name = "ORIGIN", value_parser = flyknot_server::serve::parse_origin)]
+        allow_origin: Vec<String>,
+        /// Also answer requests naming the server by this host name (repeatable). Without it
+        /// only IP literals and `localhost` are answered (others get 421).
+        #[arg(long = "allow-host", value_name = "NAME", value_parser = flyknot_server::serve::parse_host)]
+        allow_host: Vec<String>,
     },
 }
 
@@ -206,12 +214,18 @@ pub fn run(cli: Cli) -> anyhow::Result<Exit> {
             addr,
             token,
             open,
+            allow_origin,
+            allow_host,
         } => {
             flyknot_server::serve::run(flyknot_server::serve::Options {
                 dir,
                 addr,
                 token,
                 open,
+                allowed: flyknot_server::serve::Allowed {
+                    hosts: allow_host,
+                    origins: allow_origin,
+                },
                 ..Default::default()
             })?;
             Ok(Exit::Success)

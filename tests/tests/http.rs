@@ -36,7 +36,7 @@ fn etag(r: &reqwest::Response) -> String {
 async fn raw_get(addr: std::net::SocketAddr, path: &str) -> String {
     use tokio::io::{AsyncReadExt as _, AsyncWriteExt as _};
     let mut tcp = tokio::net::TcpStream::connect(addr).await.unwrap();
-    let request = format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+    let request = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n");
     tcp.write_all(request.as_bytes()).await.unwrap();
     let mut answer = String::new();
     tcp.read_to_string(&mut answer).await.unwrap();
@@ -546,5 +546,83 @@ async fn arrays_weak_tags_and_wrong_methods_are_refused_as_json() {
         std::fs::read_to_string(dir.path().join(format!("{ID}.json"))).unwrap(),
         MUNTER
     );
+    server.stop().await.unwrap();
+}
+
+/// DNS rebinding and cross-site pages: a Host that is not the server's gets 421, an Origin that
+/// is not its own (or given with `--allow-origin`) 403, on the API, the editor and the live
+/// socket alike; the CLI and curl, which send no Origin, pass.
+#[tokio::test]
+async fn other_sites_and_other_names_are_refused() {
+    let dir = folder(&[(ID, MUNTER)]).unwrap();
+    let mut opts = options(dir.path());
+    opts.allowed = flyknot_server::serve::Allowed {
+        hosts: vec!["flyknot.lan".into()],
+        origins: vec!["https://editor.example".into()],
+    };
+    let server = Server::start(opts).await.unwrap();
+    let addr = server.addr();
+    let url = format!("{}/api/designs/{ID}", base(&server));
+    let http = Client::new();
+    let own = format!("http://{addr}");
+    assert_eq!(
+        http.get(&url).send().await.unwrap().status(),
+        StatusCode::OK
+    );
+    for origin in [own.as_str(), "https://editor.example"] {
+        let r = http
+            .get(&url)
+            .header("Origin", origin)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), StatusCode::OK, "{origin}");
+    }
+    for origin in ["http://evil.example", "null", "http://127.0.0.1:1"] {
+        refused(
+            http.put(&url).header("Origin", origin).body(MUNTER),
+            StatusCode::FORBIDDEN,
+            "cross-origin",
+        )
+        .await;
+    }
+    for host in ["attacker.example", "attacker.example:8080"] {
+        refused(
+            http.get(&url).header("Host", host),
+            StatusCode::MISDIRECTED_REQUEST,
+            "misdirected",
+        )
+        .await;
+        refused(
+            http.get(format!("{}/", base(&server))).header("Host", host),
+            StatusCode::MISDIRECTED_REQUEST,
+            "misdirected",
+        )
+        .await;
+    }
+    for host in [format!("localhost:{}", addr.port()), "flyknot.lan".into()] {
+        let r = http.get(&url).header("Host", &host).send().await.unwrap();
+        assert_eq!(r.status(), StatusCode::OK, "{host}");
+    }
+    // The design was not touched by the refused writes.
+    let text = http.get(&url).send().await.unwrap().text().await.unwrap();
+    assert_eq!(text, MUNTER);
+    // A live socket from another site is refused before the upgrade.
+    use tokio_tungstenite::tungstenite::client::IntoClientRequest as _;
+    let mut request = format!("ws://{addr}/api/designs/{ID}/live")
+        .into_client_request()
+        .unwrap();
+    request
+        .headers_mut()
+        .insert("Origin", "http://evil.example".parse().unwrap());
+    match tokio_tungstenite::connect_async(request).await {
+        Err(tokio_tungstenite::tungstenite::Error::Http(r)) => {
+            assert_eq!(r.status(), StatusCode::FORBIDDEN)
+        }
+        other => panic!(
+            "a cross-origin socket was not refused: {:?}",
+            other.map(|_| ())
+        ),
+    }
     server.stop().await.unwrap();
 }

@@ -54,8 +54,12 @@ pub fn router(state: AppState, web_dir: &FsPath) -> Router {
     } else {
         api.route("/", get(editor_missing)).fallback(no_such_route)
     };
-    app.layer(middleware::from_fn(log_request))
-        .with_state(state)
+    app.layer(middleware::from_fn_with_state(
+        state.clone(),
+        super::guard::check,
+    ))
+    .layer(middleware::from_fn(log_request))
+    .with_state(state)
 }
 
 /// One log line per request: method, path, status, duration.

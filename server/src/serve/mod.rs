@@ -4,12 +4,14 @@
 //! (`room`, `live`).
 //!
 //! It binds 127.0.0.1 unless told otherwise and refuses a non-loopback address without a
-//! token. On Ctrl-C or SIGTERM it stops accepting, closes the live sockets, and waits for the saves in
+//! token. It answers only requests naming it by an IP literal, `localhost` or a name it was
+//! given, and from no other site's pages (`guard`). On Ctrl-C or SIGTERM it stops accepting, closes the live sockets, and waits for the saves in
 //! flight before exiting.
 
 mod api;
 mod compute;
 mod error;
+mod guard;
 mod http;
 mod learn;
 mod live;
@@ -72,7 +74,12 @@ pub struct Options {
     pub poll_interval: Duration,
     /// Size and rate limits.
     pub limits: Limits,
+    /// Host names and origins answered besides IP literals, `localhost` and the server's own
+    /// origin (see `--allow-host`, `--allow-origin`).
+    pub allowed: Allowed,
 }
+
+pub use self::guard::{Allowed, parse_host, parse_origin};
 
 impl Default for Options {
     fn default() -> Options {
@@ -84,6 +91,7 @@ impl Default for Options {
             web_dir: PathBuf::from("web/dist"),
             poll_interval: Duration::from_millis(500),
             limits: Limits::default(),
+            allowed: Allowed::default(),
         }
     }
 }
@@ -137,6 +145,7 @@ impl Server {
             hub,
             token: token.map(Arc::from),
             limits: options.limits,
+            allowed: Arc::new(options.allowed),
             shutdown: stopped.clone(),
         };
         let app = api::router(state, &options.web_dir);

@@ -1,5 +1,5 @@
 //! What every request handler shares: the designs folder, the plan cache, the live sessions,
-//! the token and the limits.
+//! the token, the limits and the names and origins it answers.
 
 use std::sync::Arc;
 
@@ -7,6 +7,7 @@ use tokio::sync::watch;
 
 use super::Limits;
 use super::compute::Compute;
+use super::guard::Allowed;
 use super::room::Hub;
 use super::store::Store;
 
@@ -23,6 +24,8 @@ pub struct AppState {
     pub token: Option<Arc<str>>,
     /// Size and rate limits.
     pub limits: Limits,
+    /// The host names and origins answered besides the server's own.
+    pub allowed: Arc<Allowed>,
     /// Becomes true when the server shuts down.
     pub shutdown: watch::Receiver<bool>,
 }
