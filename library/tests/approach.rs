@@ -81,3 +81,39 @@ fn a_too_short_link_is_approached_along_its_chord() {
     let (got, _) = elevation(&design, "k1");
     assert!(got.abs() < 1e-12, "{got}");
 }
+
+/// A link askew to its bar: the knot's diagram is sheared so that its standing part (through
+/// S, below the bar) lies on the line the rope arrives along, and every library knot tied that
+/// way is feasible: its P-data, and the clearance d from bars and laid rope everywhere.
+#[test]
+fn an_askew_link_arrives_along_the_standing_part_and_every_knot_is_tied() {
+    for approach in [Vector3::new(1.0, 0.5, 0.0), Vector3::new(1.0, -0.8, 0.0)] {
+        for kind in flyknot::knot::library::LIBRARY
+            .iter()
+            .filter(|k| k.pdata().is_some())
+        {
+            let mut design = single_knot(kind.name, Vector3::new(0.0, 1.0, 0.0), approach, 6.0);
+            design.ropes[0].links[0].length_m = 6.0 * 1.1;
+            let plan = flyknot::plan(&design).unwrap();
+            assert!(
+                plan.feasibility.ok,
+                "{} from {approach:?}: {:?}",
+                kind.name, plan.feasibility.violations
+            );
+            // The arrival tangent in closed form: horizontal along the approach, rising at
+            // atan(sinh ξ) for the level link.
+            let up = arrival_angle(6.0, 6.6).to_radians();
+            let h = approach.normalize();
+            let t = h * up.cos() + Vector3::z() * up.sin();
+            let k = &plan.knots[1];
+            let origin = k.plane.unwrap().origin;
+            let s = Vector3::from(k.points.unwrap().S) - origin.coords;
+            assert!(
+                s.normalize().dot(&t) < -1.0 + 1e-9,
+                "{}: S {s:?} vs {t:?}",
+                kind.name
+            );
+            assert!((k.skew - t.y / t.dot(&k.plane.unwrap().e_ad)).abs() < 1e-9);
+        }
+    }
+}

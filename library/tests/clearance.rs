@@ -4,7 +4,7 @@
 // A test: a failed assumption is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use flyknot::check::clearance::{self, CLEARANCE_FRACTION};
+use flyknot::check::clearance;
 use flyknot::check::feasibility::{Code, Violation};
 use flyknot::design::{Bar, Design};
 use flyknot::knot::library::DEFAULT_CLEARANCE_M;
@@ -52,8 +52,14 @@ fn a_bar_across_the_path_is_reported_at_its_closest_approach() {
     let duration = plan.vehicles[0].duration;
     // On the way home, where the path does not come back.
     let t = 0.97 * duration;
-    let required = DEFAULT_CLEARANCE_M * CLEARANCE_FRACTION;
-    for (offset, expect) in [(0.0, true), (0.6 * required, true), (3.0 * required, false)] {
+    // The clearance is the whole of d: a bar 0.9 d off the path (less its radius) is too close.
+    let required = DEFAULT_CLEARANCE_M;
+    for (offset, expect) in [
+        (0.0, true),
+        (0.6 * required, true),
+        (0.9 * required, true),
+        (3.0 * required, false),
+    ] {
         let (a, b) = across(&plan, t, offset);
         design.bars.push(Bar {
             id: "intruder".into(),

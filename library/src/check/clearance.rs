@@ -2,8 +2,8 @@
 //! and each other.
 //!
 //! The clearance `d` of a knot is the design target (the cross arcs keep exactly `d` from the
-//! bar surface); a vehicle closer than [`CLEARANCE_FRACTION`]·d to a bar surface or to laid rope
-//! is a violation. Near a knot, the rope ends at that knot are the vehicle's own work and are
+//! bar surface); a vehicle closer than d to a bar surface or to laid rope (by more than
+//! [`CLEARANCE_TOLERANCE_M`]) is a violation. Near a knot, the rope ends at that knot are the vehicle's own work and are
 //! not counted as obstacles within [`KNOT_ZONE`] clearances of it.
 
 use std::cell::RefCell;
@@ -22,8 +22,6 @@ use crate::design::Design;
 use crate::knot::library::DEFAULT_CLEARANCE_M;
 use crate::plan::output::{KnotPlan, LinkPlan, VehiclePlan};
 
-/// Fraction of the clearance d below which a vehicle is too close to a bar or rope.
-pub const CLEARANCE_FRACTION: f64 = 0.5;
 /// Shortfall of the clearance (m) still taken as kept: the rounding of points placed at exactly
 /// d (the arcs, the visited points), far below any flying precision.
 pub const CLEARANCE_TOLERANCE_M: f64 = 1e-6;
@@ -300,6 +298,16 @@ struct Near {
 /// work (m).
 type Zone = (Point3<f64>, f64);
 
+/// The zone of a knot that has a plane: its origin and [`KNOT_ZONE`] times the distance of its
+/// point S from it (m), within which the rope ends at the knot are the vehicle's own work.
+pub(crate) fn knot_zone(plan: &KnotPlan) -> Option<Zone> {
+    let origin = plan.plane?.origin;
+    let c = plan
+        .points
+        .map_or(plan.clearance_m, |p| (Point3::from(p.S) - origin).norm());
+    Some((origin, KNOT_ZONE * c))
+}
+
 /// The worst (closest) approach per vehicle and obstacle, reported once.
 #[derive(Default)]
 struct Worst {
@@ -369,20 +377,13 @@ pub(crate) fn check_tracks(
         .iter()
         .map(|k| k.clearance_m)
         .fold(DEFAULT_CLEARANCE_M, f64::max);
-    let gap = max_d * CLEARANCE_FRACTION;
+    let gap = max_d;
     let knot_ids: HashMap<&str, usize> = knots
         .iter()
         .enumerate()
         .map(|(i, k)| (k.id.as_str(), i))
         .collect();
-    let zone = |id: &str| -> Option<Zone> {
-        let plan = knots.get(*knot_ids.get(id)?)?;
-        let origin = plan.plane?.origin;
-        let c = plan
-            .points
-            .map_or(plan.clearance_m, |p| (Point3::from(p.S) - origin).norm());
-        Some((origin, KNOT_ZONE * c))
-    };
+    let zone = |id: &str| knot_zone(knots.get(*knot_ids.get(id)?)?);
     // The knot zones at both ends of each link, where its rope is the vehicle's own work.
     let zones: Vec<[Option<Zone>; 2]> =
         links.iter().map(|l| [zone(&l.from), zone(&l.to)]).collect();
@@ -407,7 +408,7 @@ pub(crate) fn check_tracks(
                 let d = knot
                     .and_then(|k| knots.get(k))
                     .map_or(DEFAULT_CLEARANCE_M, |k| k.clearance_m);
-                let required = d * CLEARANCE_FRACTION;
+                let required = d - CLEARANCE_TOLERANCE_M;
                 if p.z < -1e-6 {
                     worst.record(vi, Code::GroundClearance, 0, p.z, 0.0, t);
                 }

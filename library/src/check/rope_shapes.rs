@@ -6,19 +6,16 @@
 //! `h` (the catenary's curvature is at most `1/a`, at its vertex); the ground test uses the
 //! exact lowest point instead.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 
 use crate::check::clearance::KNOT_ZONE;
 use crate::check::feasibility::{Code, Violation};
-use crate::check::grid::{Capsule, Grid};
+use crate::check::grid::Capsule;
 use crate::design::Design;
 use crate::plan::output::{KnotPlan, LinkPlan};
 use crate::rope::catenary;
-
-/// Grid cell of the rope and bar queries (m): about a catenary piece of a few-metre link.
-const CELL_M: f64 = 0.5;
 
 /// A link's ends as the check needs them: the bars it is tied to, and the knots' zones
 /// (origin, radius), within which two links meeting at the knot touch by design.
@@ -34,7 +31,8 @@ struct Ends {
 /// zone (`KNOT_ZONE` knot clearances) of a knot they share. Each names the link (or both)
 /// and the point, once per link and obstacle at the deepest approach.
 ///
-/// Cost: O(pieces × pieces nearby) with a hash grid of the bars and of the rope pieces.
+/// Cost: O(n log n) over the links and bars (sweep and prune on their boxes), plus the pieces
+/// within each overlap of two boxes, tested pairwise.
 pub fn check(design: &Design, knots: &[KnotPlan], links: &[LinkPlan]) -> Vec<Violation> {
     let rope_radius = 0.5 * design.rope.diameter_m;
     let bar_index: HashMap<&str, usize> = design
@@ -70,77 +68,100 @@ pub fn check(design: &Design, knots: &[KnotPlan], links: &[LinkPlan]) -> Vec<Vio
             }
         })
         .collect();
-    let mut bars = Grid::new(CELL_M);
-    for (i, b) in design.bars.iter().enumerate() {
-        let c = Capsule {
-            a: b.start(),
-            b: b.end(),
-            radius: b.radius_m,
-            owner: i,
-        };
-        bars.insert(c, rope_radius);
+    let pieces: Vec<Vec<[Point3<f64>; 2]>> = links.iter().map(|l| pieces(l).collect()).collect();
+    // Every link and bar as a box grown by its radius: two can come within their radii of
+    // each other only where their boxes overlap.
+    let mut boxes: Vec<Boxed> = Vec::with_capacity(links.len() + design.bars.len());
+    for (i, ps) in pieces.iter().enumerate() {
+        if let Some((lo, hi)) = bounds(ps.iter().flatten(), rope_radius) {
+            boxes.push(Boxed {
+                lo,
+                hi,
+                item: Item::Link(i),
+            });
+        }
     }
-    let mut ropes = Grid::new(CELL_M);
-    for (i, l) in links.iter().enumerate() {
-        for piece in pieces(l) {
-            let c = Capsule {
-                a: piece[0],
-                b: piece[1],
-                radius: 0.0,
-                owner: i,
-            };
-            ropes.insert(c, 2.0 * rope_radius);
+    for (i, b) in design.bars.iter().enumerate() {
+        if let Some((lo, hi)) = bounds([b.start(), b.end()].iter(), b.radius_m) {
+            boxes.push(Boxed {
+                lo,
+                hi,
+                item: Item::Bar(i),
+            });
+        }
+    }
+    // Deepest approach per (link, bar) and per (earlier link, later link): (gap, point).
+    let mut through: BTreeMap<(usize, usize), (f64, Point3<f64>)> = BTreeMap::new();
+    let mut crossing: BTreeMap<(usize, usize), (f64, Point3<f64>)> = BTreeMap::new();
+    for (a, b) in overlapping(&mut boxes) {
+        let (lo, hi) = (a.lo.sup(&b.lo), a.hi.inf(&b.hi));
+        match (a.item, b.item) {
+            (Item::Link(i), Item::Link(j)) => {
+                let (i, j) = (i.min(j), i.max(j));
+                let near_i = within(pieces.get(i), &lo, &hi, rope_radius);
+                let near_j: Vec<_> = within(pieces.get(j), &lo, &hi, rope_radius).collect();
+                for [p, q] in near_i {
+                    for &[r, t] in &near_j {
+                        let c = Capsule {
+                            a: r,
+                            b: t,
+                            radius: 0.0,
+                            owner: j,
+                        };
+                        let (x, y) = c.closest_points(&p, &q);
+                        let gap = (x - y).norm() - 2.0 * rope_radius;
+                        let shared = |e: &Ends, other: &Ends| {
+                            e.zones.iter().flatten().any(|&(k, o, r)| {
+                                other.zones.iter().flatten().any(|z| z.0 == k)
+                                    && (x - o).norm() < r
+                                    && (y - o).norm() < r
+                            })
+                        };
+                        let at_knot = ends
+                            .get(i)
+                            .zip(ends.get(j))
+                            .is_some_and(|(e, other)| shared(e, other));
+                        if gap < 0.0 && !at_knot {
+                            deepest(&mut crossing, (i, j), gap, nalgebra::center(&x, &y));
+                        }
+                    }
+                }
+            }
+            (Item::Link(i), Item::Bar(k)) | (Item::Bar(k), Item::Link(i)) => {
+                let Some(bar) = design.bars.get(k) else {
+                    continue;
+                };
+                if ends.get(i).is_some_and(|e| e.bars.contains(&Some(k))) {
+                    continue;
+                }
+                let c = Capsule {
+                    a: bar.start(),
+                    b: bar.end(),
+                    radius: bar.radius_m,
+                    owner: k,
+                };
+                for [p, q] in within(pieces.get(i), &lo, &hi, rope_radius) {
+                    let (x, _) = c.closest_points(&p, &q);
+                    let gap = c.segment_distance(&p, &q) - rope_radius;
+                    if gap < 0.0 {
+                        deepest(&mut through, (i, k), gap, x);
+                    }
+                }
+            }
+            (Item::Bar(_), Item::Bar(_)) => {}
         }
     }
     let mut out = Vec::new();
-    let mut near = Vec::new();
     for (i, link) in links.iter().enumerate() {
         if let Some(v) = below_ground(link, design.rope.weight_per_m) {
             out.push(v);
         }
-        let own = ends.get(i);
-        // Deepest approach per bar and per other link: (distance, point).
-        let mut through: Vec<(usize, f64, Point3<f64>)> = Vec::new();
-        let mut crossing: Vec<(usize, f64, Point3<f64>)> = Vec::new();
-        for [p, q] in pieces(link) {
-            let (lo, hi) = (p.coords.inf(&q.coords), p.coords.sup(&q.coords));
-            bars.in_box(&lo, &hi, &mut near);
-            for c in near.iter().filter_map(|&b| bars.item(b)) {
-                if own.is_some_and(|e| e.bars.contains(&Some(c.owner))) {
-                    continue;
-                }
-                let (x, _) = c.closest_points(&p, &q);
-                let gap = c.segment_distance(&p, &q) - rope_radius;
-                if gap < 0.0 {
-                    deepest(&mut through, c.owner, gap, x);
-                }
-            }
-            ropes.in_box(&lo, &hi, &mut near);
-            for c in near.iter().filter_map(|&r| ropes.item(r)) {
-                if c.owner <= i {
-                    continue;
-                }
-                let (x, y) = c.closest_points(&p, &q);
-                let gap = (x - y).norm() - 2.0 * rope_radius;
-                if gap >= 0.0 {
-                    continue;
-                }
-                let at_knot = |e: &Ends, other: &Ends| {
-                    e.zones.iter().flatten().any(|&(k, o, r)| {
-                        other.zones.iter().flatten().any(|z| z.0 == k)
-                            && (x - o).norm() < r
-                            && (y - o).norm() < r
-                    })
-                };
-                if own
-                    .zip(ends.get(c.owner))
-                    .is_some_and(|(e, other)| at_knot(e, other))
-                {
-                    continue;
-                }
-                deepest(&mut crossing, c.owner, gap, nalgebra::center(&x, &y));
-            }
-        }
+        let through = through
+            .range((i, 0)..(i + 1, 0))
+            .map(|(&(_, b), &(gap, x))| (b, gap, x));
+        let crossing = crossing
+            .range((i, 0)..(i + 1, 0))
+            .map(|(&(_, j), &(gap, x))| (j, gap, x));
         let vehicle = link.vehicle.as_str();
         for (b, gap, x) in through {
             let bar = design.bars.get(b).map_or("", |b| b.id.as_str());
@@ -186,13 +207,87 @@ fn pieces(link: &LinkPlan) -> impl Iterator<Item = [Point3<f64>; 2]> + '_ {
     })
 }
 
-/// Keeps, per obstacle `owner`, the smallest `gap` and its point.
-fn deepest(found: &mut Vec<(usize, f64, Point3<f64>)>, owner: usize, gap: f64, x: Point3<f64>) {
-    match found.iter_mut().find(|f| f.0 == owner) {
-        Some(f) if gap < f.1 => *f = (owner, gap, x),
-        Some(_) => {}
-        None => found.push((owner, gap, x)),
+/// Keeps, per pair, the smallest `gap` and its point.
+fn deepest(
+    found: &mut BTreeMap<(usize, usize), (f64, Point3<f64>)>,
+    pair: (usize, usize),
+    gap: f64,
+    x: Point3<f64>,
+) {
+    let e = found.entry(pair).or_insert((gap, x));
+    if gap < e.0 {
+        *e = (gap, x);
     }
+}
+
+/// What a box holds: a link or a bar, by index.
+#[derive(Debug, Clone, Copy)]
+enum Item {
+    Link(usize),
+    Bar(usize),
+}
+
+/// An item's box `[lo, hi]` (m), grown by its radius.
+#[derive(Debug, Clone, Copy)]
+struct Boxed {
+    lo: Vector3<f64>,
+    hi: Vector3<f64>,
+    item: Item,
+}
+
+/// The box of `points` grown by `grow` (m); `None` without points.
+fn bounds<'a>(
+    points: impl Iterator<Item = &'a Point3<f64>>,
+    grow: f64,
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    let mut points = points.peekable();
+    let first = points.peek()?.coords;
+    let (lo, hi) = points.fold((first, first), |(lo, hi), p| {
+        (lo.inf(&p.coords), hi.sup(&p.coords))
+    });
+    Some((lo.add_scalar(-grow), hi.add_scalar(grow)))
+}
+
+/// The pairs of `boxes` that overlap, by sweep and prune along the axis their boxes spread
+/// most on (the boxes are sorted along it). Cost: O(n log n + pairs overlapping on that axis).
+fn overlapping(boxes: &mut [Boxed]) -> Vec<(Boxed, Boxed)> {
+    let spread = |k: usize| {
+        let (lo, hi) = boxes
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), b| {
+                (lo.min(b.lo[k]), hi.max(b.hi[k]))
+            });
+        hi - lo
+    };
+    let axis = (0..3)
+        .max_by(|&a, &b| spread(a).total_cmp(&spread(b)))
+        .unwrap_or(0);
+    boxes.sort_by(|a, b| a.lo[axis].total_cmp(&b.lo[axis]));
+    let mut out = Vec::new();
+    for (n, a) in boxes.iter().enumerate() {
+        for b in boxes.iter().skip(n + 1) {
+            if b.lo[axis] > a.hi[axis] {
+                break;
+            }
+            if (0..3).all(|k| a.lo[k] <= b.hi[k] && b.lo[k] <= a.hi[k]) {
+                out.push((*a, *b));
+            }
+        }
+    }
+    out
+}
+
+/// The pieces of `pieces` whose boxes, grown by `grow`, meet the box `[lo, hi]`.
+fn within<'a>(
+    pieces: Option<&'a Vec<[Point3<f64>; 2]>>,
+    lo: &'a Vector3<f64>,
+    hi: &'a Vector3<f64>,
+    grow: f64,
+) -> impl Iterator<Item = [Point3<f64>; 2]> + 'a {
+    pieces.into_iter().flatten().copied().filter(move |[p, q]| {
+        let (plo, phi) = (p.coords.inf(&q.coords), p.coords.sup(&q.coords));
+        (0..3).all(|k| plo[k] - grow <= hi[k] && lo[k] <= phi[k] + grow)
+    })
 }
 
 /// [`Code::LinkBelowGround`] if the lowest point of `link`'s rope is below z = 0: the

@@ -26,8 +26,9 @@ const SHORTER: [f64; 3] = [0.5, 0.65, 0.8];
 const ATTEMPTS: usize = 12;
 /// Sampling period of route clearance checks (s).
 const ROUTE_DT: f64 = 0.05;
-/// Heights of the stop points tried above start and goal when the direct way is blocked (m).
-const ROUTE_LIFTS: [f64; 4] = [1.0, 2.0, 4.0, 8.0];
+/// Heights of the stop points tried above (then below) start and goal when the direct way is
+/// blocked (m): below is the way out from under a laid rope.
+const ROUTE_LIFTS: [f64; 6] = [1.0, 2.0, 4.0, 8.0, -1.0, -2.0];
 /// Samples per arc for the limit checks.
 const ARC_SAMPLES: usize = 32;
 /// Speed (m/s) and acceleration (m/s²) below which a state counts as at rest.
@@ -117,32 +118,31 @@ impl<'a> FlightBuilder<'a> {
     }
 
     /// Flies from the current state to `goal` avoiding bars and laid rope: directly if the
-    /// primitive keeps `clearance` (m) from every obstacle (the rope of the links `own`, the
-    /// vehicle's own work, excepted within `radius` of the start and the goal) and stays above
-    /// the ground, otherwise through the first collision-free route of stop points above the
-    /// start and the goal (rest-to-rest primitives fly straight lines). If no route is clear the
-    /// direct piece is flown and the clearance check reports it.
+    /// primitive keeps `clearance` (m) from every obstacle (the vehicle's `own` work excepted)
+    /// and stays above the ground, otherwise through the first collision-free route of stop
+    /// points above the start and the goal (rest-to-rest primitives fly straight lines). If no
+    /// route is clear the direct piece is flown and the clearance check reports it.
     pub fn route_to(
         &mut self,
         goal: &State,
         obstacles: &Obstacles,
         clearance: f64,
-        (own, radius): (&[usize], f64),
+        own: &OwnWork,
         role: Role,
     ) {
         let start = self.current();
         let ends = [Point3::from(start.pos), Point3::from(goal.pos)];
-        let own = OwnWork {
-            links: own,
-            around: &ends,
-            radius,
-        };
         let t0 = self.trajectory.duration();
-        // The ends are where they must be: never ask more clearance than they have.
+        // The ends are where they must be: within `clearance` of an end closer to an obstacle
+        // than that, the route asks a little less than the end has; elsewhere all of it.
         let at_ends = obstacles
-            .clearance_at(&ends[0], t0, &own)
-            .min(obstacles.clearance_at(&ends[1], t0, &own));
-        let clearance = clearance.min(0.95 * at_ends);
+            .clearance_at(&ends[0], t0, own)
+            .min(obstacles.clearance_at(&ends[1], t0, own));
+        let near_ends = if at_ends < clearance {
+            0.95 * at_ends
+        } else {
+            clearance
+        };
         let clear = |p: &Primitive| {
             let (a, b) = (p.state(0.0), p.state(p.duration()));
             if is_at_rest(&a) && is_at_rest(&b) {
@@ -150,14 +150,27 @@ impl<'a> FlightBuilder<'a> {
                 // (to within what the rest tolerance lets it stray).
                 let stray = 2.0 * REST_TOLERANCE * (p.duration() + p.duration().powi(2));
                 let line = [Point3::from(a.pos), Point3::from(b.pos)];
+                let segment_clear = |[x, y]: [Point3<f64>; 2], gap: f64| {
+                    obstacles.segment_clear([&x, &y], t0, own, gap + stray)
+                };
                 return line.iter().all(|x| x.z >= -1e-9)
-                    && obstacles.segment_clear([&line[0], &line[1]], t0, &own, clearance + stray);
+                    && segment_clear(line, near_ends)
+                    && away_from(line, &ends, clearance)
+                        .into_iter()
+                        .all(|part| segment_clear(part, clearance));
             }
             let n = (p.duration() / ROUTE_DT).ceil().max(1.0) as usize;
             let path: Vec<Point3<f64>> = (0..=n)
                 .map(|i| Point3::from(p.position(p.duration() * i as f64 / n as f64)))
                 .collect();
-            path.iter().all(|x| x.z >= -1e-9) && obstacles.path_clear(&path, t0, &own, clearance)
+            let away: Vec<Point3<f64>> = path
+                .iter()
+                .filter(|x| ends.iter().all(|e| (*x - e).norm() > clearance))
+                .copied()
+                .collect();
+            path.iter().all(|x| x.z >= -1e-9)
+                && obstacles.path_clear(&path, t0, own, near_ends)
+                && obstacles.path_clear(&away, t0, own, clearance)
         };
         let direct = self.timed(&start, goal, 0.0, role.rope_force);
         if direct.as_ref().is_some_and(|(p, _)| clear(p)) {
@@ -486,6 +499,42 @@ pub fn starts_at_rest(seg: &Segment) -> bool {
     matches!(seg.shape, Shape::Polynomial(_))
         && seg.kind != SegmentKind::Hold
         && is_at_rest(&seg.state_local(0.0))
+}
+
+/// The parts of the segment `[a, b]` farther than `r` (m) from each of `ends`: the segment less
+/// the balls of radius `r` around them, as up to three segments. Cost: O(1).
+fn away_from([a, b]: [Point3<f64>; 2], ends: &[Point3<f64>; 2], r: f64) -> Vec<[Point3<f64>; 2]> {
+    let d = b - a;
+    let len2 = d.norm_squared();
+    // The parameter intervals of [0, 1] inside each ball, sorted.
+    let mut inside: Vec<(f64, f64)> = ends
+        .iter()
+        .filter_map(|e| {
+            if len2 <= 0.0 {
+                return ((a - e).norm() <= r).then_some((0.0, 1.0));
+            }
+            let m = (e - a).dot(&d) / len2;
+            let h2 = r * r - ((a + d * m) - e).norm_squared();
+            (h2 > 0.0).then(|| {
+                let w = (h2 / len2).sqrt();
+                ((m - w).max(0.0), (m + w).min(1.0))
+            })
+        })
+        .filter(|(lo, hi)| lo < hi)
+        .collect();
+    inside.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut out = Vec::new();
+    let mut from = 0.0;
+    for (lo, hi) in inside {
+        if lo > from {
+            out.push([a + d * from, a + d * lo]);
+        }
+        from = f64::max(from, hi);
+    }
+    if from < 1.0 {
+        out.push([a + d * from, b]);
+    }
+    out
 }
 
 /// The state of a vehicle hovering at `pos`.

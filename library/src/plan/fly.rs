@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 
 use nalgebra::{Point3, Vector3};
 
-use crate::check::clearance::{CLEARANCE_TOLERANCE_M, KNOT_ZONE};
+use crate::check::clearance::{self, CLEARANCE_TOLERANCE_M, OwnWork};
 use crate::check::feasibility::{Code, Violation};
 use crate::knot::topology::pdata_from_path;
 use crate::motion::flight::{FlightBuilder, at_rest};
@@ -180,8 +180,8 @@ impl Planner<'_> {
             };
         }
         let mut tied = Vec::new();
-        // The link the vehicle finished last: near its knot, that rope is its own work.
-        let mut last_link: Option<usize> = None;
+        // The knot the vehicle finished last: near it, its link's rope is the vehicle's work.
+        let mut last: Option<Work> = None;
         let w = self.design.rope.weight_per_m;
         let mut rope_total = 0.0;
         for rope in self.design.ropes.iter().filter(|r| r.vehicle == v.id) {
@@ -195,19 +195,16 @@ impl Planner<'_> {
             let c_anchor = a_plan.clearance_m + self.bar_radius(anchor);
             // The rope leaves the anchor towards its first knot: start there, at clearance.
             let departure = a_plan
-                .plane
-                .map_or(a_origin + Vector3::z() * c_anchor, |plane| {
-                    plane.to_world(&Vector3::new(0.0, c_anchor, 0.0))
-                });
+                .diagram_point(0.0, c_anchor)
+                .unwrap_or(a_origin + Vector3::z() * c_anchor);
             // Routed to twice that distance, then straight in along the rope's way out, so the
             // anchor's bar is kept at d all the way.
             let outside = a_origin + (departure - a_origin) * 2.0;
-            let own = Vec::from_iter(last_link);
             flight.route_to(
                 &at_rest(outside.coords),
                 &self.obstacles,
                 self.route_clearance,
-                (&own, KNOT_ZONE * self.route_clearance),
+                &Work::own(last.as_ref()),
                 Role::transit(Some(anchor)),
             );
             flight.fly_to(&at_rest(departure.coords), 0.0, Role::transit(Some(anchor)));
@@ -223,12 +220,14 @@ impl Planner<'_> {
                     .link
                     .and_then(|l| self.tensions.get(l).copied().flatten())
                     .unwrap_or(w * link.length_m);
-                let own = Vec::from_iter(last_link);
-                let done = self.fly_knot(&mut flight, k, (prev_origin, &own), tension, knots);
+                let done = self.fly_knot(&mut flight, k, (prev_origin, last), tension, knots);
                 if let (Some(l), Some(t)) = (place.link, done) {
                     self.complete_link(l, t, links, link_done);
                 }
-                last_link = place.link.or(last_link);
+                let zone = knots.get(k).and_then(clearance::knot_zone);
+                if let (Some(link), Some((origin, zone))) = (place.link, zone) {
+                    last = Some(Work { link, origin, zone });
+                }
                 tied.push(link.to.clone());
                 prev_origin = self.origin(k).unwrap_or(prev_origin);
             }
@@ -246,12 +245,11 @@ impl Planner<'_> {
             );
         }
         let home = Vector3::from(v.home);
-        let own = Vec::from_iter(last_link);
         flight.route_to(
             &at_rest(home + Vector3::z() * LANDING_HEIGHT_M),
             &self.obstacles,
             self.route_clearance,
-            (&own, KNOT_ZONE * self.route_clearance),
+            &Work::own(last.as_ref()),
             Role::transit(None),
         );
         flight.fly_to(&at_rest(home), 0.0, Role::transit(None));
@@ -274,15 +272,15 @@ impl Planner<'_> {
             .map_or(0.0, |b| b.radius_m)
     }
 
-    /// Flies the approach to knot `k` from the previous knot at `prev` (whose links `own`, the
-    /// vehicle's own work, are no obstacle near it) and its cross arcs and joins; returns when
-    /// the last arc ends (s), or `None` when the knot could not be laid out (the vehicle then
-    /// only approaches it).
+    /// Flies the approach to knot `k` from the previous knot at `prev` (the `last` knot the
+    /// vehicle finished, whose link is its own work near it) and its cross arcs and joins;
+    /// returns when the last arc ends (s), or `None` when the knot could not be laid out (the
+    /// vehicle then only approaches it).
     pub(super) fn fly_knot(
         &mut self,
         flight: &mut FlightBuilder,
         k: usize,
-        (prev, own): (Point3<f64>, &[usize]),
+        (prev, last): (Point3<f64>, Option<Work>),
         tension: f64,
         knots: &mut [KnotPlan],
     ) -> Option<f64> {
@@ -329,17 +327,19 @@ impl Planner<'_> {
         };
         // Distance from the bar axis the flown knot keeps: d from the bar's surface.
         let bar_clearance = clearance + self.bar_radius(k);
-        let zone = KNOT_ZONE * bar_clearance;
-        flight.route_to(&ready, &self.obstacles, clearance, (own, zone), approach);
+        flight.route_to(
+            &ready,
+            &self.obstacles,
+            clearance,
+            &Work::own(last.as_ref()),
+            approach,
+        );
         flight.fly_to(&entry, SETTLE_TIME, approach);
         let t_start = flight.trajectory.duration();
         let mut start_trim = ARC_TRIM;
         let pdata = plan.pdata.clone();
         // The knot's rope as drawn so far: the standing part, then every piece flown.
-        let c = plan
-            .points
-            .map_or(plan.clearance_m, |p| (Point3::from(p.S) - origin).norm());
-        let mut drawn = standing_part(&plane, c);
+        let mut drawn = standing_part(plan).unwrap_or_default();
         // Knots laid out alike, in the same orientation, by the same vehicle fly alike: reuse
         // the joins found for the first one (each is still proven feasible here, and the
         // flown path's topology is proven for every knot at the end).
@@ -389,7 +389,7 @@ impl Planner<'_> {
                         duration,
                         sided,
                     )?;
-                    Some((end, next_trim, join))
+                    Some((end_trim, end, next_trim, join))
                 });
             as_cached &= cached.is_some();
             // Joins that keep d from the knot's bar (proven on the polynomial, as the arcs keep
@@ -420,20 +420,21 @@ impl Planner<'_> {
                                 pdata_from_path(&path, &plane).is_ok_and(|got| &got == want)
                             })
                         };
-                        let join = flight.feasible_piece(
-                            &flying.state(end),
-                            &to.state(0.0),
-                            min,
-                            sided,
-                            &clean,
-                        )?;
-                        Some((end, next_trim, join))
+                        let (from, goal) = (flying.state(end), to.state(0.0));
+                        let join = flight.feasible_piece(&from, &goal, min, sided, &clean)?;
+                        // Its duration to the nanosecond, so that every knot of this geometry
+                        // flies the same join, whichever found it first (see `JoinKey`).
+                        let rounded = (join.duration() * 1e9).round() / 1e9;
+                        let join = flight
+                            .piece_of_duration(&from, &goal, rounded, sided)
+                            .filter(|j| clean(j))
+                            .unwrap_or(join);
+                        Some((end_trim, end, next_trim, join))
                     })
                 })
             });
             let (end, next_trim) = match found {
-                Some((end, next_trim, join)) => {
-                    let end_trim = PI - start_trim - end * flying.omega;
+                Some((end_trim, end, next_trim, join)) => {
                     choices.push((end_trim, next_trim, join.duration()));
                     fly_arc(flight, flying, end, role, as_cached);
                     flight.push_piece(join, tying);
@@ -470,12 +471,71 @@ impl Planner<'_> {
             .last()
             .map_or(flight.current().pos, |p| Vector3::from(*p));
         flight.fly_to(&at_rest(last), SETTLE_TIME, tying);
+        // In the diagram (unsheared: `u` from the standing part), away along the bar when
+        // below it, and away from the bar; where that way is not clear of the bars and the
+        // laid rope, the first clear of: straight away from the bar, or either of those tilted
+        // out of the knot plane, or straight out of it.
         let local = plane.to_local(&Point3::from(last));
-        let away = plane.e_bar * local.x.signum() * f64::from(u8::from(local.y < 0.0))
-            + plane.e_ad * local.y.signum();
+        let (u, v) = (local.x - plan.skew * local.y, local.y);
+        let (du, dv) = (u.signum() * f64::from(u8::from(v < 0.0)), v.signum());
+        let diagram = |du: f64, dv: f64, dn: f64| {
+            plane.e_bar * (du + plan.skew * dv) + plane.e_ad * dv + plane.e_n * dn
+        };
         let c = (Point3::from(last) - origin).norm().max(plan.clearance_m);
-        let out = last + away.try_normalize(1e-9).unwrap_or(plane.e_ad) * (EXIT_CLEARANCES * c);
+        let exit = |away: Vector3<f64>| {
+            last + away.try_normalize(1e-9).unwrap_or(plane.e_ad) * (EXIT_CLEARANCES * c)
+        };
+        let here = clearance::knot_zone(plan).zip(self.places.get(k).copied().flatten()?.link);
+        let work = here.map(|((origin, zone), link)| Work { link, origin, zone });
+        let own = Work::own(work.as_ref());
+        let from = Point3::from(last);
+        let t_now = flight.trajectory.duration();
+        let need = self
+            .route_clearance
+            .min(0.95 * self.obstacles.clearance_at(&from, t_now, &own));
+        let candidates = [
+            (du, dv, 0.0),
+            (0.0, dv, 0.0),
+            (du, dv, 1.0),
+            (du, dv, -1.0),
+            (0.0, dv, 1.0),
+            (0.0, dv, -1.0),
+            (0.0, 0.0, 1.0),
+            (0.0, 0.0, -1.0),
+        ];
+        let out = candidates
+            .iter()
+            .map(|&(du, dv, dn)| exit(diagram(du, dv, dn)))
+            .find(|out| {
+                out.z >= 0.0
+                    && self
+                        .obstacles
+                        .segment_clear([&from, &Point3::from(*out)], t_now, &own, need)
+            })
+            .unwrap_or_else(|| exit(diagram(du, dv, 0.0)));
         flight.fly_to(&at_rest(out), 0.0, tying);
         Some(t_end)
+    }
+}
+
+/// A knot a vehicle has finished: the link it ends (whose rope the vehicle handled there) and
+/// the knot's zone (origin and radius, m; see [`clearance::knot_zone`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Work {
+    link: usize,
+    origin: Point3<f64>,
+    zone: f64,
+}
+
+impl Work {
+    /// The rope a route may pass closer than its clearance: the link of the knot finished
+    /// last, within its zone (the same exception the clearance check makes); none before the
+    /// first knot.
+    fn own(last: Option<&Work>) -> OwnWork<'_> {
+        last.map_or_else(OwnWork::default, |w| OwnWork {
+            links: std::slice::from_ref(&w.link),
+            around: std::slice::from_ref(&w.origin),
+            radius: w.zone,
+        })
     }
 }

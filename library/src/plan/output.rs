@@ -1,5 +1,6 @@
 //! What a plan is: the types [`crate::plan::plan`] returns and every output is made from.
 
+use nalgebra::{Point3, Vector3};
 use schemars::JsonSchema;
 use serde::Serialize;
 
@@ -48,6 +49,11 @@ pub struct KnotPlan {
     pub cross_moves: Vec<CrossMove>,
     /// The knot plane (absent when undefined).
     pub plane: Option<KnotPlane>,
+    /// How the rope's approach leans along the bar: its tangent's part along `e_bar` over its
+    /// part along `e_ad` (0 when the rope arrives square to the bar). The knot's diagram is
+    /// sheared by it, `(u, v) ↦ (u + skew·v, v)`, so that the standing part, the line `u = 0`
+    /// of the diagram below the bar, lies where the rope arrives.
+    pub skew: f64,
     /// The reference points N, SW, SE and S at clearance d from bar and rope (m).
     pub points: Option<KnotPoints>,
     /// Regions visited in order (`"S"`, `"N"`, …): the first is the arrival point.
@@ -135,4 +141,18 @@ pub struct VehiclePlan {
     /// The timed pieces.
     #[serde(flatten)]
     pub trajectory: Trajectory,
+}
+
+impl KnotPlan {
+    /// The world point (m) of diagram coordinates `(u, v)` (m, `u` along the bar, `v` along
+    /// the approach) in the knot's sheared diagram (see [`KnotPlan::skew`]); `None` without a
+    /// plane. Cost: O(1).
+    pub fn diagram_point(&self, u: f64, v: f64) -> Option<Point3<f64>> {
+        Some(diagram_point(&self.plane?, self.skew, u, v))
+    }
+}
+
+/// The world point of diagram coordinates `(u, v)` on `plane` sheared by `skew`.
+pub(crate) fn diagram_point(plane: &KnotPlane, skew: f64, u: f64, v: f64) -> Point3<f64> {
+    plane.to_world(&Vector3::new(u + skew * v, v, 0.0))
 }

@@ -30,6 +30,10 @@ pub(super) const SETTLE_TIME: f64 = 0.6;
 pub(super) const EXIT_CLEARANCES: f64 = 1.5;
 /// Height above home the vehicle returns to before landing (m).
 pub(super) const LANDING_HEIGHT_M: f64 = 1.0;
+/// Scale of the visited points' grid over c: the joins cut the corners at the visited points
+/// by up to about 1.5 % of c, so the points sit that much farther out and the flown knot keeps
+/// the clearance d everywhere.
+pub const VISIT_MARGIN: f64 = 1.02;
 /// Points per link catenary in the plan.
 pub const CATENARY_POINTS: usize = 33;
 /// Samples per cross arc and per join in the knot topology proof.
@@ -299,7 +303,9 @@ impl<'a> Planner<'a> {
                 .and_then(|l| l.catenary.as_ref())
                 .map_or(0.0, |c| c.tension_to);
             let alpha = knot.alpha.unwrap_or([0.0, tension, tension]);
-            let plane = self.plane(i, knot, place, links);
+            let (plane, skew) = self.plane(i, knot, place, links).unzip();
+            let skew = skew.unwrap_or(0.0);
+            let at = |p: &KnotPlane, u: f64, v: f64| diagram_point(p, skew, u, v).coords.into();
             let mut plan = KnotPlan {
                 id: knot.id.clone(),
                 kind: knot.kind.clone(),
@@ -309,11 +315,12 @@ impl<'a> Planner<'a> {
                 cross_moves: pdata.as_ref().map(PData::cross_moves).unwrap_or_default(),
                 pdata: pdata.clone(),
                 plane,
+                skew,
                 points: plane.map(|p| KnotPoints {
-                    N: p.to_world(&Vector3::new(0.0, c, 0.0)).coords.into(),
-                    SW: p.to_world(&Vector3::new(-c, -c, 0.0)).coords.into(),
-                    SE: p.to_world(&Vector3::new(c, -c, 0.0)).coords.into(),
-                    S: p.to_world(&Vector3::new(0.0, -c, 0.0)).coords.into(),
+                    N: at(&p, 0.0, c),
+                    SW: at(&p, -c, -c),
+                    SE: at(&p, c, -c),
+                    S: at(&p, 0.0, -c),
                 }),
                 visits: Vec::new(),
                 visit_points: Vec::new(),
@@ -339,6 +346,7 @@ impl<'a> Planner<'a> {
                 match layout {
                     Ok(layout) => {
                         for v in &layout.visits {
+                            let c = c * VISIT_MARGIN;
                             let u = v.u * c
                                 + if v.region == policy::Region::N {
                                     alpha[0]
@@ -346,8 +354,7 @@ impl<'a> Planner<'a> {
                                     0.0
                                 };
                             plan.visits.push(v.region.name());
-                            plan.visit_points
-                                .push(plane.to_world(&Vector3::new(u, v.v * c, 0.0)).coords.into());
+                            plan.visit_points.push(at(&plane, u, v.v * c));
                         }
                     }
                     Err(e) => self.violations.push(
@@ -364,18 +371,19 @@ impl<'a> Planner<'a> {
         out
     }
 
-    /// The knot plane: `e_bar` along the bar, `e_ad` from the design or, as the paper has it
-    /// (§III-A), the direction the rope arrives in from the previous knot: the tangent of the
-    /// link's catenary at the knot (for an anchor: the direction the rope leaves it towards the
-    /// next knot), made orthogonal to `e_bar`. Where the link has no catenary (too short), the
-    /// chord stands in for the tangent.
+    /// The knot plane and the diagram's skew: `e_bar` along the bar, `e_ad` from the design
+    /// or, as the paper has it (§III-A), the direction the rope arrives in from the previous
+    /// knot: the tangent of the link's catenary at the knot (for an anchor: the direction the
+    /// rope leaves it towards the next knot), made orthogonal to `e_bar`; the skew is that
+    /// direction's part along `e_bar` over its part along `e_ad` ([`KnotPlan::skew`]). Where the
+    /// link has no catenary (too short), the chord stands in for the tangent.
     pub(super) fn plane(
         &self,
         i: usize,
         knot: &Knot,
         place: Option<Place>,
         links: &[LinkPlan],
-    ) -> Option<KnotPlane> {
+    ) -> Option<(KnotPlane, f64)> {
         let origin = self.origin(i)?;
         let e_bar = self.bar_of(knot)?.direction();
         let next_link = |n: usize| self.places.get(n).copied().flatten()?.link;
@@ -398,12 +406,14 @@ impl<'a> Planner<'a> {
         };
         let e_ad =
             (wanted - e_bar * wanted.dot(&e_bar)).try_normalize(1e-6 * wanted.norm().max(1e-12))?;
-        Some(KnotPlane {
+        let skew = wanted.dot(&e_bar) / wanted.dot(&e_ad);
+        let plane = KnotPlane {
             origin,
             e_bar,
             e_ad,
             e_n: e_bar.cross(&e_ad),
-        })
+        };
+        Some((plane, skew))
     }
 
     /// The unit tangent of `link`'s rope at horizontal progress `s` (0 at its `from` knot, 1 at

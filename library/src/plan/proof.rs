@@ -8,7 +8,6 @@ use crate::check::feasibility::{Code, Violation};
 use crate::design::Knot;
 use crate::knot::library;
 use crate::knot::pdata::PData;
-use crate::knot::plane::KnotPlane;
 use crate::knot::topology::pdata_from_path;
 use crate::motion::cross::CrossArc;
 use crate::motion::trajectory::Trajectory;
@@ -120,11 +119,8 @@ pub fn knot_arcs(plan: &KnotPlan) -> Vec<CrossArc> {
 /// flown cross arcs and joins of the knot's window. `None` if the knot was not flown.
 /// Cost: O(log n) to find the window plus its samples.
 pub fn knot_path(trajectory: &Trajectory, plan: &KnotPlan) -> Option<Vec<Point3<f64>>> {
-    let (plane, [t0, t1]) = (plan.plane?, plan.window?);
-    let c = plan.points.map_or(plan.clearance_m, |p| {
-        (Point3::from(p.S) - plane.origin).norm()
-    });
-    let mut path = standing_part(&plane, c);
+    let [t0, t1] = plan.window?;
+    let mut path = standing_part(plan)?;
     let first = trajectory
         .segments
         .partition_point(|s| s.t_start < t0 - 1e-9);
@@ -139,12 +135,19 @@ pub fn knot_path(trajectory: &Trajectory, plan: &KnotPlan) -> Option<Vec<Point3<
     Some(path)
 }
 
-/// The standing part of a knot's diagram: from `6c` below the bar up to `S` (`c` below it).
-pub(super) fn standing_part(plane: &KnotPlane, c: f64) -> Vec<Point3<f64>> {
-    vec![
-        plane.to_world(&Vector3::new(0.0, -6.0 * c, 0.0)),
-        plane.to_world(&Vector3::new(0.0, -c, 0.0)),
-    ]
+/// The standing part of a knot's diagram, the line `u = 0` below the bar (sheared as the
+/// diagram is, see [`KnotPlan::skew`]): from `6c` below the bar up to `S` (`c` below it);
+/// `None` without a plane.
+pub(super) fn standing_part(plan: &KnotPlan) -> Option<Vec<Point3<f64>>> {
+    let plane = plan.plane?;
+    // c: how far below the bar S is (d plus the bar's radius).
+    let c = plan
+        .points
+        .map_or(plan.clearance_m, |p| -plane.to_local(&Point3::from(p.S)).y);
+    Some(vec![
+        plan.diagram_point(0.0, -6.0 * c)?,
+        plan.diagram_point(0.0, -c)?,
+    ])
 }
 
 /// Appends [`PROOF_SAMPLES`] + 1 samples of `pos` over `[0, duration]`, skipping a first
