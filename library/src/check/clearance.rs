@@ -43,13 +43,10 @@ pub struct OwnWork<'a> {
 }
 
 impl OwnWork<'_> {
-    /// Whether rope piece `c` is the vehicle's own work.
+    /// Whether rope piece `c` is the vehicle's own work: of one of its links, and coming within
+    /// the radius of where it works.
     fn covers(&self, c: &Capsule) -> bool {
-        self.links.contains(&c.owner)
-            && self
-                .around
-                .iter()
-                .any(|q| (nalgebra::center(&c.a, &c.b) - q).norm() < self.radius)
+        self.links.contains(&c.owner) && self.around.iter().any(|q| c.distance(q) < self.radius)
     }
 }
 
@@ -427,9 +424,9 @@ pub(crate) fn check_tracks(
                         continue;
                     }
                     let own_work = zones.get(c.owner).is_some_and(|ends| {
-                        ends.iter().flatten().any(|(o, r)| {
-                            (p - o).norm() < *r && (nalgebra::center(&c.a, &c.b) - o).norm() < *r
-                        })
+                        ends.iter()
+                            .flatten()
+                            .any(|(o, r)| (p - o).norm() < *r && c.distance(o) < *r)
                     });
                     if !own_work {
                         worst.record(vi, Code::RopeClearance, c.owner, dist, required, t);
