@@ -192,3 +192,40 @@ async fn sigterm_stops_the_server_after_the_saves_in_flight() {
         "save {last} was acknowledged but the file holds save {at}"
     );
 }
+
+/// A client stalled in the middle of its body does not keep SIGTERM from stopping the server:
+/// it exits cleanly once the grace period is over, and nothing was written from that body.
+#[cfg(unix)]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_stops_the_server_despite_a_stalled_body() {
+    use tokio::io::AsyncWriteExt as _;
+    let dir = folder(&[(ID, MUNTER)]).unwrap();
+    let (mut child, addr) = spawn(dir.path());
+    let mut stalled = tokio::net::TcpStream::connect(addr.as_str()).await.unwrap();
+    let head = format!(
+        "PUT /api/designs/{ID} HTTP/1.1\r\nHost: {addr}\r\nContent-Length: 100000\r\n\r\n{{\"format\""
+    );
+    stalled.write_all(head.as_bytes()).await.unwrap();
+    tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+    let start = std::time::Instant::now();
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let status = tokio::task::spawn_blocking(move || child.wait().unwrap())
+        .await
+        .unwrap();
+    let took = start.elapsed();
+    assert!(
+        status.success(),
+        "the server did not exit cleanly: {status}"
+    );
+    // The default grace period is 5 s.
+    assert!(took < std::time::Duration::from_secs(8), "took {took:?}");
+    let text = std::fs::read_to_string(dir.path().join(format!("{ID}.json"))).unwrap();
+    assert_eq!(text, MUNTER);
+}

@@ -626,3 +626,115 @@ async fn other_sites_and_other_names_are_refused() {
     }
     server.stop().await.unwrap();
 }
+
+/// Reads from `tcp` until the server closes it; what it sent, or `None` if it was still open
+/// after `within`.
+async fn closed_within(
+    tcp: &mut tokio::net::TcpStream,
+    within: std::time::Duration,
+) -> Option<String> {
+    use tokio::io::AsyncReadExt as _;
+    let mut got = Vec::new();
+    let read = tokio::time::timeout(within, async {
+        let mut buf = [0u8; 4096];
+        loop {
+            match tcp.read(&mut buf).await {
+                Ok(0) | Err(_) => break,
+                Ok(n) => got.extend_from_slice(&buf[..n]),
+            }
+        }
+    })
+    .await;
+    read.ok()
+        .map(|()| String::from_utf8_lossy(&got).into_owned())
+}
+
+/// Half-sent headers, an idle kept-alive connection and a stalled body are each cut off at
+/// their deadline; beyond the connection cap new connections are closed at once, and a
+/// shutdown does not wait on a stalled client past its grace period.
+#[tokio::test]
+async fn slow_clients_are_cut_off_and_connections_are_capped() {
+    use std::time::{Duration, Instant};
+    use tokio::io::AsyncWriteExt as _;
+    let dir = folder(&[(ID, MUNTER)]).unwrap();
+    let mut opts = options(dir.path());
+    opts.limits.header_timeout = Duration::from_millis(300);
+    opts.limits.body_timeout = Duration::from_millis(300);
+    opts.limits.connections = 4;
+    opts.limits.shutdown_grace = Duration::from_millis(300);
+    let server = Server::start(opts).await.unwrap();
+    let addr = server.addr();
+    let connect = || tokio::net::TcpStream::connect(addr);
+
+    // Headers never finished: closed after the header timeout, nothing answered.
+    let mut tcp = connect().await.unwrap();
+    tcp.write_all(b"GET /api/knots HTTP/1.1\r\nHost: 127")
+        .await
+        .unwrap();
+    let start = Instant::now();
+    let got = closed_within(&mut tcp, Duration::from_secs(5)).await;
+    assert!(got.is_some(), "a half-sent request was kept open");
+    assert!(
+        start.elapsed() >= Duration::from_millis(250),
+        "{:?}",
+        start.elapsed()
+    );
+
+    // A kept-alive connection answers, then is closed once idle for the header timeout.
+    let mut tcp = connect().await.unwrap();
+    let request = format!("GET /api/knots HTTP/1.1\r\nHost: {addr}\r\n\r\n");
+    tcp.write_all(request.as_bytes()).await.unwrap();
+    let got = closed_within(&mut tcp, Duration::from_secs(5))
+        .await
+        .expect("closed when idle");
+    assert!(got.starts_with("HTTP/1.1 200"), "{got}");
+
+    // A body that stops arriving gets 408 at the body timeout.
+    let mut tcp = connect().await.unwrap();
+    let head = format!(
+        "PUT /api/designs/{ID} HTTP/1.1\r\nHost: {addr}\r\nContent-Length: 1000\r\nConnection: close\r\n\r\n{{\"format\""
+    );
+    tcp.write_all(head.as_bytes()).await.unwrap();
+    let got = closed_within(&mut tcp, Duration::from_secs(5))
+        .await
+        .expect("answered");
+    assert!(got.starts_with("HTTP/1.1 408"), "{got}");
+    assert!(got.contains("body-timeout"), "{got}");
+
+    // Four connections are the cap: a fifth is closed at once, and a place frees when one
+    // of the four goes.
+    let mut held = Vec::new();
+    for _ in 0..4 {
+        held.push(connect().await.unwrap());
+    }
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    let mut fifth = connect().await.unwrap();
+    let got = closed_within(&mut fifth, Duration::from_millis(200)).await;
+    assert_eq!(got.as_deref(), Some(""), "the fifth connection was served");
+    held.pop();
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    let mut again = connect().await.unwrap();
+    again.write_all(request.as_bytes()).await.unwrap();
+    let got = closed_within(&mut again, Duration::from_secs(5))
+        .await
+        .expect("served");
+    assert!(got.starts_with("HTTP/1.1 200"), "{got}");
+    drop(held);
+
+    // A client stalled in its body does not hold the shutdown past the grace period.
+    let mut stalled = connect().await.unwrap();
+    stalled.write_all(head.as_bytes()).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    let start = Instant::now();
+    server.stop().await.unwrap();
+    assert!(
+        start.elapsed() < Duration::from_secs(3),
+        "{:?}",
+        start.elapsed()
+    );
+    // Nothing was saved from the refused bodies.
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join(format!("{ID}.json"))).unwrap(),
+        MUNTER
+    );
+}

@@ -155,22 +155,24 @@ impl<'a> FlightBuilder<'a> {
                 };
                 return line.iter().all(|x| x.z >= -1e-9)
                     && segment_clear(line, near_ends)
-                    && away_from(line, &ends, clearance)
-                        .into_iter()
-                        .all(|part| segment_clear(part, clearance));
+                    && (near_ends >= clearance
+                        || away_from(line, &ends, clearance)
+                            .into_iter()
+                            .all(|part| segment_clear(part, clearance)));
             }
             let n = (p.duration() / ROUTE_DT).ceil().max(1.0) as usize;
             let path: Vec<Point3<f64>> = (0..=n)
                 .map(|i| Point3::from(p.position(p.duration() * i as f64 / n as f64)))
                 .collect();
-            let away: Vec<Point3<f64>> = path
-                .iter()
-                .filter(|x| ends.iter().all(|e| (*x - e).norm() > clearance))
-                .copied()
-                .collect();
+            let away = || -> Vec<Point3<f64>> {
+                path.iter()
+                    .filter(|x| ends.iter().all(|e| (*x - e).norm() > clearance))
+                    .copied()
+                    .collect()
+            };
             path.iter().all(|x| x.z >= -1e-9)
                 && obstacles.path_clear(&path, t0, own, near_ends)
-                && obstacles.path_clear(&away, t0, own, clearance)
+                && (near_ends >= clearance || obstacles.path_clear(&away(), t0, own, clearance))
         };
         let direct = self.timed(&start, goal, 0.0, role.rope_force);
         if direct.as_ref().is_some_and(|(p, _)| clear(p)) {

@@ -20,6 +20,7 @@ use flyknot::knot::library;
 use flyknot::output::export;
 use serde::Deserialize;
 use tower_http::services::ServeDir;
+use tower_http::timeout::DeadlineBody;
 
 use super::compute::{Outcome, run_blocking};
 use super::error::ApiError;
@@ -48,7 +49,8 @@ pub fn router(state: AppState, web_dir: &FsPath) -> Router {
         .route("/api/{*rest}", any(no_such_route))
         .method_not_allowed_fallback(method_not_allowed)
         .layer(middleware::from_fn_with_state(state.clone(), check_token))
-        .layer(DefaultBodyLimit::max(state.limits.body_bytes));
+        .layer(DefaultBodyLimit::max(state.limits.body_bytes))
+        .layer(middleware::from_fn_with_state(state.clone(), body_deadline));
     let app = if web_dir.join("index.html").is_file() {
         api.fallback_service(ServeDir::new(web_dir).precompressed_gzip())
     } else {
@@ -76,6 +78,15 @@ async fn log_request(request: Request, next: Next) -> Response {
         "request"
     );
     response
+}
+
+/// Gives a request's body a deadline, the server's body timeout from when its headers came:
+/// a body still arriving then fails as [`tower_http::timeout::TimeoutError`] (a 408, see
+/// [`super::http::body_text`]), so a stalled client cannot hold a handler.
+async fn body_deadline(State(state): State<AppState>, request: Request, next: Next) -> Response {
+    let (parts, body) = request.into_parts();
+    let body = axum::body::Body::new(DeadlineBody::new(state.limits.body_timeout, body));
+    next.run(Request::from_parts(parts, body)).await
 }
 
 /// Refuses `/api` requests without the server's token (`Authorization: Bearer <token>` or

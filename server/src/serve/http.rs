@@ -31,10 +31,17 @@ pub fn if_match(headers: &HeaderMap) -> Result<Option<IfMatch>, ApiError> {
         .transpose()
 }
 
-/// The body as text, 413 over the limit, 400 if it is not UTF-8.
+/// The body as text, 413 over the limit, 408 if it did not arrive in time, 400 if it is not
+/// UTF-8.
 pub fn body_text(body: Result<Bytes, BytesRejection>) -> Result<String, ApiError> {
     let bytes = body.map_err(|e| {
-        if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        if timed_out(&e) {
+            ApiError::new(
+                StatusCode::REQUEST_TIMEOUT,
+                "body-timeout",
+                "the body did not arrive in time: send it whole within the server's body timeout",
+            )
+        } else if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
             ApiError::new(
                 StatusCode::PAYLOAD_TOO_LARGE,
                 "too-large",
@@ -53,4 +60,16 @@ pub fn parse_design(text: &str) -> Result<Design, ApiError> {
     serde_json::from_str::<serde::de::IgnoredAny>(text)
         .map_err(|e| ApiError::malformed(format!("the body is not JSON: {e}")))?;
     Design::from_json(text).map_err(|e| ApiError::invalid(&e))
+}
+
+/// Whether reading the body failed on its deadline (somewhere in the error's sources).
+fn timed_out(e: &BytesRejection) -> bool {
+    let mut source: Option<&(dyn std::error::Error + 'static)> = Some(e);
+    while let Some(s) = source {
+        if s.is::<tower_http::timeout::TimeoutError>() {
+            return true;
+        }
+        source = s.source();
+    }
+    false
 }

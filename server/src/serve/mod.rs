@@ -4,12 +4,15 @@
 //! (`room`, `live`).
 //!
 //! It binds 127.0.0.1 unless told otherwise and refuses a non-loopback address without a
-//! token. It answers only requests naming it by an IP literal, `localhost` or a name it was
+//! token. It closes connections that do not send a request's headers in time (which also ends
+//! idle ones), holds at most a set number open, and on shutdown waits for the requests in
+//! flight only up to a grace period (`conn`). It answers only requests naming it by an IP literal, `localhost` or a name it was
 //! given, and from no other site's pages (`guard`). On Ctrl-C or SIGTERM it stops accepting, closes the live sockets, and waits for the saves in
 //! flight before exiting.
 
 mod api;
 mod compute;
+mod conn;
 mod error;
 mod guard;
 mod http;
@@ -44,6 +47,15 @@ pub struct Limits {
     pub ws_messages_per_s: f64,
     /// Live messages a viewer may send in one burst.
     pub ws_burst: f64,
+    /// Connections open at once; more are closed as soon as they are accepted.
+    pub connections: usize,
+    /// Time a client has to send a request's headers, from its connection or from the end of
+    /// the previous response (so also how long an idle connection stays open).
+    pub header_timeout: Duration,
+    /// Time a client has to send a request's body; 408 after it.
+    pub body_timeout: Duration,
+    /// How long a shutdown waits for the requests in flight before closing their connections.
+    pub shutdown_grace: Duration,
 }
 
 impl Default for Limits {
@@ -53,6 +65,10 @@ impl Default for Limits {
             ws_message_bytes: 64 << 10,
             ws_messages_per_s: 100.0,
             ws_burst: 200.0,
+            connections: 4096,
+            header_timeout: Duration::from_secs(10),
+            body_timeout: Duration::from_secs(30),
+            shutdown_grace: Duration::from_secs(5),
         }
     }
 }
@@ -153,14 +169,12 @@ impl Server {
             .await
             .with_context(|| format!("cannot listen on {}", options.addr))?;
         let addr = listener.local_addr()?;
-        let mut until = stopped.clone();
-        let task = tokio::spawn(async move {
-            axum::serve(listener, app)
-                .with_graceful_shutdown(async move {
-                    let _ = until.wait_for(|&s| s).await;
-                })
-                .await
-        });
+        let conn_limits = conn::ConnLimits {
+            connections: options.limits.connections.max(1),
+            header_timeout: options.limits.header_timeout,
+            shutdown_grace: options.limits.shutdown_grace,
+        };
+        let task = tokio::spawn(conn::serve(listener, app, conn_limits, stopped.clone()));
         let poller = tokio::spawn(poll(store.clone(), options.poll_interval, stopped));
         tracing::info!(%addr, dir = %options.dir.display(), "listening");
         Ok(Server {
