@@ -393,3 +393,44 @@ fn bad_requests_get_one_clear_error_and_leave_no_files() {
     assert!(left.is_empty(), "temporary files left: {left:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A plan flown slowly and exported at a high rate would be 10⁷ rows: refused before anything
+/// is sampled, naming the rate, the limit and the rate that would fit; that rate works.
+#[test]
+fn an_export_too_large_is_refused_naming_the_rate() {
+    let text = std::fs::read_to_string(root().join("designs/munter-hitch-experiment.json"))
+        .expect("design");
+    let mut design: serde_json::Value = serde_json::from_str(&text).expect("json");
+    design["vehicles"][0]["speed_max"] = serde_json::json!(0.05);
+    let dir = temp_dir("too-large");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("slow.json");
+    std::fs::write(&path, design.to_string()).expect("write");
+    let out_dir = dir.join("out");
+    let p = path.to_str().expect("utf-8");
+    let o = out_dir.to_str().expect("utf-8");
+    let out = run(&["export", p, "--out", o, "--rate", "10000"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(err.contains("rate: 10000 Hz gives"), "{err}");
+    assert!(
+        err.contains("more than the 2000000 an export may hold"),
+        "{err}"
+    );
+    assert!(!out_dir.exists(), "a refused export created its folder");
+    // The rate it names fits.
+    let fits: String = err
+        .split("a rate of at most ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .expect("a rate")
+        .to_owned();
+    let out = run(&["export", p, "--out", o, "--rate", &fits]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -738,3 +738,24 @@ async fn slow_clients_are_cut_off_and_connections_are_capped() {
         MUNTER
     );
 }
+
+/// An export of more rows than the limit is refused as 422 naming the rate, before anything is
+/// sampled; the same plan at the default rate exports.
+#[tokio::test]
+async fn an_export_too_large_is_refused_naming_the_rate() {
+    let mut design: Value = serde_json::from_str(MUNTER).unwrap();
+    design["vehicles"][0]["speed_max"] = serde_json::json!(0.05);
+    let dir = folder(&[(ID, &design.to_string())]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let url = format!("{}/api/designs/{ID}/export", base(&server));
+    let http = Client::new();
+    let (status, err) = refusal(http.get(format!("{url}?rate=10000"))).await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{err}");
+    assert_eq!(err["code"], "export-too-large");
+    let message = err["message"].as_str().unwrap();
+    assert!(message.starts_with("rate: 10000 Hz"), "{message}");
+    assert!(message.contains("2000000"), "{message}");
+    let ok = http.get(&url).send().await.unwrap();
+    assert_eq!(ok.status(), StatusCode::OK);
+    server.stop().await.unwrap();
+}

@@ -24,6 +24,9 @@ use crate::plan::{Plan, VehiclePlan};
 
 /// Highest setpoint rate accepted (Hz).
 pub const MAX_RATE_HZ: f64 = 10_000.0;
+/// Most samples an export may hold, all vehicles together (at 50 Hz: 11 h of flight). A plan
+/// flown slowly and exported at a high rate would otherwise ask for 10⁸ rows.
+pub const MAX_ROWS: usize = 2_000_000;
 /// Default setpoint rate: the command rate of §V-A (Hz).
 pub const DEFAULT_RATE_HZ: f64 = 50.0;
 /// Header of the setpoint CSV.
@@ -48,6 +51,20 @@ pub enum ExportError {
     /// The rate is not a finite number in (0, [`MAX_RATE_HZ`]].
     #[error("rate must be a finite number of hertz in (0, {MAX_RATE_HZ}], found {0}")]
     Rate(f64),
+    /// The plan at this rate has more samples than an export may hold: lower the rate.
+    #[error(
+        "rate: {rate} Hz gives {rows} setpoints over the plan's vehicles, more than the {limit} an export may hold; use a rate of at most {max_rate:.3} Hz"
+    )]
+    TooManyRows {
+        /// The rate asked for (Hz).
+        rate: f64,
+        /// Samples it gives, all vehicles together.
+        rows: usize,
+        /// [`MAX_ROWS`].
+        limit: usize,
+        /// The highest rate whose export fits (Hz).
+        max_rate: f64,
+    },
     /// An unknown format name.
     #[error("unknown export format \"{0}\": use csv, poly or json")]
     Format(String),
@@ -193,23 +210,35 @@ pub struct File {
 }
 
 /// Every vehicle's file of a plan, in plan order; nothing is returned if any file cannot be
-/// made (so a caller never writes a partial set).
+/// made (so a caller never writes a partial set). Errors as [`check`].
 pub fn files(plan: &Plan, options: &Options) -> Result<Vec<File>, ExportError> {
-    check_rate(options.rate)?;
+    check(plan, options)?;
     plan.vehicles
         .iter()
-        .map(|v| {
-            let text = match options.format {
-                Format::Csv => csv(v, options.rate, options.frame)?,
-                Format::Poly => poly_csv(v, options.rate, options.frame)?,
-                Format::Json => json(plan, v, options.rate, options.frame)?,
-            };
-            Ok(File {
-                name: options.format.file_name(&v.id),
-                text,
-            })
-        })
+        .map(|v| file(plan, v, options))
         .collect()
+}
+
+/// Vehicle `v`'s file of `plan` (one of [`files`], for callers that write the files one by
+/// one); call [`check`] first. Cost: O(samples) for `v`.
+pub fn file(plan: &Plan, v: &VehiclePlan, options: &Options) -> Result<File, ExportError> {
+    let text = match options.format {
+        Format::Csv => csv(v, options.rate, options.frame)?,
+        Format::Poly => poly_csv(v, options.rate, options.frame)?,
+        Format::Json => json(plan, v, options.rate, options.frame)?,
+    };
+    Ok(File {
+        name: options.format.file_name(&v.id),
+        text,
+    })
+}
+
+/// Whether `plan` can be exported with `options`: [`ExportError::Rate`] for a rate outside
+/// (0, [`MAX_RATE_HZ`]], [`ExportError::TooManyRows`] when its samples, all vehicles together,
+/// would exceed [`MAX_ROWS`]. Cost: O(vehicles).
+pub fn check(plan: &Plan, options: &Options) -> Result<(), ExportError> {
+    check_rate(options.rate)?;
+    check_rows(&plan.vehicles.iter().collect::<Vec<_>>(), options.rate)
 }
 
 fn check_rate(rate: f64) -> Result<(), ExportError> {
@@ -217,6 +246,41 @@ fn check_rate(rate: f64) -> Result<(), ExportError> {
         Ok(())
     } else {
         Err(ExportError::Rate(rate))
+    }
+}
+
+/// [`ExportError::TooManyRows`] if `vehicles` sampled at `rate` Hz give more than
+/// [`MAX_ROWS`] samples together.
+fn check_rows(vehicles: &[&VehiclePlan], rate: f64) -> Result<(), ExportError> {
+    let rows = vehicles
+        .iter()
+        .map(|v| rows(v, rate))
+        .fold(0usize, usize::saturating_add);
+    if rows <= MAX_ROWS {
+        return Ok(());
+    }
+    let total: f64 = vehicles.iter().map(|v| v.duration.max(0.0)).sum();
+    let spare = MAX_ROWS.saturating_sub(2 * vehicles.len()) as f64;
+    Err(ExportError::TooManyRows {
+        rate,
+        rows,
+        limit: MAX_ROWS,
+        max_rate: if total > 0.0 {
+            spare / total
+        } else {
+            MAX_RATE_HZ
+        },
+    })
+}
+
+/// The samples of vehicle `v` at `rate` Hz: one every `1/rate` s from 0, and its end (an upper
+/// bound, exact unless the end falls on a sample). Cost: O(1).
+pub fn rows(v: &VehiclePlan, rate: f64) -> usize {
+    let n = (v.duration.max(0.0) * rate).floor();
+    if n.is_finite() && n < 1e18 {
+        n as usize + 2
+    } else {
+        usize::MAX
     }
 }
 
@@ -239,12 +303,14 @@ pub struct Setpoint {
     pub rope_force: f64,
 }
 
-/// Samples a vehicle's plan at `rate` Hz from 0 to its end (the end included).
+/// Samples a vehicle's plan at `rate` Hz from 0 to its end (the end included); refuses more
+/// than [`MAX_ROWS`] samples.
 ///
 /// The heading points the rope release point (at the back) at the last support point and is
 /// slew-rate limited. Cost: O(samples · log segments).
 pub fn setpoints(vehicle: &VehiclePlan, rate: f64) -> Result<Vec<Setpoint>, ExportError> {
     check_rate(rate)?;
+    check_rows(&[vehicle], rate)?;
     let traj = &vehicle.trajectory;
     let mut raw = Vec::new();
     for t in traj.sample_times(rate) {

@@ -261,7 +261,14 @@ async fn export_design(
     query: Result<Query<ExportQuery>, QueryRejection>,
 ) -> Result<Response, ApiError> {
     let Query(query) = query.map_err(|e| ApiError::malformed(e.body_text()))?;
-    let bad = |e: export::ExportError| ApiError::malformed(e.to_string());
+    let bad = |e: export::ExportError| match e {
+        export::ExportError::TooManyRows { .. } => ApiError::new(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "export-too-large",
+            e.to_string(),
+        ),
+        _ => ApiError::malformed(e.to_string()),
+    };
     let defaults = export::Options::default();
     let options = export::Options {
         format: query
@@ -278,7 +285,15 @@ async fn export_design(
     };
     let (revision, outcome) = planned(&state, id).await?;
     let zip = run_blocking(move || match &*outcome {
-        Ok(p) => zip_files(&export::files(&p.plan, &options).map_err(bad)?),
+        Ok(p) => {
+            export::check(&p.plan, &options).map_err(bad)?;
+            let files = p
+                .plan
+                .vehicles
+                .iter()
+                .map(|v| export::file(&p.plan, v, &options));
+            zip_files(files.map(|f| f.map_err(bad)))
+        }
         Err(errors) => Err(ApiError::invalid(errors)),
     })
     .await??;
@@ -296,13 +311,17 @@ async fn export_design(
         .into_response())
 }
 
-/// A zip of the per-vehicle files, deflated.
-fn zip_files(files: &[export::File]) -> Result<Vec<u8>, ApiError> {
+/// A zip of the per-vehicle files, deflated, made one file at a time: only one vehicle's
+/// text is held at once, besides the compressed archive.
+fn zip_files(
+    files: impl Iterator<Item = Result<export::File, ApiError>>,
+) -> Result<Vec<u8>, ApiError> {
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated);
     let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
     let failed = |e: &dyn std::fmt::Display| ApiError::internal(format!("cannot zip: {e}"));
     for f in files {
+        let f = f?;
         zip.start_file(f.name.as_str(), options)
             .map_err(|e| failed(&e))?;
         zip.write_all(f.text.as_bytes()).map_err(|e| failed(&e))?;
