@@ -29,9 +29,6 @@ use flyknot::output::wire::{self, ClientMsg, ServerMsg};
 const MAX_NAME: usize = 64;
 /// Answers queued for one viewer before it is dropped as too slow.
 const REPLY_QUEUE: usize = 64;
-/// Largest frame the socket layer accepts at all; the protocol limit is
-/// [`Limits::ws_message_bytes`], below it, so a client over the limit is still told why.
-const HARD_FRAME_LIMIT: usize = 16 << 20;
 
 /// Query of the live endpoint.
 #[derive(Debug, Default, Deserialize)]
@@ -52,8 +49,9 @@ pub fn upgrade(
     limits: Limits,
     shutdown: watch::Receiver<bool>,
 ) -> Response {
-    ws.max_message_size(HARD_FRAME_LIMIT)
-        .max_frame_size(HARD_FRAME_LIMIT)
+    // The socket layer refuses a frame over the limit from its header, before reading it.
+    ws.max_message_size(limits.ws_message_bytes)
+        .max_frame_size(limits.ws_message_bytes)
         .on_upgrade(move |socket| run(socket, hub, id, query, limits, shutdown))
 }
 
@@ -249,7 +247,23 @@ async fn read(
     notes: &mpsc::Sender<Bytes>,
 ) -> End {
     let mut bucket = Bucket::new(limits.ws_messages_per_s, limits.ws_burst);
-    while let Some(Ok(msg)) = stream.next().await {
+    while let Some(received) = stream.next().await {
+        let msg = match received {
+            Ok(msg) => msg,
+            // The socket layer's refusal of a frame or message over the size limit reads
+            // "Space limit exceeded: …" (tungstenite's capacity error); anything else is a
+            // broken connection.
+            Err(e) if e.to_string().contains("Space limit exceeded") => {
+                return End::Closing(
+                    "too-large",
+                    format!(
+                        "a message is over the limit of {} bytes ({e})",
+                        limits.ws_message_bytes
+                    ),
+                );
+            }
+            Err(_) => return End::Gone,
+        };
         let len = match &msg {
             Message::Binary(b) => b.len(),
             Message::Text(t) => t.len(),
