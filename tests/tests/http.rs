@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use flyknot_server::serve::{Limits, Options, Server};
-use flyknot_tests::{MUNTER, base, folder, options};
+use flyknot_tests::{MUNTER, base, folder, grid_text, options};
 use reqwest::{Client, StatusCode};
 use serde_json::Value;
 
@@ -757,5 +757,28 @@ async fn an_export_too_large_is_refused_naming_the_rate() {
     assert!(message.contains("2000000"), "{message}");
     let ok = http.get(&url).send().await.unwrap();
     assert_eq!(ok.status(), StatusCode::OK);
+    server.stop().await.unwrap();
+}
+
+/// Identical plan requests for one revision share one computation, and all get its answer.
+#[tokio::test]
+async fn concurrent_plan_requests_share_one_computation() {
+    let dir = folder(&[(ID, &grid_text(200))]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let url = format!("{}/api/designs/{ID}/plan", base(&server));
+    let http = Client::new();
+    let answers = futures_util::future::join_all(
+        (0..10).map(|_| async { http.get(&url).send().await.unwrap().text().await.unwrap() }),
+    )
+    .await;
+    assert!(
+        answers
+            .iter()
+            .all(|a| a == &answers[0] && a.contains("\"feasibility\""))
+    );
+    assert_eq!(server.plans_computed(), 1);
+    // A later request is a cache hit.
+    http.get(&url).send().await.unwrap();
+    assert_eq!(server.plans_computed(), 1);
     server.stop().await.unwrap();
 }

@@ -4,10 +4,14 @@
 //! the cache needs no invalidation, only a bound on its size. A new revision of a design is
 //! planned with that design's [`PlanCache`] ([`flyknot::plan::replan`]): only the vehicles an
 //! edit concerns are flown again. Planning runs on tokio's blocking pool (`spawn_blocking`)
-//! so a long plan never stalls requests or live viewers.
+//! so a long plan never stalls requests or live viewers. Requests for a revision being planned
+//! share that plan (single flight).
 
 use std::collections::{HashMap, VecDeque};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
+
+use tokio::sync::OnceCell;
 
 use flyknot::design::DesignErrors;
 use flyknot::plan::PlanCache;
@@ -40,6 +44,11 @@ pub struct Interrupted(String);
 #[derive(Debug, Default)]
 pub struct Compute {
     cache: Mutex<VecDeque<(String, Outcome)>>,
+    /// The plans being computed, by revision: requests for a revision already being planned
+    /// wait for that plan instead of computing it again (single flight).
+    running: Mutex<HashMap<String, Arc<OnceCell<Outcome>>>>,
+    /// Plans computed so far.
+    computed: AtomicUsize,
     /// By design: the cache of its last plan. Taken out while a plan of the design runs (a
     /// plan running at the same time starts from scratch), put back after.
     replans: Mutex<HashMap<DesignId, PlanCache>>,
@@ -57,9 +66,31 @@ impl Compute {
         if let Some(hit) = self.cached(revision) {
             return Ok(hit);
         }
-        let outcome = self.plan_with(id, move || Design::from_json(&text)).await?;
-        self.remember(revision, &outcome);
-        Ok(outcome)
+        let cell = self
+            .running
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .entry(revision.to_owned())
+            .or_default()
+            .clone();
+        let outcome = cell
+            .get_or_try_init(|| async {
+                let outcome = self.plan_with(id, move || Design::from_json(&text)).await?;
+                self.remember(revision, &outcome);
+                Ok::<_, Interrupted>(outcome)
+            })
+            .await
+            .cloned();
+        self.running
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .remove(revision);
+        outcome
+    }
+
+    /// How many plans this server has computed (cache hits and shared plans not counted).
+    pub fn computed(&self) -> usize {
+        self.computed.load(Ordering::Relaxed)
     }
 
     /// The plan of design `id` as just edited, `design` (its text being saved meanwhile):
@@ -89,6 +120,7 @@ impl Compute {
             .unwrap_or_else(PoisonError::into_inner)
             .remove(id)
             .unwrap_or_default();
+        self.computed.fetch_add(1, Ordering::Relaxed);
         let (outcome, replan) = run_blocking(move || {
             let started = std::time::Instant::now();
             let outcome = design().and_then(|design| {

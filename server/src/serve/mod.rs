@@ -120,6 +120,7 @@ pub struct Server {
     task: JoinHandle<std::io::Result<()>>,
     poller: JoinHandle<()>,
     store: Arc<Store>,
+    compute: Arc<Compute>,
 }
 
 impl Server {
@@ -154,6 +155,7 @@ impl Server {
         }
         let compute = Arc::new(Compute::default());
         let hub = Arc::new(Hub::new(store.clone(), compute.clone()));
+        let computes = compute.clone();
         let (shutdown, stopped) = watch::channel(false);
         let state = AppState {
             store: store.clone(),
@@ -183,7 +185,14 @@ impl Server {
             task,
             poller,
             store,
+            compute: computes,
         })
+    }
+
+    /// How many plans it has computed (cache hits and requests sharing a plan in progress not
+    /// counted): for monitoring.
+    pub fn plans_computed(&self) -> usize {
+        self.compute.computed()
     }
 
     /// The address it listens on.
