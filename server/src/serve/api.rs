@@ -183,7 +183,8 @@ async fn put_design(
 ) -> Result<Response, ApiError> {
     let id = design_id(id)?;
     let text = body_text(body)?;
-    parse_design(&text)?;
+    // Validating a large design takes a while: off the async workers.
+    let text = run_blocking(move || parse_design(&text).map(|_| text)).await??;
     let saved = state.store.save(&id, text, if_match(&headers)?).await?;
     let status = if saved.created {
         StatusCode::CREATED
@@ -358,8 +359,9 @@ async fn recording(
 }
 
 async fn plan_posted(body: Result<Bytes, BytesRejection>) -> Result<Response, ApiError> {
-    let design = parse_design(&body_text(body)?)?;
+    let text = body_text(body)?;
     let json = run_blocking(move || {
+        let design = parse_design(&text)?;
         let plan = flyknot::plan(&design).map_err(|e| ApiError::invalid(&e))?;
         serde_json::to_vec_pretty(&plan).map_err(|e| ApiError::internal(e.to_string()))
     })

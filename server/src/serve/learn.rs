@@ -54,9 +54,10 @@ pub async fn learn_knot(
     let request: LearnRequest = serde_json::from_str(&body_text(body)?)
         .map_err(|e| ApiError::malformed(format!("the body is not a learning request: {e}")))?;
     let stored = state.store.get(&id).await?;
-    let design = parse_design(&stored.text)?;
     let write = request.write;
+    let text = stored.text;
     let (outcome, updated) = run_blocking(move || {
+        let design = parse_design(&text)?;
         let trial = LearnTrial {
             knot,
             length_error_m: request.length_error,
