@@ -177,5 +177,8 @@ fn the_live_decoder_answers_every_mutated_frame_without_panicking() {
             }
         }
     }
-    assert!(decoded > 0 && applied > 0, "{decoded} decoded, {applied} applied");
+    assert!(
+        decoded > 0 && applied > 0,
+        "{decoded} decoded, {applied} applied"
+    );
 }

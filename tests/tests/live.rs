@@ -484,3 +484,58 @@ async fn later_scenes_arrive_as_patches_and_every_viewer_converges() {
     assert_eq!(sf, settle(&mut a, latest, &last).await);
     server.stop().await.unwrap();
 }
+
+/// A burst of learning previews from one viewer is coalesced: every preview gets one answer,
+/// the last is worked out, and those a later one superseded while they waited are refused as
+/// superseded instead of being computed.
+#[tokio::test]
+async fn a_burst_of_previews_is_coalesced_to_the_latest() {
+    let dir = folder(&[("munter", MUNTER)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let mut live = Live::connect(server.addr(), "munter", "name=ana")
+        .await
+        .unwrap();
+    live.first_scene().await.unwrap();
+    const BURST: u64 = 60;
+    for seq in 1..=BURST {
+        let trial = LearnTrial {
+            knot: "k1".into(),
+            length_error_m: 0.001 * seq as f64,
+            lateral_error_m: 0.0,
+            step: 1.0,
+        };
+        live.send(&ClientMsg::Preview { seq, trial }).await.unwrap();
+    }
+    let (mut learned, mut superseded) = (Vec::new(), Vec::new());
+    while (learned.len() + superseded.len()) < BURST as usize {
+        let answer = live
+            .until(|m| match m {
+                ServerMsg::Learned { seq, .. } => Some((*seq, None)),
+                ServerMsg::Refused { seq, reason } => Some((*seq, Some(reason.clone()))),
+                _ => None,
+            })
+            .await
+            .unwrap();
+        match answer {
+            (seq, None) => learned.push(seq),
+            (seq, Some(reason)) => {
+                assert!(reason.starts_with("superseded by preview"), "{reason}");
+                superseded.push(seq);
+            }
+        }
+    }
+    assert_eq!(
+        learned.last(),
+        Some(&BURST),
+        "the latest preview is worked out"
+    );
+    assert!(!superseded.is_empty(), "nothing was coalesced: {learned:?}");
+    let mut all: Vec<u64> = learned.iter().chain(&superseded).copied().collect();
+    all.sort_unstable();
+    assert_eq!(
+        all,
+        (1..=BURST).collect::<Vec<_>>(),
+        "one answer per preview"
+    );
+    server.stop().await.unwrap();
+}

@@ -319,7 +319,21 @@ impl Room {
         loop {
             tokio::select! {
                 cmd = cmds.recv() => match cmd {
-                    Some(cmd) => room.handle(cmd).await,
+                    Some(cmd) => {
+                        // Everything queued meanwhile, with the learning previews coalesced.
+                        let mut batch = vec![cmd];
+                        while let Ok(more) = cmds.try_recv() {
+                            batch.push(more);
+                        }
+                        let (batch, superseded) = coalesce(batch);
+                        for (viewer, seq, by) in superseded {
+                            let reason = format!("superseded by preview {by}");
+                            room.reply(viewer, &ServerMsg::Refused { seq, reason });
+                        }
+                        for cmd in batch {
+                            room.handle(cmd).await;
+                        }
+                    }
                     None => break,
                 },
                 change = changes.recv() => room.on_change(change).await,
@@ -383,6 +397,10 @@ impl Room {
                 self.reply(viewer, &reply);
             }
             Cmd::Preview { viewer, seq, trial } => {
+                // A viewer gone meanwhile does not have its work done.
+                if !self.members.contains_key(&viewer) {
+                    return;
+                }
                 let reply = match self.preview(trial).await {
                     Ok(report) => ServerMsg::Learned { seq, report },
                     Err(reason) => ServerMsg::Refused { seq, reason },
@@ -709,6 +727,44 @@ fn describe(t: &Touch) -> String {
         Touch::Vehicle(id) => format!("vehicle {id} was changed"),
         Touch::All => "the whole design was replaced or undone".to_owned(),
     }
+}
+
+/// Coalesces a batch of queued commands: of a viewer's learning previews only the last is
+/// worked out, and none of a viewer that leaves within the batch. Returns the commands to
+/// handle, in order, and the previews superseded (viewer, seq, and the seq that supersedes it),
+/// to be answered as refused. Edits are all kept: each is a change the viewer made.
+fn coalesce(batch: Vec<Cmd>) -> (Vec<Cmd>, Vec<(u64, u64, u64)>) {
+    let leaving: Vec<u64> = batch
+        .iter()
+        .filter_map(|c| match c {
+            Cmd::Leave { viewer } => Some(*viewer),
+            _ => None,
+        })
+        .collect();
+    let mut last: BTreeMap<u64, u64> = BTreeMap::new();
+    for c in &batch {
+        if let Cmd::Preview { viewer, seq, .. } = c {
+            last.insert(*viewer, *seq);
+        }
+    }
+    let mut superseded = Vec::new();
+    let kept = batch
+        .into_iter()
+        .filter(|c| match c {
+            Cmd::Preview { viewer, seq, .. } => {
+                if leaving.contains(viewer) {
+                    return false;
+                }
+                let latest = last.get(viewer).copied().unwrap_or(*seq);
+                if latest != *seq {
+                    superseded.push((*viewer, *seq, latest));
+                }
+                latest == *seq
+            }
+            _ => true,
+        })
+        .collect();
+    (kept, superseded)
 }
 
 #[cfg(test)]
