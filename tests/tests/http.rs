@@ -362,6 +362,38 @@ async fn a_token_guards_the_api_and_is_required_off_loopback() {
         .await
         .unwrap();
     assert_eq!(ok.status(), StatusCode::OK);
+    // The editor's own page needs the token too; opened with ?token= it answers with the
+    // cookie the page's later requests (its files, API calls, live socket) carry.
+    let page = format!("{}/", base(&server));
+    assert_eq!(
+        http.get(&page).send().await.unwrap().status(),
+        StatusCode::UNAUTHORIZED
+    );
+    let opened = http
+        .get(format!("{page}?token=s3cret"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(opened.status(), StatusCode::OK);
+    let cookie = opened.headers()["set-cookie"].to_str().unwrap().to_owned();
+    assert!(
+        cookie.contains("HttpOnly") && cookie.contains("SameSite=Strict"),
+        "{cookie}"
+    );
+    assert!(
+        !cookie.contains("s3cret"),
+        "the cookie carries the token itself: {cookie}"
+    );
+    let pair = cookie.split(';').next().unwrap().to_owned();
+    let with_cookie = http.get(&url).header("Cookie", &pair).send().await.unwrap();
+    assert_eq!(with_cookie.status(), StatusCode::OK);
+    let forged = http
+        .get(&url)
+        .header("Cookie", "flyknot_token=00")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(forged.status(), StatusCode::UNAUTHORIZED);
     server.stop().await.unwrap();
 }
 

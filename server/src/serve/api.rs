@@ -10,7 +10,7 @@ use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
 use axum::extract::ws::WebSocketUpgrade;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::{DefaultBodyLimit, Path, Query, Request, State};
-use axum::http::header::{AUTHORIZATION, CONTENT_DISPOSITION, CONTENT_TYPE, ETAG};
+use axum::http::header::{CONTENT_DISPOSITION, CONTENT_TYPE, ETAG};
 use axum::http::{HeaderMap, HeaderValue, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{Html, IntoResponse, Response};
@@ -28,7 +28,8 @@ use super::http::{body_text, design_id, etag, if_match, parse_design};
 use super::live::{self, LiveQuery};
 use super::state::AppState;
 
-/// The whole application: `/api` routes (token-checked) and the editor at `/`.
+/// The whole application: `/api` routes and the editor at `/`, all behind the Host and Origin
+/// checks and the token.
 pub fn router(state: AppState, web_dir: &FsPath) -> Router {
     let api = Router::new()
         .route("/api/knots", get(list_knots))
@@ -48,7 +49,6 @@ pub fn router(state: AppState, web_dir: &FsPath) -> Router {
         .route("/api/plan", post(plan_posted))
         .route("/api/{*rest}", any(no_such_route))
         .method_not_allowed_fallback(method_not_allowed)
-        .layer(middleware::from_fn_with_state(state.clone(), check_token))
         .layer(DefaultBodyLimit::max(state.limits.body_bytes))
         .layer(middleware::from_fn_with_state(state.clone(), body_deadline));
     let app = if web_dir.join("index.html").is_file() {
@@ -57,6 +57,10 @@ pub fn router(state: AppState, web_dir: &FsPath) -> Router {
         api.route("/", get(editor_missing)).fallback(no_such_route)
     };
     app.layer(middleware::from_fn_with_state(
+        state.clone(),
+        super::token::check,
+    ))
+    .layer(middleware::from_fn_with_state(
         state.clone(),
         super::guard::check,
     ))
@@ -87,47 +91,6 @@ async fn body_deadline(State(state): State<AppState>, request: Request, next: Ne
     let (parts, body) = request.into_parts();
     let body = axum::body::Body::new(DeadlineBody::new(state.limits.body_timeout, body));
     next.run(Request::from_parts(parts, body)).await
-}
-
-/// Refuses `/api` requests without the server's token (`Authorization: Bearer <token>` or
-/// `?token=<token>`, the latter for browsers' WebSockets), when it has one.
-async fn check_token(State(state): State<AppState>, request: Request, next: Next) -> Response {
-    let Some(token) = &state.token else {
-        return next.run(request).await;
-    };
-    let bearer = request
-        .headers()
-        .get(AUTHORIZATION)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Bearer "));
-    let query = request.uri().query().and_then(|q| {
-        q.split('&')
-            .find_map(|kv| kv.strip_prefix("token="))
-            .map(str::to_owned)
-    });
-    let given = bearer.map(str::to_owned).or(query);
-    if given.is_some_and(|g| token_matches(&g, token)) {
-        next.run(request).await
-    } else {
-        ApiError::new(
-            StatusCode::UNAUTHORIZED,
-            "unauthorized",
-            "this server needs its token: send Authorization: Bearer <token>",
-        )
-        .into_response()
-    }
-}
-
-/// Whether `given` is the token, in a time that does not depend on where they differ: both
-/// are hashed (SHA-256, so of one length) and every byte of the digests is compared.
-fn token_matches(given: &str, token: &str) -> bool {
-    use sha2::{Digest as _, Sha256};
-    let (a, b) = (Sha256::digest(given), Sha256::digest(token));
-    let differ = a
-        .iter()
-        .zip(b.iter())
-        .fold(0u8, |acc, (x, y)| std::hint::black_box(acc | (x ^ y)));
-    differ == 0
 }
 
 async fn editor_missing() -> Html<&'static str> {

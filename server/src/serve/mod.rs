@@ -21,6 +21,7 @@ mod live;
 mod room;
 mod state;
 mod store;
+mod token;
 
 use std::net::SocketAddr;
 use std::path::PathBuf;

@@ -337,11 +337,10 @@ impl Store {
     /// Reads a design.
     pub async fn get(self: &Arc<Self>, id: &DesignId) -> Result<Stored, StoreError> {
         let (me, id) = (self.clone(), id.clone());
-        blocking(move || {
-            me.locked(&id, || me.read(&id))?
-                .ok_or(StoreError::NotFound(id))
-        })
-        .await
+        // No lock: a save replaces the file by a rename, so a read sees the whole old text or
+        // the whole new one, and the revision is computed from what was read. Readers never
+        // wait for a save in progress (its fsyncs).
+        blocking(move || me.read(&id)?.ok_or(StoreError::NotFound(id))).await
     }
 
     /// Lists every design, sorted by id.
@@ -350,7 +349,7 @@ impl Store {
         blocking(move || {
             let mut out = Vec::new();
             for id in me.ids()? {
-                if let Ok(Some(s)) = me.locked(&id, || me.read(&id)) {
+                if let Ok(Some(s)) = me.read(&id) {
                     let name = serde_json::from_str::<serde_json::Value>(&s.text)
                         .ok()
                         .and_then(|v| v.get("name")?.as_str().map(str::to_owned));
