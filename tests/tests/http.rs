@@ -172,9 +172,19 @@ async fn plans_exports_and_the_editor_page() {
     assert_eq!(zip.status(), StatusCode::OK);
     assert_eq!(zip.headers()["content-type"], "application/zip");
     let bytes = zip.bytes().await.unwrap();
-    // A zip starts with a local file header and names q1.csv.
+    // A zip (streamed as it is written) whose one file is the export the library makes.
     assert_eq!(&bytes[..4], b"PK\x03\x04");
-    assert!(bytes.windows(6).any(|w| w == b"q1.csv"));
+    let mut archive = zip::ZipArchive::new(std::io::Cursor::new(bytes.to_vec())).unwrap();
+    assert_eq!(archive.len(), 1);
+    let mut text = String::new();
+    std::io::Read::read_to_string(&mut archive.by_name("q1.csv").unwrap(), &mut text).unwrap();
+    let design = flyknot::Design::from_json(MUNTER).unwrap();
+    let options = flyknot::output::export::Options {
+        format: flyknot::output::export::Format::Csv,
+        ..Default::default()
+    };
+    let files = flyknot::output::export::files(&flyknot::plan(&design).unwrap(), &options).unwrap();
+    assert_eq!(text, files[0].text);
 
     let knots: Value = http
         .get(format!("{api}/knots"))

@@ -1,7 +1,6 @@
 //! The HTTP API (`docs/server-protocol.md`): designs with revisions, plans, exports, the live socket
 //! and the browser editor.
 
-use std::io::Write as _;
 use std::path::Path as FsPath;
 use std::time::Instant;
 
@@ -248,19 +247,11 @@ async fn export_design(
             .map_err(bad)?,
     };
     let (revision, outcome) = planned(&state, id).await?;
-    let zip = run_blocking(move || match &*outcome {
-        Ok(p) => {
-            export::check(&p.plan, &options).map_err(bad)?;
-            let files = p
-                .plan
-                .vehicles
-                .iter()
-                .map(|v| export::file(&p.plan, v, &options));
-            zip_files(files.map(|f| f.map_err(bad)))
-        }
-        Err(errors) => Err(ApiError::invalid(errors)),
-    })
-    .await??;
+    match &*outcome {
+        Ok(p) => export::check(&p.plan, &options).map_err(bad)?,
+        Err(errors) => return Err(ApiError::invalid(errors)),
+    }
+    let body = super::zipstream::export_zip(outcome, options);
     Ok((
         [
             (CONTENT_TYPE, HeaderValue::from_static("application/zip")),
@@ -270,27 +261,9 @@ async fn export_design(
             ),
             (ETAG, etag(&revision)),
         ],
-        zip,
+        body,
     )
         .into_response())
-}
-
-/// A zip of the per-vehicle files, deflated, made one file at a time: only one vehicle's
-/// text is held at once, besides the compressed archive.
-fn zip_files(
-    files: impl Iterator<Item = Result<export::File, ApiError>>,
-) -> Result<Vec<u8>, ApiError> {
-    let options = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated);
-    let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
-    let failed = |e: &dyn std::fmt::Display| ApiError::internal(format!("cannot zip: {e}"));
-    for f in files {
-        let f = f?;
-        zip.start_file(f.name.as_str(), options)
-            .map_err(|e| failed(&e))?;
-        zip.write_all(f.text.as_bytes()).map_err(|e| failed(&e))?;
-    }
-    Ok(zip.finish().map_err(|e| failed(&e))?.into_inner())
 }
 
 async fn recording(

@@ -22,6 +22,7 @@ mod room;
 mod state;
 mod store;
 mod token;
+mod zipstream;
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
