@@ -187,21 +187,9 @@ impl Catenary {
 /// Cost: O(1), a few dozen floating-point transcendental calls, no allocation.
 pub fn solve(dx: f64, dz: f64, length: f64, weight_per_m: f64) -> Result<Catenary, CatenaryError> {
     check_finite("dx", dx)?;
-    check_finite("dz", dz)?;
-    check_finite("length", length)?;
-    check_finite("weight_per_m", weight_per_m)?;
+    check_rope(dz, length, weight_per_m)?;
     if dx < 0.0 {
         return Err(invalid("dx", dx, InvalidReason::Negative));
-    }
-    if length <= 0.0 {
-        return Err(invalid("length", length, InvalidReason::NotPositive));
-    }
-    if weight_per_m <= 0.0 {
-        return Err(invalid(
-            "weight_per_m",
-            weight_per_m,
-            InvalidReason::NotPositive,
-        ));
     }
     let l = length;
     let w = weight_per_m;
@@ -427,19 +415,7 @@ impl Fold {
 /// Errors as [`solve`]: [`CatenaryError::TooShort`] when `length ≤ |dz|`,
 /// [`CatenaryError::Invalid`] for a non-finite or non-positive argument. Cost: O(1).
 pub fn fold(dz: f64, length: f64, weight_per_m: f64) -> Result<Fold, CatenaryError> {
-    check_finite("dz", dz)?;
-    check_finite("length", length)?;
-    check_finite("weight_per_m", weight_per_m)?;
-    if length <= 0.0 {
-        return Err(invalid("length", length, InvalidReason::NotPositive));
-    }
-    if weight_per_m <= 0.0 {
-        return Err(invalid(
-            "weight_per_m",
-            weight_per_m,
-            InvalidReason::NotPositive,
-        ));
-    }
+    check_rope(dz, length, weight_per_m)?;
     if length <= dz.abs() {
         return Err(CatenaryError::TooShort {
             length,
@@ -466,6 +442,25 @@ fn invalid(field: &'static str, value: f64, reason: InvalidReason) -> CatenaryEr
         value,
         reason,
     }
+}
+
+/// The checks [`solve`] and [`fold`] share: a finite height difference, a finite positive
+/// length and weight.
+fn check_rope(dz: f64, length: f64, weight_per_m: f64) -> Result<(), CatenaryError> {
+    check_finite("dz", dz)?;
+    check_finite("length", length)?;
+    check_finite("weight_per_m", weight_per_m)?;
+    if length <= 0.0 {
+        return Err(invalid("length", length, InvalidReason::NotPositive));
+    }
+    if weight_per_m <= 0.0 {
+        return Err(invalid(
+            "weight_per_m",
+            weight_per_m,
+            InvalidReason::NotPositive,
+        ));
+    }
+    Ok(())
 }
 
 fn check_finite(field: &'static str, value: f64) -> Result<(), CatenaryError> {
