@@ -56,7 +56,9 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         /// File format: `csv` (`<vehicle>.csv` setpoints), `poly` (`<vehicle>.poly.csv`
-        /// Crazyflie piecewise polynomials) or `json` (`<vehicle>.json` segments).
+        /// Crazyflie piecewise polynomials), `json` (`<vehicle>.json` segments) or `crazyflie`
+        /// (`<vehicle>/part-<k>.csv` parts of at most `--max-pieces` pieces and
+        /// `<vehicle>/manifest.json`).
         #[arg(long, default_value = "csv", value_parser = parse_format)]
         format: export::Format,
         /// Setpoint rate (Hz); for `poly` and `json`, the heading samples the yaw is fitted to.
@@ -65,6 +67,9 @@ enum Command {
         /// Coordinate frame: `enu` (x east, y north, z up) or `ned` (x north, y east, z down).
         #[arg(long, default_value = "enu", value_parser = parse_frame)]
         frame: export::Frame,
+        /// Pieces per part of the `crazyflie` format (a Crazyflie holds 31).
+        #[arg(long, default_value_t = export::CRAZYFLIE_MAX_PIECES)]
+        max_pieces: usize,
     },
     /// Record the whole build as a Rerun recording (`.rrd`), or stream it to a Rerun viewer.
     #[command(group = clap::ArgGroup::new("sink").required(true).multiple(true))]
@@ -172,6 +177,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Exit> {
             format,
             rate,
             frame,
+            max_pieces,
         } => {
             if !(rate.is_finite() && rate > 0.0 && rate <= export::MAX_RATE_HZ) {
                 bail!(
@@ -184,6 +190,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Exit> {
                 format,
                 rate,
                 frame,
+                max_pieces,
             };
             export_plan(&plan, &out, &options)?;
             Ok(Exit::Success)
@@ -325,6 +332,13 @@ fn export_plan(plan: &Plan, out: &Path, options: &export::Options) -> anyhow::Re
         .iter()
         .map(|f| (out.join(&f.name), f.text.as_bytes()))
         .collect();
+    // The `crazyflie` format's files are in a folder per vehicle.
+    for (path, _) in &files {
+        if let Some(parent) = path.parent() {
+            fs::create_dir_all(parent)
+                .with_context(|| format!("{}: cannot create the folder", parent.display()))?;
+        }
+    }
     atomic::write_all(&files)?;
     for (path, _) in files {
         emit!("{}", path.display())?;

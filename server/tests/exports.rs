@@ -434,3 +434,120 @@ fn an_export_too_large_is_refused_naming_the_rate() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The `crazyflie` format of every example design: per vehicle, parts of at most 31 pieces (and
+/// of 7 when asked), back to back from take-off, each starting in the state its manifest gives
+/// and where the previous part ends; the pieces are the `poly` file's, so the existing format
+/// is unchanged; and evaluated in 32-bit floats, as the firmware stores and evaluates them,
+/// every part stays within 1 mm of the planned setpoints.
+#[test]
+fn crazyflie_parts_fit_the_memory_join_up_and_hold_in_float32() {
+    for name in ["munter-hitch-experiment", "canopy", "footbridge"] {
+        let design = root().join(format!("designs/{name}.json"));
+        for max in [31usize, 7] {
+            let dir = temp_dir(&format!("cf-{name}-{max}"));
+            let out = run(&[
+                "export",
+                design.to_str().expect("utf-8"),
+                "--out",
+                dir.to_str().expect("utf-8"),
+                "--format",
+                "crazyflie",
+                "--max-pieces",
+                &max.to_string(),
+            ]);
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            export(&design, &dir, "poly");
+            export(&design, &dir, "csv");
+            let mut vehicles = 0;
+            for entry in std::fs::read_dir(&dir).expect("dir") {
+                let folder = entry.expect("entry").path();
+                if !folder.is_dir() {
+                    continue;
+                }
+                vehicles += 1;
+                let vehicle = folder.file_name().unwrap().to_string_lossy().into_owned();
+                let manifest: serde_json::Value = serde_json::from_str(
+                    &std::fs::read_to_string(folder.join("manifest.json")).expect("manifest"),
+                )
+                .expect("json");
+                assert_eq!(manifest["vehicle"], vehicle.as_str());
+                assert_eq!(manifest["frame"], "enu");
+                assert_eq!(manifest["max_pieces"], max);
+                let whole = read_poly(&dir.join(format!("{vehicle}.poly.csv")));
+                let parts = manifest["parts"].as_array().expect("parts");
+                let (mut t, mut all) = (0.0f64, Vec::new());
+                for (k, part) in parts.iter().enumerate() {
+                    assert_eq!(part["file"], format!("part-{k}.csv"));
+                    let pieces = read_poly(&folder.join(format!("part-{k}.csv")));
+                    assert!(
+                        !pieces.is_empty() && pieces.len() <= max,
+                        "{} pieces",
+                        pieces.len()
+                    );
+                    assert_eq!(part["pieces"], pieces.len());
+                    let t_start = part["t_start"].as_f64().unwrap();
+                    let duration = part["duration"].as_f64().unwrap();
+                    assert!(
+                        (t_start - t).abs() < 1e-9,
+                        "part {k} starts at {t_start}, not {t}"
+                    );
+                    let sum: f64 = pieces.iter().map(|p| p.duration).sum();
+                    assert!((sum - duration).abs() < 1e-9);
+                    let first = &pieces[0];
+                    let start = &part["start"];
+                    for a in 0..3 {
+                        let pos = start["pos"][a].as_f64().unwrap();
+                        assert!((pos - first.c[a][0]).abs() < 1e-12);
+                        assert!((start["vel"][a].as_f64().unwrap() - first.c[a][1]).abs() < 1e-12);
+                        assert!(
+                            (start["acc"][a].as_f64().unwrap() - 2.0 * first.c[a][2]).abs() < 1e-12
+                        );
+                    }
+                    // Where the previous part ends.
+                    if let Some(prev) = all.last() {
+                        let prev: &Piece = prev;
+                        let end = prev.at(prev.start + prev.duration);
+                        for a in 0..3 {
+                            let pos = start["pos"][a].as_f64().unwrap();
+                            assert!((end[a] - pos).abs() < 1e-6, "part {k} jumps: {end:?}");
+                        }
+                    }
+                    for p in pieces {
+                        all.push(Piece {
+                            start: t + (p.start),
+                            ..p
+                        });
+                    }
+                    t += duration;
+                }
+                // The parts are the poly file's pieces, split.
+                assert_eq!(all.len(), whole.len());
+                for (a, b) in all.iter().zip(&whole) {
+                    assert!(a.duration == b.duration && a.c == b.c);
+                }
+                // In float32, as the firmware evaluates: within 1 mm of the setpoints.
+                let mut worst = 0.0f64;
+                for row in read_csv(&dir.join(format!("{vehicle}.csv"))) {
+                    let t = row["t"];
+                    let p = piece_at(&all, t);
+                    let s = (t - p.start).clamp(0.0, p.duration) as f32;
+                    for (a, axis) in ["x", "y", "z"].iter().enumerate() {
+                        let v = p.c[a]
+                            .iter()
+                            .rev()
+                            .fold(0.0f32, |acc, &k| acc * s + k as f32);
+                        worst = worst.max((f64::from(v) - row[*axis]).abs());
+                    }
+                }
+                assert!(worst <= 1e-3, "{name} {vehicle}: {worst} m in float32");
+            }
+            assert!(vehicles > 0);
+            let _ = std::fs::remove_dir_all(&dir);
+        }
+    }
+}

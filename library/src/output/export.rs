@@ -65,8 +65,11 @@ pub enum ExportError {
         /// The highest rate whose export fits (Hz).
         max_rate: f64,
     },
+    /// A part of no pieces.
+    #[error("max-pieces must be at least 1, found {0}")]
+    MaxPieces(usize),
     /// An unknown format name.
-    #[error("unknown export format \"{0}\": use csv, poly or json")]
+    #[error("unknown export format \"{0}\": use csv, poly, json or crazyflie")]
     Format(String),
     /// An unknown frame name.
     #[error("unknown frame \"{0}\": use enu or ned")]
@@ -152,6 +155,9 @@ pub enum Format {
     Poly,
     /// `<vehicle>.json`: the plan's segments with kinds, times and coefficients.
     Json,
+    /// `<vehicle>/part-<k>.csv` and `<vehicle>/manifest.json`: the polynomial pieces in parts
+    /// that each fit a Crazyflie's trajectory memory (see [`Options::max_pieces`]).
+    Crazyflie,
 }
 
 impl FromStr for Format {
@@ -162,6 +168,7 @@ impl FromStr for Format {
             "csv" => Ok(Format::Csv),
             "poly" => Ok(Format::Poly),
             "json" => Ok(Format::Json),
+            "crazyflie" => Ok(Format::Crazyflie),
             other => Err(ExportError::Format(other.to_owned())),
         }
     }
@@ -174,6 +181,7 @@ impl Format {
             Format::Csv => format!("{id}.csv"),
             Format::Poly => format!("{id}.poly.csv"),
             Format::Json => format!("{id}.json"),
+            Format::Crazyflie => format!("{id}/manifest.json"),
         }
     }
 }
@@ -188,7 +196,12 @@ pub struct Options {
     pub rate: f64,
     /// Coordinate frame.
     pub frame: Frame,
+    /// Pieces per part of the `crazyflie` format (at least 1).
+    pub max_pieces: usize,
 }
+
+/// Pieces a Crazyflie holds in its 4 KB trajectory memory: 31 uncompressed poly4d pieces.
+pub const CRAZYFLIE_MAX_PIECES: usize = 31;
 
 impl Default for Options {
     fn default() -> Options {
@@ -196,6 +209,7 @@ impl Default for Options {
             format: Format::Csv,
             rate: DEFAULT_RATE_HZ,
             frame: Frame::Enu,
+            max_pieces: CRAZYFLIE_MAX_PIECES,
         }
     }
 }
@@ -209,28 +223,35 @@ pub struct File {
     pub text: String,
 }
 
-/// Every vehicle's file of a plan, in plan order; nothing is returned if any file cannot be
+/// Every vehicle's files of a plan, in plan order; nothing is returned if any file cannot be
 /// made (so a caller never writes a partial set). Errors as [`check`].
 pub fn files(plan: &Plan, options: &Options) -> Result<Vec<File>, ExportError> {
     check(plan, options)?;
-    plan.vehicles
-        .iter()
-        .map(|v| file(plan, v, options))
-        .collect()
+    let mut out = Vec::new();
+    for v in &plan.vehicles {
+        out.extend(vehicle_files(plan, v, options)?);
+    }
+    Ok(out)
 }
 
-/// Vehicle `v`'s file of `plan` (one of [`files`], for callers that write the files one by
-/// one); call [`check`] first. Cost: O(samples) for `v`.
-pub fn file(plan: &Plan, v: &VehiclePlan, options: &Options) -> Result<File, ExportError> {
+/// Vehicle `v`'s files of `plan` (those of [`files`], for callers that write them one vehicle
+/// at a time): one file, or for the `crazyflie` format its parts and manifest, named
+/// `<vehicle>/…`. Call [`check`] first. Cost: O(samples) for `v`.
+pub fn vehicle_files(
+    plan: &Plan,
+    v: &VehiclePlan,
+    options: &Options,
+) -> Result<Vec<File>, ExportError> {
     let text = match options.format {
         Format::Csv => csv(v, options.rate, options.frame)?,
         Format::Poly => poly_csv(v, options.rate, options.frame)?,
         Format::Json => json(plan, v, options.rate, options.frame)?,
+        Format::Crazyflie => return crazyflie(v, options),
     };
-    Ok(File {
+    Ok(vec![File {
         name: options.format.file_name(&v.id),
         text,
-    })
+    }])
 }
 
 /// Whether `plan` can be exported with `options`: [`ExportError::Rate`] for a rate outside
@@ -238,6 +259,9 @@ pub fn file(plan: &Plan, v: &VehiclePlan, options: &Options) -> Result<File, Exp
 /// would exceed [`MAX_ROWS`]. Cost: O(vehicles).
 pub fn check(plan: &Plan, options: &Options) -> Result<(), ExportError> {
     check_rate(options.rate)?;
+    if options.max_pieces == 0 {
+        return Err(ExportError::MaxPieces(0));
+    }
     check_rows(&plan.vehicles.iter().collect::<Vec<_>>(), options.rate)
 }
 
@@ -669,6 +693,11 @@ pub fn poly_header() -> String {
 /// printed so that they read back exactly).
 pub fn poly_csv(vehicle: &VehiclePlan, rate: f64, frame: Frame) -> Result<String, ExportError> {
     let (pieces, _) = poly_pieces(vehicle, rate)?;
+    Ok(poly_rows(&pieces, frame))
+}
+
+/// [`poly_header`] and one row per piece, in `frame`.
+fn poly_rows(pieces: &[PolyPiece], frame: Frame) -> String {
     let mut out = poly_header();
     out.push('\n');
     for p in pieces {
@@ -684,7 +713,98 @@ pub fn poly_csv(vehicle: &VehiclePlan, rate: f64, frame: Frame) -> Result<String
         }
         out.push('\n');
     }
-    Ok(out)
+    out
+}
+
+/// The state a part starts in (export frame): position (m), velocity (m/s), acceleration
+/// (m/s²) and yaw (rad), from its first piece at local time 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PartStart {
+    /// Position (m).
+    pub pos: [f64; 3],
+    /// Velocity (m/s).
+    pub vel: [f64; 3],
+    /// Acceleration (m/s²).
+    pub acc: [f64; 3],
+    /// Yaw (rad).
+    pub yaw: f64,
+}
+
+/// One part of the `crazyflie` format, as listed in its manifest.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Part {
+    /// File name in the vehicle's folder, `part-<k>.csv`.
+    pub file: String,
+    /// When the part starts, from take-off (s).
+    pub t_start: f64,
+    /// Its duration (s): the sum of its pieces'.
+    pub duration: f64,
+    /// Its pieces (at most the manifest's `max_pieces`).
+    pub pieces: usize,
+    /// The state it starts in.
+    pub start: PartStart,
+}
+
+/// The manifest of a vehicle's parts (`<vehicle>/manifest.json`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Manifest {
+    /// Vehicle id.
+    pub vehicle: String,
+    /// Frame of the parts.
+    pub frame: Frame,
+    /// Most pieces in a part.
+    pub max_pieces: usize,
+    /// The parts, back to back from take-off.
+    pub parts: Vec<Part>,
+}
+
+/// A vehicle's polynomial pieces ([`poly_pieces`]) in parts of at most `options.max_pieces`
+/// rows (`<vehicle>/part-<k>.csv`, the `poly` layout) with `<vehicle>/manifest.json`
+/// ([`Manifest`]): each part starts where the previous one ends.
+fn crazyflie(v: &VehiclePlan, options: &Options) -> Result<Vec<File>, ExportError> {
+    if options.max_pieces == 0 {
+        return Err(ExportError::MaxPieces(0));
+    }
+    let (pieces, _) = poly_pieces(v, options.rate)?;
+    let frame = options.frame;
+    let mut files = Vec::new();
+    let mut parts = Vec::new();
+    let mut t_start = 0.0;
+    for (k, chunk) in pieces.chunks(options.max_pieces).enumerate() {
+        let Some(first) = chunk.first() else { continue };
+        let [x, y, z] = frame.axes([first.x, first.y, first.z]);
+        let yaw = frame.yaw_coefficients(first.yaw);
+        let duration: f64 = chunk.iter().map(|p| p.duration).sum();
+        let file = format!("part-{k}.csv");
+        files.push(File {
+            name: format!("{}/{file}", v.id),
+            text: poly_rows(chunk, frame),
+        });
+        parts.push(Part {
+            file,
+            t_start,
+            duration,
+            pieces: chunk.len(),
+            start: PartStart {
+                pos: [x[0], y[0], z[0]],
+                vel: [x[1], y[1], z[1]],
+                acc: [2.0 * x[2], 2.0 * y[2], 2.0 * z[2]],
+                yaw: yaw[0],
+            },
+        });
+        t_start += duration;
+    }
+    let manifest = Manifest {
+        vehicle: v.id.clone(),
+        frame,
+        max_pieces: options.max_pieces,
+        parts,
+    };
+    files.push(File {
+        name: Format::Crazyflie.file_name(&v.id),
+        text: serde_json::to_string_pretty(&manifest).unwrap_or_default(),
+    });
+    Ok(files)
 }
 
 /// The plan of one vehicle as JSON, in `frame`:

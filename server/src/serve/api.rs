@@ -210,12 +210,14 @@ async fn plan_design(
 /// Query of the export endpoint.
 #[derive(Debug, Deserialize)]
 struct ExportQuery {
-    /// `csv` (default), `poly` or `json`.
+    /// `csv` (default), `poly`, `json` or `crazyflie`.
     format: Option<String>,
     /// Setpoint rate (Hz).
     rate: Option<f64>,
     /// `enu` (default) or `ned`.
     frame: Option<String>,
+    /// Pieces per part of the `crazyflie` format (default 31).
+    max_pieces: Option<usize>,
 }
 
 async fn export_design(
@@ -245,6 +247,7 @@ async fn export_design(
             .as_deref()
             .map_or(Ok(defaults.frame), str::parse)
             .map_err(bad)?,
+        max_pieces: query.max_pieces.unwrap_or(defaults.max_pieces),
     };
     let (revision, outcome) = planned(&state, id).await?;
     match &*outcome {

@@ -46,10 +46,11 @@ fn write_zip(planned: &Planned, options: &export::Options, out: Channel) -> io::
         .compression_method(zip::CompressionMethod::Deflated);
     let mut zip = zip::ZipWriter::new_stream(out);
     for v in &planned.plan.vehicles {
-        let f = export::file(&planned.plan, v, options).map_err(io::Error::other)?;
-        zip.start_file(f.name.as_str(), zip_options)
-            .map_err(io::Error::other)?;
-        zip.write_all(f.text.as_bytes())?;
+        for f in export::vehicle_files(&planned.plan, v, options).map_err(io::Error::other)? {
+            zip.start_file(f.name.as_str(), zip_options)
+                .map_err(io::Error::other)?;
+            zip.write_all(f.text.as_bytes())?;
+        }
     }
     let mut out = zip.finish().map_err(io::Error::other)?.into_inner();
     out.flush()
