@@ -455,7 +455,8 @@ pub fn poly_pieces(
             if within || n >= MAX_SPLIT {
                 break (fitted, fit);
             }
-            n *= 2;
+            // The fewest equal pieces that fit: one more at a time while few, then doubling.
+            n = if n < 8 { n + 1 } else { (2 * n).min(MAX_SPLIT) };
         };
         report.position_error_m = report.position_error_m.max(fit.position_error_m);
         report.yaw_error_rad = report.yaw_error_rad.max(fit.yaw_error_rad);
