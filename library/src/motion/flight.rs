@@ -138,11 +138,7 @@ impl<'a> FlightBuilder<'a> {
         let at_ends = obstacles
             .clearance_at(&ends[0], t0, own)
             .min(obstacles.clearance_at(&ends[1], t0, own));
-        let near_ends = if at_ends < clearance {
-            0.95 * at_ends
-        } else {
-            clearance
-        };
+        let near_ends = near_end_clearance(clearance, at_ends);
         let clear = |p: &Primitive| {
             let (a, b) = (p.state(0.0), p.state(p.duration()));
             if is_at_rest(&a) && is_at_rest(&b) {
@@ -501,6 +497,17 @@ pub fn starts_at_rest(seg: &Segment) -> bool {
     matches!(seg.shape, Shape::Polynomial(_))
         && seg.kind != SegmentKind::Hold
         && is_at_rest(&seg.state_local(0.0))
+}
+
+/// The clearance (m) a move asks near an end that has `at_end` (m) from the nearest obstacle:
+/// all of `clearance`, or, where the end is itself closer than that, a little less than it has
+/// (the end is where it must be).
+pub fn near_end_clearance(clearance: f64, at_end: f64) -> f64 {
+    if at_end < clearance {
+        0.95 * at_end
+    } else {
+        clearance
+    }
 }
 
 /// The parts of the segment `[a, b]` farther than `r` (m) from each of `ends`: the segment less

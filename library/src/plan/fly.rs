@@ -9,7 +9,7 @@ use nalgebra::{Point3, Vector3};
 use crate::check::clearance::{self, CLEARANCE_TOLERANCE_M, OwnWork};
 use crate::check::feasibility::{Code, Violation};
 use crate::knot::topology::pdata_from_path;
-use crate::motion::flight::{FlightBuilder, at_rest};
+use crate::motion::flight::{FlightBuilder, at_rest, near_end_clearance};
 use crate::motion::primitive::Primitive;
 use crate::motion::trajectory::{Role, RopeForce, SegmentKind, Shape};
 
@@ -224,9 +224,8 @@ impl Planner<'_> {
                 if let (Some(l), Some(t)) = (place.link, done) {
                     self.complete_link(l, t, links, link_done);
                 }
-                let zone = knots.get(k).and_then(clearance::knot_zone);
-                if let (Some(link), Some((origin, zone))) = (place.link, zone) {
-                    last = Some(Work { link, origin, zone });
+                if let Some(work) = knots.get(k).and_then(|plan| Work::of(plan, place.link)) {
+                    last = Some(work);
                 }
                 tied.push(link.to.clone());
                 prev_origin = self.origin(k).unwrap_or(prev_origin);
@@ -485,14 +484,14 @@ impl Planner<'_> {
         let exit = |away: Vector3<f64>| {
             last + away.try_normalize(1e-9).unwrap_or(plane.e_ad) * (EXIT_CLEARANCES * c)
         };
-        let here = clearance::knot_zone(plan).zip(self.places.get(k).copied().flatten()?.link);
-        let work = here.map(|((origin, zone), link)| Work { link, origin, zone });
+        let work = Work::of(plan, self.places.get(k).copied().flatten()?.link);
         let own = Work::own(work.as_ref());
         let from = Point3::from(last);
         let t_now = flight.trajectory.duration();
-        let need = self
-            .route_clearance
-            .min(0.95 * self.obstacles.clearance_at(&from, t_now, &own));
+        let need = near_end_clearance(
+            self.route_clearance,
+            self.obstacles.clearance_at(&from, t_now, &own),
+        );
         let candidates = [
             (du, dv, 0.0),
             (0.0, dv, 0.0),
@@ -528,6 +527,16 @@ pub(super) struct Work {
 }
 
 impl Work {
+    /// Knot `plan`, finished, ending link `link`; `None` for a knot without a plane or a link.
+    fn of(plan: &KnotPlan, link: Option<usize>) -> Option<Work> {
+        let (origin, zone) = clearance::knot_zone(plan)?;
+        Some(Work {
+            link: link?,
+            origin,
+            zone,
+        })
+    }
+
     /// The rope a route may pass closer than its clearance: the link of the knot finished
     /// last, within its zone (the same exception the clearance check makes); none before the
     /// first knot.
