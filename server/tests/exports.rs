@@ -39,14 +39,19 @@ fn temp_dir(name: &str) -> PathBuf {
 }
 
 fn export(design: &Path, dir: &Path, format: &str) {
-    let out = run(&[
+    export_with(design, dir, &["--format", format]);
+}
+
+/// `flyknot export DESIGN --out DIR` with `flags`, which must succeed.
+fn export_with(design: &Path, dir: &Path, flags: &[&str]) {
+    let mut args = vec![
         "export",
         design.to_str().expect("utf-8"),
         "--out",
         dir.to_str().expect("utf-8"),
-        "--format",
-        format,
-    ]);
+    ];
+    args.extend(flags);
+    let out = run(&args);
     assert!(
         out.status.success(),
         "{}",
@@ -319,15 +324,7 @@ fn ned_swaps_east_and_north_and_flips_height_and_heading() {
     let ned = temp_dir("ned");
     let design = root().join("designs/munter-hitch-experiment.json");
     export(&design, &enu, "csv");
-    let out = run(&[
-        "export",
-        design.to_str().expect("utf-8"),
-        "--out",
-        ned.to_str().expect("utf-8"),
-        "--frame",
-        "ned",
-    ]);
-    assert!(out.status.success());
+    export_with(&design, &ned, &["--frame", "ned"]);
     let (a, b) = (read_csv(&enu.join("q1.csv")), read_csv(&ned.join("q1.csv")));
     assert_eq!(a.len(), b.len());
     for (e, n) in a.iter().zip(&b) {
@@ -446,20 +443,11 @@ fn crazyflie_parts_fit_the_memory_join_up_and_hold_in_float32() {
         let design = root().join(format!("designs/{name}.json"));
         for max in [31usize, 7] {
             let dir = temp_dir(&format!("cf-{name}-{max}"));
-            let out = run(&[
-                "export",
-                design.to_str().expect("utf-8"),
-                "--out",
-                dir.to_str().expect("utf-8"),
-                "--format",
-                "crazyflie",
-                "--max-pieces",
-                &max.to_string(),
-            ]);
-            assert!(
-                out.status.success(),
-                "{}",
-                String::from_utf8_lossy(&out.stderr)
+            let max_pieces = max.to_string();
+            export_with(
+                &design,
+                &dir,
+                &["--format", "crazyflie", "--max-pieces", &max_pieces],
             );
             export(&design, &dir, "poly");
             export(&design, &dir, "csv");
