@@ -179,3 +179,90 @@ proptest! {
         prop_assert_eq!(codes(&again.feasibility), codes(&p.feasibility));
     }
 }
+
+/// One row of a part: its duration and x, y, z coefficients (ascending powers).
+struct Row {
+    duration: f64,
+    c: [[f64; 8]; 3],
+}
+
+/// The rows of a part file in the poly layout (`Duration,x^0,…,yaw^7`).
+fn part_rows(text: &str) -> Vec<Row> {
+    text.lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .map(|line| {
+            let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+            assert_eq!(v.len(), 33, "{line}");
+            let axis = |a: usize| -> [f64; 8] { std::array::from_fn(|k| v[1 + 8 * a + k]) };
+            Row {
+                duration: v[0],
+                c: [axis(0), axis(1), axis(2)],
+            }
+        })
+        .collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(12))]
+
+    /// Issue 13 on arbitrary designs: every vehicle's Crazyflie parts hold at most the pieces
+    /// asked for, run back to back from take-off to the end of the flight, start in the state
+    /// the manifest gives, and evaluated in 32-bit floats as the firmware does, stay within
+    /// 1 mm of the plan at 50 Hz.
+    #[test]
+    fn arbitrary_designs_export_crazyflie_parts_that_fit_join_up_and_hold_in_float32(
+        design in design(),
+        max in 3usize..32,
+    ) {
+        use flyknot::output::export::{self, Format, Options};
+        prop_assume!(design.validate().is_ok());
+        let p = plan(&design).expect("a valid design plans");
+        let options = Options { format: Format::Crazyflie, max_pieces: max, ..Options::default() };
+        prop_assume!(export::check(&p, &options).is_ok());
+        for v in &p.vehicles {
+            let files = export::vehicle_files(&p, v, &options).expect("exports");
+            let text = |name: String| files.iter().find(|f| f.name == name).map(|f| f.text.clone());
+            let manifest: serde_json::Value =
+                serde_json::from_str(&text(format!("{}/manifest.json", v.id)).expect("a manifest"))
+                    .expect("json");
+            prop_assert_eq!(manifest["max_pieces"].as_u64(), Some(max as u64));
+            let mut t = 0.0f64;
+            let mut all: Vec<(f64, Row)> = Vec::new();
+            for (k, part) in manifest["parts"].as_array().expect("parts").iter().enumerate() {
+                let rows = part_rows(&text(format!("{}/part-{k}.csv", v.id)).expect("the part"));
+                prop_assert!(!rows.is_empty() && rows.len() <= max, "{} pieces", rows.len());
+                prop_assert_eq!(part["pieces"].as_u64(), Some(rows.len() as u64));
+                prop_assert!((part["t_start"].as_f64().unwrap() - t).abs() < 1e-9);
+                let sum: f64 = rows.iter().map(|r| r.duration).sum();
+                prop_assert!((part["duration"].as_f64().unwrap() - sum).abs() < 1e-9);
+                for a in 0..3 {
+                    let c = rows[0].c[a];
+                    prop_assert!((part["start"]["pos"][a].as_f64().unwrap() - c[0]).abs() < 1e-12);
+                    prop_assert!((part["start"]["vel"][a].as_f64().unwrap() - c[1]).abs() < 1e-12);
+                    prop_assert!((part["start"]["acc"][a].as_f64().unwrap() - 2.0 * c[2]).abs() < 1e-12);
+                }
+                for r in rows {
+                    let d = r.duration;
+                    all.push((t, r));
+                    t += d;
+                }
+            }
+            prop_assert!((t - v.duration).abs() < 1e-6, "parts end at {t}, the flight at {}", v.duration);
+            let mut worst = 0.0f64;
+            let steps = (v.duration * 50.0) as usize;
+            for i in 0..=steps {
+                let time = i as f64 / 50.0;
+                let j = all.partition_point(|(start, _)| *start <= time).saturating_sub(1);
+                let (start, row) = &all[j];
+                let s = (time - start).clamp(0.0, row.duration) as f32;
+                let want = v.trajectory.state(time).unwrap().pos;
+                for a in 0..3 {
+                    let got = row.c[a].iter().rev().fold(0.0f32, |acc, &k| acc * s + k as f32);
+                    worst = worst.max((f64::from(got) - want[a]).abs());
+                }
+            }
+            prop_assert!(worst <= 1e-3, "{}: {worst} m in float32", v.id);
+        }
+    }
+}

@@ -429,9 +429,10 @@ pub struct FitReport {
     pub yaw_error_rad: f64,
 }
 
-/// A vehicle's trajectory as degree-7 polynomial pieces (ENU), one per minimum-jerk piece
+/// A vehicle's trajectory as degree-7 polynomial pieces (ENU): one per minimum-jerk piece
 /// (exact; split only where the heading needs it) and as many per cross arc as its fit within
-/// [`POLY_POSITION_TOLERANCE_M`] needs. Each arc piece is the degree-7 Hermite interpolant of
+/// [`POLY_POSITION_TOLERANCE_M`] needs, then consecutive pieces merged wherever one
+/// polynomial holds them within the bounds (`merge`). Each arc piece is the degree-7 Hermite interpolant of
 /// the arc's position, velocity, acceleration and jerk at both of its ends, so the pieces join
 /// continuously up to acceleration like the plan. The yaw polynomials are least-squares fits
 /// to the slew-limited heading sampled at `rate` Hz, continuous from piece to piece.
@@ -441,6 +442,14 @@ pub fn poly_pieces(
     rate: f64,
 ) -> Result<(Vec<PolyPiece>, FitReport), ExportError> {
     let heading = Heading::of(vehicle, rate)?;
+    let (pieces, mut report) = segment_pieces(vehicle, &heading);
+    let pieces = merge(pieces, vehicle, &heading, &mut report);
+    Ok((pieces, report))
+}
+
+/// Each segment's own pieces (see [`poly_pieces`], before merging): what the JSON export
+/// lists under each segment.
+fn segment_pieces(vehicle: &VehiclePlan, heading: &Heading) -> (Vec<PolyPiece>, FitReport) {
     let mut pieces = Vec::new();
     let mut report = FitReport::default();
     for (index, seg) in vehicle.trajectory.segments.iter().enumerate() {
@@ -449,7 +458,7 @@ pub fn poly_pieces(
         }
         let mut n = 1;
         let (fitted, fit) = loop {
-            let (fitted, fit) = split_fit(index, seg, n, &heading);
+            let (fitted, fit) = split_fit(index, seg, n, heading);
             let within = fit.position_error_m <= POLY_POSITION_TOLERANCE_M
                 && fit.yaw_error_rad <= POLY_YAW_TOLERANCE_RAD;
             if within || n >= MAX_SPLIT {
@@ -462,7 +471,7 @@ pub fn poly_pieces(
         report.yaw_error_rad = report.yaw_error_rad.max(fit.yaw_error_rad);
         pieces.extend(fitted);
     }
-    Ok((pieces, report))
+    (pieces, report)
 }
 
 /// Segment `seg` as `n` pieces of equal duration, with their worst errors.
@@ -539,41 +548,133 @@ fn position_coefficients(
             if whole { out } else { taylor_shift(&out, a) }
         }),
         Shape::Arc(arc) => {
-            let h = b - a;
             let (s0, s1) = (arc.state(a), arc.state(b));
-            let (j0, j1) = (arc.jerk(a), arc.jerk(b));
-            // In τ = (s − a)/h: d_k are the coefficients of q(τ) = p(a + hτ).
-            let d = [
-                s0.pos,
-                s0.vel * h,
-                s0.acc * (h * h / 2.0),
-                j0 * (h.powi(3) / 6.0),
-            ];
-            let [d0, d1, d2, d3] = d;
-            let rhs = Matrix4x3::from_rows(&[
-                (s1.pos - (d0 + d1 + d2 + d3)).transpose(),
-                (s1.vel * h - (d1 + d2 * 2.0 + d3 * 3.0)).transpose(),
-                (s1.acc * (h * h) - (d2 * 2.0 + d3 * 6.0)).transpose(),
-                (j1 * h.powi(3) - d3 * 6.0).transpose(),
-            ]);
-            let m = Matrix4::new(
-                1.0, 1.0, 1.0, 1.0, 4.0, 5.0, 6.0, 7.0, 12.0, 20.0, 30.0, 42.0, 24.0, 60.0, 120.0,
-                210.0,
-            );
-            let high = m.lu().solve(&rhs).unwrap_or_else(Matrix4x3::zeros);
-            let mut out = [[0.0; POLY_COEFFICIENTS]; 3];
-            for (axis, coeffs) in out.iter_mut().enumerate() {
-                for (k, c) in coeffs.iter_mut().enumerate() {
-                    let tau = match k {
-                        0..4 => d.get(k).map_or(0.0, |v| v[axis]),
-                        _ => high[(k - 4, axis)],
-                    };
-                    *c = tau / h.powi(k as i32);
-                }
-            }
-            out
+            hermite(
+                b - a,
+                [s0.pos, s0.vel, s0.acc, arc.jerk(a)],
+                [s1.pos, s1.vel, s1.acc, arc.jerk(b)],
+            )
         }
     }
+}
+
+/// The degree-7 polynomials on `[0, h]` (s, ascending powers of local time) with position,
+/// velocity, acceleration and jerk `start` at 0 and `end` at `h` (SI units): the Hermite
+/// interpolant. Cost: one 4×4 solve.
+fn hermite(
+    h: f64,
+    start: [Vector3<f64>; 4],
+    end: [Vector3<f64>; 4],
+) -> [[f64; POLY_COEFFICIENTS]; 3] {
+    let [p0, v0, a0, j0] = start;
+    let [p1, v1, a1, j1] = end;
+    // In τ = s/h: d_k are the low coefficients of q(τ) = p(hτ).
+    let d = [p0, v0 * h, a0 * (h * h / 2.0), j0 * (h.powi(3) / 6.0)];
+    let [d0, d1, d2, d3] = d;
+    let rhs = Matrix4x3::from_rows(&[
+        (p1 - (d0 + d1 + d2 + d3)).transpose(),
+        (v1 * h - (d1 + d2 * 2.0 + d3 * 3.0)).transpose(),
+        (a1 * (h * h) - (d2 * 2.0 + d3 * 6.0)).transpose(),
+        (j1 * h.powi(3) - d3 * 6.0).transpose(),
+    ]);
+    let m = Matrix4::new(
+        1.0, 1.0, 1.0, 1.0, 4.0, 5.0, 6.0, 7.0, 12.0, 20.0, 30.0, 42.0, 24.0, 60.0, 120.0, 210.0,
+    );
+    let high = m.lu().solve(&rhs).unwrap_or_else(Matrix4x3::zeros);
+    let mut out = [[0.0; POLY_COEFFICIENTS]; 3];
+    for (axis, coeffs) in out.iter_mut().enumerate() {
+        for (k, c) in coeffs.iter_mut().enumerate() {
+            let tau = match k {
+                0..4 => d.get(k).map_or(0.0, |v| v[axis]),
+                _ => high[(k - 4, axis)],
+            };
+            *c = tau / h.powi(k as i32);
+        }
+    }
+    out
+}
+
+/// Position, velocity, acceleration and jerk of the polynomials `c` at local time `s`.
+fn derivatives(c: &[[f64; POLY_COEFFICIENTS]; 3], s: f64) -> [Vector3<f64>; 4] {
+    let mut out = [Vector3::zeros(); 4];
+    for (axis, coeffs) in c.iter().enumerate() {
+        for (order, slot) in out.iter_mut().enumerate() {
+            // Σ k(k−1)…(k−order+1) c_k s^(k−order), by Horner.
+            let value = coeffs
+                .iter()
+                .enumerate()
+                .skip(order)
+                .rev()
+                .fold(0.0, |acc, (k, &ck)| {
+                    let falling: f64 = (0..order).map(|i| (k - i) as f64).product();
+                    acc * s + falling * ck
+                });
+            slot[axis] = value;
+        }
+    }
+    out
+}
+
+/// Merges runs of consecutive `pieces` into one where a single degree-7 polynomial (the
+/// Hermite interpolant of the run's end states and jerks) holds the plan within
+/// [`POLY_POSITION_TOLERANCE_M`] and the heading within [`POLY_YAW_TOLERANCE_RAD`]: the ends
+/// keep their states, so the pieces still join continuously up to acceleration. Greedy, from
+/// the first piece. Cost: O(pieces · samples).
+fn merge(
+    pieces: Vec<PolyPiece>,
+    vehicle: &VehiclePlan,
+    heading: &Heading,
+    report: &mut FitReport,
+) -> Vec<PolyPiece> {
+    let mut out: Vec<PolyPiece> = Vec::with_capacity(pieces.len());
+    let mut t0 = 0.0;
+    for piece in pieces {
+        let merged = out.last().and_then(|last| {
+            let h = last.duration + piece.duration;
+            let [x, y, z] = hermite(
+                h,
+                derivatives(&[last.x, last.y, last.z], 0.0),
+                derivatives(&[piece.x, piece.y, piece.z], piece.duration),
+            );
+            let yaw = yaw_coefficients(heading, t0, t0 + h);
+            let candidate = PolyPiece {
+                segment: last.segment,
+                duration: h,
+                x,
+                y,
+                z,
+                yaw,
+            };
+            let mut worst = FitReport::default();
+            for t in heading.fit_times(t0, t0 + h) {
+                let want = vehicle.trajectory.state(t)?.pos;
+                let s = t - t0;
+                worst.position_error_m = worst
+                    .position_error_m
+                    .max((candidate.position(s) - want).norm());
+                worst.yaw_error_rad = worst
+                    .yaw_error_rad
+                    .max((eval(&candidate.yaw, s) - heading.at(t)).abs());
+            }
+            (worst.position_error_m <= POLY_POSITION_TOLERANCE_M
+                && worst.yaw_error_rad <= POLY_YAW_TOLERANCE_RAD)
+                .then_some((candidate, worst))
+        });
+        match merged {
+            Some((candidate, worst)) => {
+                report.position_error_m = report.position_error_m.max(worst.position_error_m);
+                report.yaw_error_rad = report.yaw_error_rad.max(worst.yaw_error_rad);
+                if let Some(last) = out.last_mut() {
+                    *last = candidate;
+                }
+            }
+            None => {
+                t0 += out.last().map_or(0.0, |l| l.duration);
+                out.push(piece);
+            }
+        }
+    }
+    out
 }
 
 /// The coefficients of `p(s + a)` in powers of `s`, given those of `p(s)`.
@@ -866,7 +967,7 @@ pub fn json(
         fit: FitReport,
         segments: Vec<Seg<'a>>,
     }
-    let (pieces, fit) = poly_pieces(vehicle, rate)?;
+    let (pieces, fit) = segment_pieces(vehicle, &Heading::of(vehicle, rate)?);
     let point = |v: &Vector3<f64>| -> [f64; 3] { frame.vector(v).into() };
     let segments = vehicle
         .trajectory
