@@ -52,8 +52,13 @@ pub enum Code {
     /// A knot's cross arcs and joins reach past an end of its bar (minus the clearance): the
     /// rope would slip off the bar.
     KnotPastBarEnd,
-    /// A knot's wrap around its bar does not hold its link's tension by friction (eq. 7).
+    /// A knot's wrap around its bar does not hold its link's tension by friction (eq. 7), or
+    /// the simulated knot moves or lets rope through after it is tied.
     KnotSlips,
+    /// The simulated rope, settled, does not have the knot's P-data.
+    KnotNotFormed,
+    /// A link's simulated sag is off its catenary's by more than 5 %.
+    SagMismatch,
 }
 
 /// One reason the plan is not feasible.

@@ -35,44 +35,14 @@ impl Capsule {
     }
 
     /// The closest points of the segment `[p, q]` and the capsule's axis: the first on
-    /// `[p, q]`, the second on the axis (Ericson, *Real-Time Collision Detection*, §5.1.9).
-    /// Cost: a few dozen flops.
+    /// `[p, q]`, the second on the axis (see [`closest_params`]). Cost: a few dozen flops.
     pub(crate) fn closest_points(
         &self,
         p: &Point3<f64>,
         q: &Point3<f64>,
     ) -> (Point3<f64>, Point3<f64>) {
-        let (d1, d2, r) = (q - p, self.b - self.a, p - self.a);
-        let (a, e, f) = (d1.norm_squared(), d2.norm_squared(), d2.dot(&r));
-        let eps = 1e-18;
-        let (s, t) = if a <= eps && e <= eps {
-            (0.0, 0.0)
-        } else if a <= eps {
-            (0.0, (f / e).clamp(0.0, 1.0))
-        } else {
-            let c = d1.dot(&r);
-            if e <= eps {
-                ((-c / a).clamp(0.0, 1.0), 0.0)
-            } else {
-                let b = d1.dot(&d2);
-                let denom = a * e - b * b;
-                let mut s = if denom > eps * a * e {
-                    ((b * f - c * e) / denom).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let mut t = (b * s + f) / e;
-                if t < 0.0 {
-                    t = 0.0;
-                    s = (-c / a).clamp(0.0, 1.0);
-                } else if t > 1.0 {
-                    t = 1.0;
-                    s = ((b - c) / a).clamp(0.0, 1.0);
-                }
-                (s, t)
-            }
-        };
-        (p + d1 * s, self.a + d2 * t)
+        let (s, t) = closest_params(&p.coords, &q.coords, &self.a.coords, &self.b.coords);
+        (p + (q - p) * s, self.a + (self.b - self.a) * t)
     }
 
     /// Distance from `p` to the capsule's surface (m; negative inside).
@@ -85,6 +55,45 @@ impl Capsule {
             0.0
         };
         (p - (self.a + ab * s)).norm() - self.radius
+    }
+}
+
+/// The parameters `(s, t)`, each in `[0, 1]`, of the closest points `p + s (q − p)` and
+/// `a + t (b − a)` of the segments `[p, q]` and `[a, b]` (Ericson, *Real-Time Collision
+/// Detection*, §5.1.9); a degenerate segment is its first point. Cost: a few dozen flops.
+pub(crate) fn closest_params(
+    p: &Vector3<f64>,
+    q: &Vector3<f64>,
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+) -> (f64, f64) {
+    let (d1, d2, r) = (q - p, b - a, p - a);
+    let (aa, e, f) = (d1.norm_squared(), d2.norm_squared(), d2.dot(&r));
+    let eps = 1e-18;
+    if aa <= eps && e <= eps {
+        return (0.0, 0.0);
+    }
+    if aa <= eps {
+        return (0.0, (f / e).clamp(0.0, 1.0));
+    }
+    let c = d1.dot(&r);
+    if e <= eps {
+        return ((-c / aa).clamp(0.0, 1.0), 0.0);
+    }
+    let bb = d1.dot(&d2);
+    let denom = aa * e - bb * bb;
+    let s = if denom > eps * aa * e {
+        ((bb * f - c * e) / denom).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let t = (bb * s + f) / e;
+    if t < 0.0 {
+        ((-c / aa).clamp(0.0, 1.0), 0.0)
+    } else if t > 1.0 {
+        (((bb - c) / aa).clamp(0.0, 1.0), 1.0)
+    } else {
+        (s, t)
     }
 }
 

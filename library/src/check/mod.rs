@@ -8,6 +8,6 @@
 
 pub mod clearance;
 pub mod feasibility;
-mod grid;
+pub(crate) mod grid;
 pub mod rope_shapes;
 pub mod track;

@@ -9,3 +9,4 @@ pub mod catenary;
 pub mod friction;
 pub mod learning;
 pub mod model;
+pub mod sim;

@@ -1,0 +1,690 @@
+//! The rope's length constraints and its contacts with the bars, solved together along the
+//! chain, with Coulomb friction on the bars.
+//!
+//! Each segment's length constraint `C = |x_{i+1} − x_i| − L_i` couples only its two points,
+//! and a bar contact only its one point: ordered along the rope (point `i`'s contact row,
+//! then segment `i`), one linearised XPBD step of all of them,
+//! `(J M⁻¹ Jᵀ + α̃) Δλ = −C − α̃ λ`, is a banded system (half-bandwidth 2) solved exactly in
+//! O(n) by an LDLᵀ factorisation. Tension then travels the whole rope in one step, and a light
+//! rope wound on a bar carries a heavy load without stretching: contacts solved apart from the
+//! chain (Gauss–Seidel) let the chain pull light points through the bar on every pass (Deul et
+//! al., "Direct position-based solver for stiff rods", 2018, solves trees the same way).
+//!
+//! Friction works on *runs*, the stretches of consecutive points touching one bar, because
+//! that is where the capstan law lives: a wound rope's static friction is not determined
+//! point by point (the rope is inextensible), but a run holds exactly while its end tensions
+//! keep `T_high ≤ T_low · exp(μ_s θ)` (eq. 7), θ the angle the rope turns through along it.
+//! Each substep starts with every run *held*: its points fixed where they were, on the bar's
+//! surface. After a solve, a held run whose end tensions break eq. 7, or that the rope pulls
+//! off the bar, *slides*: its points get normal rows (`distance − reach = 0`) and dynamic
+//! friction, an impulse `μ_k λ_n` against each point's slide (at most the slide), applied
+//! before the next solve. Sliding points the bar would have to pull are freed, free points
+//! the solve would push into a bar join the sliding ones, and the system is solved again
+//! until nothing changes. Over a substep `Δt` a multiplier over `Δt²` is a force.
+
+use nalgebra::Vector3;
+
+use super::body::Body;
+use super::contact::{BarShape, Friction, MAX_ROPE_CONTACTS, RopeContact};
+use super::world::GRAVITY;
+
+/// Half-bandwidth of the system: between segment `i − 1` and segment `i` lie at most the
+/// bar contact rows of point `i` (normal, along the bar) and [`MAX_ROPE_CONTACTS`] rope
+/// contact rows of segment `i`.
+const BAND: usize = 3 + MAX_ROPE_CONTACTS;
+
+/// Smallest pivot, relative to its row's diagonal: a row that constrains nothing the rows
+/// before it do not gets no step.
+const PIVOT: f64 = 1e-10;
+
+/// Most solves of one pass's active set.
+const MAX_SOLVES: usize = 8;
+
+/// How near its bar's surface a point counts as touching it, in rope diameters: a point
+/// resting on a bar is held, not lost to rounding at each substep.
+const TOUCH_DIAMETERS: f64 = 0.25;
+
+/// A point touching a bar during a substep.
+#[derive(Debug, Clone, Copy)]
+struct Contact {
+    bar: usize,
+    /// Unit normal from the axis to the point.
+    normal: Vector3<f64>,
+    sliding: bool,
+    /// A sliding point whose run still holds along the bar keeps its place along the bar
+    /// (a row), sliding only around it.
+    axial: bool,
+    /// A sliding point gets a normal row once it is inside the bar (placed there, or pushed
+    /// there by a solve): contacts only push.
+    pressed: bool,
+}
+
+/// A run of consecutive points touching one bar.
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    first: usize,
+    last: usize,
+    sliding: bool,
+}
+
+/// What a row of the system constrains.
+#[derive(Debug, Clone, Copy)]
+enum Row {
+    /// The length of segment `i`.
+    Segment(usize),
+    /// Point `i`'s distance from its bar (a sliding contact).
+    Normal,
+    /// Point `i`'s place along its bar (a sliding contact whose run holds along the bar).
+    Axial,
+    /// Rope contact `k` of the pass (a segment touched by other rope).
+    Rope(usize),
+}
+
+impl Row {
+    /// How many (point, gradient) pairs the row has.
+    fn points(self) -> usize {
+        if matches!(self, Row::Normal | Row::Axial) {
+            1
+        } else {
+            2
+        }
+    }
+}
+
+/// Reusable buffers for [`solve`].
+#[derive(Debug, Default, Clone)]
+pub(crate) struct ChainWork {
+    contacts: Vec<Option<Contact>>,
+    runs: Vec<Run>,
+    /// Positions predicted for the substep (before any constraint).
+    predicted: Vec<Vector3<f64>>,
+    /// Dynamic friction displacement of each sliding point (m).
+    friction: Vec<Vector3<f64>>,
+    /// Inverse masses in the solve: 0 for the points of held runs.
+    w: Vec<f64>,
+    /// Positions after the last solve.
+    solved: Vec<Vector3<f64>>,
+    rows: Vec<Row>,
+    /// Per row: up to two (point, gradient) pairs.
+    grads: Vec<[(usize, Vector3<f64>); 2]>,
+    /// Band storage: `band[k][BAND − d]` is the entry of row `k`, column `k − d`.
+    band: Vec<[f64; BAND + 1]>,
+    lambda: Vec<f64>,
+    /// Rope contacts the active set dropped (they pulled).
+    rope_dropped: Vec<bool>,
+    /// Segments the last solve found slack (a rope does not push): they get no row.
+    slack: Vec<bool>,
+    /// The row of each point's normal and of each segment, if it has one.
+    normal_row: Vec<Option<usize>>,
+    segment_row: Vec<Option<usize>>,
+}
+
+/// One solver pass over `body`: its lengths (compliance `compliance`, 1/EA in 1/N) and its
+/// contacts with `bars` (rope diameter `diameter`, m) under `friction`, over a substep of
+/// `dt` (s). `fresh` starts the substep's contacts anew (the first pass); later passes keep
+/// the contacts and their modes. Moves the points and accumulates the segments' multipliers
+/// in `body.lambda`. Cost: O(n) per solve, at most [`MAX_SOLVES`] solves; no allocation once
+/// `work` has grown.
+pub(crate) fn solve(
+    body: &mut Body,
+    bars: &[BarShape],
+    ropes: &[RopeContact],
+    (friction, diameter): (Friction, f64),
+    (compliance, dt): (f64, f64),
+    fresh: bool,
+    work: &mut ChainWork,
+) {
+    let n = body.len();
+    if n < 2 {
+        return;
+    }
+    work.predicted.clear();
+    work.predicted.extend_from_slice(&body.x);
+    if fresh || work.contacts.len() != n {
+        work.contacts.clear();
+        work.contacts.resize(n, None);
+    }
+    work.friction.clear();
+    work.friction.resize(n, Vector3::zeros());
+    work.slack.clear();
+    work.slack.resize(n, false);
+    work.rope_dropped.clear();
+    work.rope_dropped.resize(ropes.len(), false);
+    touch(body, bars, TOUCH_DIAMETERS * diameter, work);
+    group_runs(work);
+    for _ in 0..MAX_SOLVES {
+        place(body, bars, work);
+        factor_and_solve(body, bars, ropes, (compliance, dt), work);
+        let mut changed = release_runs(body, bars, friction, dt, work);
+        changed |= free_pulled(work);
+        changed |= catch_penetrating(body, bars, work);
+        changed |= update_slack(body, work);
+        if !changed {
+            break;
+        }
+        group_runs(work);
+    }
+    // Dynamic friction, once per substep (its first pass), from the normal multipliers of the
+    // settled active set without it: the whole substep's normal impulse. Later passes start
+    // from positions that already carry it.
+    if fresh && update_friction(body, friction, work) {
+        place(body, bars, work);
+        factor_and_solve(body, bars, ropes, (compliance, dt), work);
+    }
+    body.x.copy_from_slice(&work.solved);
+    for (k, row) in work.rows.iter().enumerate() {
+        if let Row::Segment(i) = *row
+            && let (Some(l), Some(step)) = (body.lambda.get_mut(i), work.lambda.get(k))
+        {
+            *l += step;
+        }
+    }
+}
+
+/// New contacts: each moving point within `touch` (m) of a bar's surface (the deepest bar)
+/// that has none yet. A new contact slides if a neighbour does.
+fn touch(body: &Body, bars: &[BarShape], touch: f64, work: &mut ChainWork) {
+    for i in 0..body.len() {
+        if body.w[i] == 0.0 || work.contacts[i].is_some() {
+            continue;
+        }
+        let x = body.x[i];
+        let mut best: Option<(f64, usize, Vector3<f64>)> = None;
+        for (b, bar) in bars.iter().enumerate() {
+            if !bar.near(&x) {
+                continue;
+            }
+            let (d, normal) = bar.radial(&x);
+            let depth = bar.reach - d;
+            if depth > -touch && d > 0.0 && best.is_none_or(|(bd, _, _)| depth > bd) {
+                best = Some((depth, b, normal));
+            }
+        }
+        if let Some((_, bar, normal)) = best {
+            let neighbour_slides = [i.wrapping_sub(1), i + 1].iter().any(
+                |&j| matches!(work.contacts.get(j), Some(Some(c)) if c.bar == bar && c.sliding),
+            );
+            work.contacts[i] = Some(Contact {
+                bar,
+                normal,
+                sliding: neighbour_slides,
+                axial: true,
+                pressed: false,
+            });
+        }
+    }
+}
+
+/// The runs of consecutive points touching one bar; a run slides if any of its points does,
+/// and then all of them do (and slide along the bar if any does).
+fn group_runs(work: &mut ChainWork) {
+    work.runs.clear();
+    let n = work.contacts.len();
+    let mut i = 0;
+    while i < n {
+        let Some(c) = work.contacts[i] else {
+            i += 1;
+            continue;
+        };
+        let mut last = i;
+        let (mut sliding, mut axial) = (c.sliding, c.axial);
+        while let Some(Some(d)) = work.contacts.get(last + 1)
+            && d.bar == c.bar
+        {
+            last += 1;
+            sliding |= d.sliding;
+            axial &= d.axial;
+        }
+        for c in work.contacts[i..=last].iter_mut().flatten() {
+            c.sliding = sliding;
+            c.axial = axial;
+        }
+        work.runs.push(Run {
+            first: i,
+            last,
+            sliding,
+        });
+        i = last + 1;
+    }
+}
+
+/// Where the solve starts from: a held run's points where they were at the start of the
+/// substep, on the bar's surface, and fixed; every other point at its prediction, a sliding
+/// one moved by its friction.
+fn place(body: &mut Body, bars: &[BarShape], work: &mut ChainWork) {
+    body.x.copy_from_slice(&work.predicted);
+    work.w.clear();
+    work.w.extend_from_slice(&body.w);
+    for (i, c) in work.contacts.iter().enumerate() {
+        let Some(c) = c else { continue };
+        let Some(bar) = bars.get(c.bar) else { continue };
+        if c.sliding {
+            // Friction moves the point around the bar, not along a tangent line off it: it
+            // keeps the predicted distance from the axis.
+            let moved = body.x[i] + work.friction[i];
+            let (d, normal) = bar.radial(&moved);
+            let (d0, _) = bar.radial(&body.x[i]);
+            body.x[i] = moved + normal * (d0 - d);
+        } else {
+            // Where it was, pushed out of the bar if it was inside (a point resting just
+            // off the surface stays where it is).
+            let prev = body.prev[i];
+            let (d, normal) = bar.radial(&prev);
+            body.x[i] = prev + normal * (bar.reach - d).max(0.0);
+            work.w[i] = 0.0;
+        }
+    }
+}
+
+/// Lets slide each held run whose end tensions break the capstan relation (eq. 7),
+/// `T_high > T_low · exp(μ_s θ)`, or that the rope pulls off its bar (no point of the run has
+/// its normal towards the reaction the free segments at its ends need). Returns whether any
+/// changed.
+fn release_runs(
+    body: &Body,
+    bars: &[BarShape],
+    friction: Friction,
+    dt: f64,
+    work: &mut ChainWork,
+) -> bool {
+    let n = body.len();
+    let mut changed = false;
+    for r in 0..work.runs.len() {
+        let Run {
+            first,
+            last,
+            sliding,
+        } = work.runs[r];
+        if sliding {
+            continue;
+        }
+        // The tensions at its ends, low-passed: a held run's free neighbours jitter from one
+        // substep to the next, and one slack instant would let any pull slip it.
+        let smooth = |j: usize| body.smooth.get(j).copied().unwrap_or(0.0);
+        let t_in = first.checked_sub(1).map_or(0.0, smooth);
+        let t_out = if last + 1 < n { smooth(last) } else { 0.0 };
+        let (lo, hi) = (t_in.min(t_out), t_in.max(t_out));
+        // The run's own weight presses it on the bar too: friction up to μ_s times it holds
+        // a run that nothing pulls (both ends slack).
+        let own: f64 = (first..=last)
+            .filter_map(|i| body.w.get(i).filter(|w| **w > 0.0).map(|w| 1.0 / w))
+            .sum::<f64>()
+            * GRAVITY
+            * dt
+            * dt;
+        let slips =
+            hi > lo * (friction.stat * turning(body, first, last)).exp() + friction.stat * own;
+        let pull = first
+            .checked_sub(1)
+            .map_or(Vector3::zeros(), |j| direction(body, j) * -t_in)
+            + if last + 1 < n {
+                direction(body, last) * t_out
+            } else {
+                Vector3::zeros()
+            };
+        // The bar can only push: the rope comes off when no point of the run has its normal
+        // towards the reaction the run needs (the opposite of the free segments' pull).
+        let pressed = work.contacts[first..=last]
+            .iter()
+            .flatten()
+            .any(|c| -pull.dot(&c.normal) > 0.0);
+        // Along the bar: the free segments' pull along it against μ_s times the run's normal
+        // force, ∫T dθ ≈ the mean end tension times θ (plus its own weight).
+        let axis = work.contacts[first]
+            .and_then(|c| bars.get(c.bar))
+            .map_or(Vector3::zeros(), |b| b.dir);
+        let normal_force = (t_in + t_out) / 2.0 * turning(body, first, last) + own;
+        let along = pull.dot(&axis).abs() > friction.stat * normal_force;
+        if along {
+            for c in work.contacts[first..=last].iter_mut().flatten() {
+                c.axial = false;
+            }
+        }
+        if slips || along || (pull != Vector3::zeros() && !pressed) {
+            for c in work.contacts[first..=last].iter_mut().flatten() {
+                c.sliding = true;
+            }
+            work.runs[r].sliding = true;
+            changed = true;
+        }
+    }
+    changed
+}
+
+/// Unit direction of segment `j` (zero if degenerate).
+fn direction(body: &Body, j: usize) -> Vector3<f64> {
+    match (body.x.get(j), body.x.get(j + 1)) {
+        (Some(a), Some(b)) => (b - a).try_normalize(0.0).unwrap_or_else(Vector3::zeros),
+        _ => Vector3::zeros(),
+    }
+}
+
+/// The angle (rad) the rope turns through from the segment before point `first` to the
+/// segment after point `last`.
+fn turning(body: &Body, first: usize, last: usize) -> f64 {
+    let mut theta = 0.0;
+    let mut before = first.checked_sub(1).map(|j| direction(body, j));
+    for j in first..=last.min(body.len().saturating_sub(2)) {
+        let after = direction(body, j);
+        if let Some(b) = before
+            && b != Vector3::zeros()
+            && after != Vector3::zeros()
+        {
+            theta += b.dot(&after).clamp(-1.0, 1.0).acos();
+        }
+        before = Some(after);
+    }
+    theta
+}
+
+/// Frees the sliding points whose normal multiplier pulls, and drops the rope contacts that
+/// pull. Returns whether any was freed.
+fn free_pulled(work: &mut ChainWork) -> bool {
+    let mut freed = false;
+    for (row, l) in work.rows.iter().zip(&work.lambda) {
+        if let Row::Rope(k) = *row
+            && *l < 0.0
+            && let Some(d) = work.rope_dropped.get_mut(k)
+        {
+            *d = true;
+            freed = true;
+        }
+    }
+    for (i, k) in work.normal_row.iter().enumerate() {
+        if let Some(k) = k
+            && work.lambda.get(*k).is_some_and(|l| *l < 0.0)
+        {
+            work.contacts[i] = None;
+            work.friction[i] = Vector3::zeros();
+            freed = true;
+        }
+    }
+    freed
+}
+
+/// Points the last solve left inside a bar without a normal row get one: free points become
+/// sliding contacts, sliding contacts off the surface become pressed. Returns whether any
+/// did.
+fn catch_penetrating(body: &Body, bars: &[BarShape], work: &mut ChainWork) -> bool {
+    let mut caught = false;
+    for i in 0..body.len() {
+        if body.w[i] == 0.0 || work.normal_row[i].is_some() {
+            continue;
+        }
+        let x = work.solved[i];
+        if let Some(c) = &mut work.contacts[i] {
+            if c.sliding
+                && bars
+                    .get(c.bar)
+                    .is_some_and(|bar| bar.radial(&x).0 < bar.reach)
+            {
+                c.pressed = true;
+                caught = true;
+            }
+            continue;
+        }
+        for (b, bar) in bars.iter().enumerate() {
+            if !bar.near(&x) {
+                continue;
+            }
+            let (d, normal) = bar.radial(&x);
+            if d < bar.reach && d > 0.0 {
+                work.contacts[i] = Some(Contact {
+                    bar: b,
+                    normal,
+                    sliding: true,
+                    axial: false,
+                    pressed: true,
+                });
+                caught = true;
+                break;
+            }
+        }
+    }
+    caught
+}
+
+/// Rope does not push: a segment the last solve compressed goes slack (no row), and a slack
+/// one the solve stretched past its length gets its row back. Returns whether any changed.
+fn update_slack(body: &Body, work: &mut ChainWork) -> bool {
+    let mut changed = false;
+    for j in 0..body.len().saturating_sub(1) {
+        let now = match work.segment_row[j] {
+            Some(k) => work.lambda.get(k).is_some_and(|l| *l > 0.0),
+            None => work.slack[j] && (work.solved[j + 1] - work.solved[j]).norm() > body.rest[j],
+        };
+        if work.segment_row[j].is_some() && now {
+            work.slack[j] = true;
+            changed = true;
+        } else if work.segment_row[j].is_none() && now {
+            work.slack[j] = false;
+            changed = true;
+        }
+    }
+    changed
+}
+
+/// Sets each sliding point's dynamic friction: `μ_k` times its normal impulse, against its
+/// slide in the last solve. The normal impulse is read from the rope's tensions over the
+/// last substep: what the two segments at the point pull it towards the bar with. Returns
+/// whether any point has some.
+fn update_friction(body: &Body, friction: Friction, work: &mut ChainWork) -> bool {
+    let mut any = false;
+    for i in 0..body.len() {
+        let Some(Some(c)) = work.contacts.get(i) else {
+            continue;
+        };
+        if !c.sliding || body.w[i] == 0.0 {
+            continue;
+        }
+        let pull = i.checked_sub(1).map_or(Vector3::zeros(), |j| {
+            -direction(body, j) * body.tension.get(j).copied().unwrap_or(0.0)
+        }) + direction(body, i) * body.tension.get(i).copied().unwrap_or(0.0);
+        let normal = (-pull.dot(&c.normal)).max(0.0);
+        let moved = work.solved[i] - body.prev[i];
+        let slide = moved - c.normal * moved.dot(&c.normal);
+        let size = slide.norm();
+        if size > 0.0 && normal > 0.0 {
+            work.friction[i] = -slide * (body.w[i] * friction.dynamic * normal / size);
+            any = true;
+        }
+    }
+    any
+}
+
+/// Builds the rows at the placed positions, factors the banded system, leaves the multiplier
+/// steps in `work.lambda` and the positions they give in `work.solved`.
+fn factor_and_solve(
+    body: &Body,
+    bars: &[BarShape],
+    ropes: &[RopeContact],
+    (compliance, dt): (f64, f64),
+    work: &mut ChainWork,
+) {
+    let n = body.len();
+    let (rows, grads, rhs) = (&mut work.rows, &mut work.grads, &mut work.lambda);
+    rows.clear();
+    grads.clear();
+    rhs.clear();
+    work.normal_row.clear();
+    work.normal_row.resize(n, None);
+    work.segment_row.clear();
+    work.segment_row.resize(n, None);
+    let zero = Vector3::zeros();
+    for i in 0..n {
+        // A sliding point off the surface has no row: contacts only push.
+        if work.w[i] > 0.0
+            && let Some(c) = work.contacts[i]
+            && (c.pressed
+                || bars
+                    .get(c.bar)
+                    .is_some_and(|bar| bar.radial(&body.x[i]).0 < bar.reach))
+        {
+            work.normal_row[i] = Some(rows.len());
+            rows.push(Row::Normal);
+            grads.push([(i, c.normal), (i, zero)]);
+            // The rope's centre line at `reach` from the axis (the bar's radius plus the
+            // rope's).
+            let gap = bars
+                .get(c.bar)
+                .map_or(0.0, |bar| bar.reach - bar.radial(&body.x[i]).0);
+            rhs.push(gap);
+        }
+        // A sliding point whose run holds along the bar keeps its place along it.
+        if work.w[i] > 0.0
+            && let Some(c) = work.contacts[i]
+            && c.sliding
+            && c.axial
+            && let Some(bar) = bars.get(c.bar)
+        {
+            rows.push(Row::Axial);
+            grads.push([(i, bar.dir), (i, zero)]);
+            rhs.push(-(body.x[i] - body.prev[i]).dot(&bar.dir));
+        }
+        // The segment's rope contacts (`ropes` is sorted by segment).
+        if i + 1 < n {
+            let first = ropes.partition_point(|r| r.seg < i);
+            for (k, r) in ropes.iter().enumerate().skip(first) {
+                if r.seg != i {
+                    break;
+                }
+                if work.rope_dropped[k] || (work.w[i] == 0.0 && work.w[i + 1] == 0.0) {
+                    continue;
+                }
+                let p = body.x[i].lerp(&body.x[i + 1], r.s);
+                rows.push(Row::Rope(k));
+                grads.push([(i, r.normal * (1.0 - r.s)), (i + 1, r.normal * r.s)]);
+                rhs.push(r.reach - p.dot(&r.normal));
+            }
+        }
+        // A segment between two fixed points has nothing to move; a slack one is free.
+        if i + 1 < n && !work.slack[i] && (work.w[i] > 0.0 || work.w[i + 1] > 0.0) {
+            let d = body.x[i + 1] - body.x[i];
+            let len = d.norm();
+            let dir = if len > 0.0 { d / len } else { Vector3::z() };
+            work.segment_row[i] = Some(rows.len());
+            rows.push(Row::Segment(i));
+            grads.push([(i, -dir), (i + 1, dir)]);
+            let tilde = compliance * body.rest[i] / (dt * dt);
+            rhs.push(-(len - body.rest[i]) - tilde * body.lambda[i]);
+        }
+    }
+    work.band.clear();
+    for k in 0..rows.len() {
+        let mut entries = [0.0; BAND + 1];
+        for d in 0..=BAND.min(k) {
+            let j = k - d;
+            let mut sum = 0.0;
+            for &(p, g) in grads[k].iter().take(rows[k].points()) {
+                for &(q, h) in grads[j].iter().take(rows[j].points()) {
+                    if p == q {
+                        sum += work.w[p] * g.dot(&h);
+                    }
+                }
+            }
+            entries[BAND - d] = sum;
+        }
+        if let Row::Segment(i) = rows[k] {
+            entries[BAND] += compliance * body.rest[i] / (dt * dt);
+        }
+        work.band.push(entries);
+    }
+    ldlt_solve(&mut work.band, rhs);
+    work.solved.clear();
+    work.solved.extend_from_slice(&body.x);
+    for (k, (row, g)) in rows.iter().zip(grads.iter()).enumerate() {
+        let step = rhs[k];
+        for &(p, v) in g.iter().take(row.points()) {
+            work.solved[p] += v * (work.w[p] * step);
+        }
+    }
+}
+
+/// Solves the symmetric banded system in `band` (see [`ChainWork::band`]) for `rhs` in place,
+/// by an LDLᵀ factorisation (overwriting `band`). A row with no positive pivot (nothing in it
+/// can move) gets a zero step. Cost: O(n · BAND²).
+fn ldlt_solve(band: &mut [[f64; BAND + 1]], rhs: &mut [f64]) {
+    let n = band.len().min(rhs.len());
+    // Factor: band[k][BAND] becomes D_k, band[k][BAND − d] becomes L_{k, k−d}.
+    for k in 0..n {
+        for d in (1..=BAND.min(k)).rev() {
+            let j = k - d;
+            // L_kj = (A_kj − Σ_{i<j} L_ki L_ji D_i) / D_j over the band.
+            let mut sum = band[k][BAND - d];
+            for e in (d + 1)..=BAND.min(k) {
+                let i = k - e;
+                let (lki, lji) = (band[k][BAND - e], band[j][BAND - (j - i)]);
+                if j - i <= BAND {
+                    sum -= lki * lji * band[i][BAND];
+                }
+            }
+            let dj = band[j][BAND];
+            band[k][BAND - d] = if dj > 0.0 { sum / dj } else { 0.0 };
+        }
+        let mut dk = band[k][BAND];
+        for d in 1..=BAND.min(k) {
+            let l = band[k][BAND - d];
+            dk -= l * l * band[k - d][BAND];
+        }
+        // A removed row keeps a zero pivot: its L entries are zero and its step is zero.
+        band[k][BAND] = if dk > PIVOT * band[k][BAND].abs() {
+            dk
+        } else {
+            0.0
+        };
+    }
+    for k in 0..n {
+        for d in 1..=BAND.min(k) {
+            rhs[k] -= band[k][BAND - d] * rhs[k - d];
+        }
+    }
+    for k in 0..n {
+        let dk = band[k][BAND];
+        rhs[k] = if dk > 0.0 { rhs[k] / dk } else { 0.0 };
+    }
+    for k in (0..n).rev() {
+        for d in 1..=BAND.min(n - 1 - k) {
+            rhs[k] -= band[k + d][BAND - d] * rhs[k + d];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_banded_ldlt_solves_like_a_dense_solve() {
+        // A random-looking SPD band matrix: B Bᵀ + I with B banded.
+        let n = 23;
+        let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
+        let mut b = nalgebra::DMatrix::<f64>::zeros(n, n);
+        for i in 0..n {
+            for j in i.saturating_sub(2)..=i {
+                b[(i, j)] = ((i * 7 + j * 13) % 11) as f64 / 5.0 - 1.0;
+            }
+        }
+        dense += &b * b.transpose() + nalgebra::DMatrix::identity(n, n) * 0.5;
+        let mut band = vec![[0.0; BAND + 1]; n];
+        for k in 0..n {
+            for d in 0..=BAND.min(k) {
+                band[k][BAND - d] = dense[(k, k - d)];
+            }
+        }
+        let rhs: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+        let mut x = rhs.clone();
+        ldlt_solve(&mut band, &mut x);
+        let want = dense
+            .lu()
+            .solve(&nalgebra::DVector::from_vec(rhs))
+            .expect("regular");
+        for i in 0..n {
+            assert!(
+                (x[i] - want[i]).abs() < 1e-9,
+                "{i}: {} vs {}",
+                x[i],
+                want[i]
+            );
+        }
+    }
+}

@@ -1,0 +1,226 @@
+//! Contact shapes: the bars as the rope meets them ([`BarShape`]), and the rope's contacts
+//! with itself and with other ropes ([`Pairs`], [`RopeContact`]: segments closer than the
+//! rope's diameter, found by sweep and prune). Both are solved inside the chain's system
+//! ([`super::chain`]); rope on rope has no friction yet.
+
+use nalgebra::Vector3;
+
+use super::body::Body;
+use crate::check::grid::closest_params;
+
+/// A bar as the rope meets it: its axis and the distance from it the rope's centre line keeps.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BarShape {
+    pub(crate) a: Vector3<f64>,
+    /// Unit axis direction.
+    pub(crate) dir: Vector3<f64>,
+    /// Axis length (m).
+    pub(crate) len: f64,
+    /// Bar radius plus the rope's (m).
+    pub(crate) reach: f64,
+    lo: Vector3<f64>,
+    hi: Vector3<f64>,
+}
+
+impl BarShape {
+    /// The bar from `a` to `b` (m) of radius `radius` met by a rope of radius `rope_radius`.
+    pub(crate) fn new(a: Vector3<f64>, b: Vector3<f64>, radius: f64, rope_radius: f64) -> BarShape {
+        let reach = radius + rope_radius;
+        let len = (b - a).norm();
+        let dir = (b - a).try_normalize(0.0).unwrap_or_else(Vector3::zeros);
+        let grow = Vector3::repeat(reach);
+        BarShape {
+            a,
+            dir,
+            len,
+            reach,
+            lo: a.inf(&b) - grow,
+            hi: a.sup(&b) + grow,
+        }
+    }
+
+    /// Distance of `p` from the axis (m) and the unit normal from the axis to `p`.
+    pub(crate) fn radial(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
+        let s = (p - self.a).dot(&self.dir).clamp(0.0, self.len);
+        let r = p - (self.a + self.dir * s);
+        let d = r.norm();
+        (d, if d > 0.0 { r / d } else { Vector3::zeros() })
+    }
+
+    /// Whether `p` is inside the bar's box grown by its reach (a cheap rejection).
+    pub(crate) fn near(&self, p: &Vector3<f64>) -> bool {
+        (0..3).all(|i| p[i] >= self.lo[i] && p[i] <= self.hi[i])
+    }
+}
+
+/// Friction coefficients of a contact (dimensionless).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Friction {
+    pub(crate) stat: f64,
+    pub(crate) dynamic: f64,
+}
+
+/// A segment of a rope: body index and segment index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct SegRef {
+    body: u32,
+    seg: u32,
+}
+
+/// The pairs of rope segments that may touch during a substep, found by sweep and prune.
+#[derive(Debug, Default, Clone)]
+pub(crate) struct Pairs {
+    /// Segments in the sweep's order (kept from substep to substep: nearly sorted).
+    order: Vec<(f64, f64, SegRef)>,
+    boxes: Vec<[Vector3<f64>; 2]>,
+    pairs: Vec<[SegRef; 2]>,
+}
+
+impl Pairs {
+    /// Finds the segment pairs whose boxes, grown by `reach` (m), overlap; skips pairs on one
+    /// rope less than `2 reach` of rope apart (they are neighbours, not a crossing). Cost: O(n log n) at worst, O(n + pairs)
+    /// for the nearly sorted order of consecutive substeps.
+    pub(crate) fn find(&mut self, bodies: &[Body], reach: f64) {
+        self.order.clear();
+        for (b, body) in bodies.iter().enumerate() {
+            for (i, w) in body.x.windows(2).enumerate() {
+                let (Some(p), Some(q)) = (w.first(), w.get(1)) else {
+                    continue;
+                };
+                self.order.push((
+                    p.x.min(q.x) - reach,
+                    p.x.max(q.x) + reach,
+                    SegRef {
+                        body: b as u32,
+                        seg: i as u32,
+                    },
+                ));
+            }
+        }
+        self.order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        self.pairs.clear();
+        self.boxes.clear();
+        for &(_, _, r) in &self.order {
+            let body = &bodies[r.body as usize];
+            let (p, q) = (body.x[r.seg as usize], body.x[r.seg as usize + 1]);
+            let grow = Vector3::repeat(reach);
+            self.boxes.push([p.inf(&q) - grow, p.sup(&q) + grow]);
+        }
+        for i in 0..self.order.len() {
+            let (_, hi, a) = self.order[i];
+            let [alo, ahi] = self.boxes[i];
+            for j in i + 1..self.order.len() {
+                let (lo, _, b) = self.order[j];
+                if lo > hi {
+                    break;
+                }
+                if a.body == b.body && near_along(&bodies[a.body as usize], a.seg, b.seg, reach) {
+                    continue;
+                }
+                let [blo, bhi] = self.boxes[j];
+                if (1..3).all(|k| alo[k] <= bhi[k] && blo[k] <= ahi[k]) {
+                    self.pairs.push([a, b]);
+                }
+            }
+        }
+    }
+
+    /// The rope-on-rope contacts of body `b`: for every found pair with one segment in it
+    /// closer than `diameter` (m), where that segment is touched and by what, the other
+    /// segment held where it is. Each side of a pair takes half the overlap; a segment keeps
+    /// its [`MAX_ROPE_CONTACTS`] deepest. Sorted by segment. Cost: O(pairs).
+    pub(crate) fn contacts_of(
+        &self,
+        bodies: &[Body],
+        b: usize,
+        diameter: f64,
+        out: &mut Vec<RopeContact>,
+    ) {
+        out.clear();
+        for &[p, q] in &self.pairs {
+            for (mine, other) in [(p, q), (q, p)] {
+                if mine.body as usize != b {
+                    continue;
+                }
+                let (Some(sa), Some(sb)) = (seg_state(bodies, mine), seg_state(bodies, other))
+                else {
+                    continue;
+                };
+                let (s, t) = closest_params(&sa.x[0], &sa.x[1], &sb.x[0], &sb.x[1]);
+                let pa = sa.x[0].lerp(&sa.x[1], s);
+                let pb = sb.x[0].lerp(&sb.x[1], t);
+                let d = pa - pb;
+                let dist = d.norm();
+                if dist >= diameter || dist == 0.0 {
+                    continue;
+                }
+                out.push(RopeContact {
+                    seg: mine.seg as usize,
+                    s,
+                    other: pb,
+                    normal: d / dist,
+                    reach: pb.dot(&(d / dist)) + (dist + diameter) / 2.0,
+                });
+            }
+        }
+        // Deepest first within a segment (a deeper contact reaches further past its point).
+        out.sort_by(|x, y| {
+            x.seg.cmp(&y.seg).then(
+                (x.reach - x.normal.dot(&x.other)).total_cmp(&(y.reach - y.normal.dot(&y.other))),
+            )
+        });
+        let mut run = (usize::MAX, 0);
+        out.retain(|c| {
+            run = if c.seg == run.0 {
+                (c.seg, run.1 + 1)
+            } else {
+                (c.seg, 1)
+            };
+            run.1 <= MAX_ROPE_CONTACTS
+        });
+    }
+}
+
+/// Most rope-on-rope contacts one segment takes in a solve (the system's band allows two).
+pub(crate) const MAX_ROPE_CONTACTS: usize = 3;
+
+/// A segment touched by another piece of rope: at parameter `s` along segment `seg`, pushed
+/// along `normal` until its point there is `reach` (m) along `normal` (half the overlap).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RopeContact {
+    pub(crate) seg: usize,
+    pub(crate) s: f64,
+    /// The other segment's closest point (m), held for the solve.
+    pub(crate) other: Vector3<f64>,
+    /// Unit direction from the other segment to this one.
+    pub(crate) normal: Vector3<f64>,
+    /// Where along `normal` the touched point must reach: its projection plus half the
+    /// overlap.
+    pub(crate) reach: f64,
+}
+
+/// Whether segments `i` and `j` of `body` are less than `2 reach` of rope apart.
+fn near_along(body: &Body, i: u32, j: u32, reach: f64) -> bool {
+    let (lo, hi) = (i.min(j) as usize, i.max(j) as usize);
+    let mut gap = 0.0;
+    for rest in body.rest.iter().take(hi).skip(lo + 1) {
+        gap += rest;
+        if gap >= 2.0 * reach {
+            return false;
+        }
+    }
+    true
+}
+
+/// Positions of one segment's two points.
+struct SegState {
+    x: [Vector3<f64>; 2],
+}
+
+fn seg_state(bodies: &[Body], r: SegRef) -> Option<SegState> {
+    let body = bodies.get(r.body as usize)?;
+    let i = r.seg as usize;
+    Some(SegState {
+        x: [*body.x.get(i)?, *body.x.get(i + 1)?],
+    })
+}

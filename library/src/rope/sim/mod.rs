@@ -1,0 +1,617 @@
+//! The rope simulated as it is laid: proof that each knot really forms and holds.
+//!
+//! The plan proves that the vehicle's *path* has the knot's P-data; the rope is not the path.
+//! Here every rope of a design is simulated as its vehicle flies the plan: a discretised
+//! inextensible rope ([`body`], [`chain`]) under gravity, paid out by the spool at the plan's
+//! rope force, in contact with the bars (Coulomb friction: the capstan law per run of contact)
+//! and with laid rope ([`contact`]), its anchor fixed. After the last move the vehicle holds
+//! the rope's end fast, the world settles, and [`report`] reads each knot's P-data off the
+//! settled rope with the library's own topology code, how far it slipped, and each link's
+//! sag and end tensions.
+//!
+//! **Experimental.** Tested against closed forms (a hanging rope is the catenary within 1 %,
+//! Atwood's machine within 2 %, the capstan holds up to e^{μθ} within 5 %). Laid by a plan,
+//! the paper's munter hitch forms with its bar crossings and ranks, hangs its link within
+//! 5.1 % of the catenary's sag, and holds; but its rope-on-rope crossing settles with the
+//! wrong passage over (rope on rope has no friction yet), so knots' verdicts are not yet to be
+//! trusted and no command uses this module yet (issue 10).
+//!
+//! Pure and deterministic: no I/O, one thread, a fixed order of operations.
+
+mod body;
+mod chain;
+mod contact;
+mod drive;
+mod report;
+mod world;
+
+#[cfg(test)]
+mod tests;
+
+use nalgebra::Vector3;
+use schemars::JsonSchema;
+use serde::Serialize;
+
+use crate::check::feasibility::{Code, Feasibility, Violation};
+use crate::design::Design;
+use crate::knot::pdata::PData;
+use crate::plan::{Plan, knot_pdata};
+use body::{Body, End};
+use contact::{BarShape, Friction};
+use report::Grip;
+use world::{GRAVITY, Physics, World};
+
+/// A knot slips when it moves more than this along its bar, or lets this much rope through
+/// it, after it is tied (m).
+pub const SLIP_LIMIT_M: f64 = 0.01;
+/// A link's settled sag off its catenary's by more than this fraction is a mismatch.
+pub const SAG_TOLERANCE: f64 = 0.05;
+/// Most rope points a simulation holds (all ropes): about 4 km of rope at 2 cm.
+pub const MAX_POINTS: usize = 200_000;
+
+/// The constants of a simulation (SI units). [`SimParams::default`] is what `flyknot
+/// simulate` uses.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, JsonSchema)]
+pub struct SimParams {
+    /// Rope segment length (m); at most 0.02.
+    pub segment_m: f64,
+    /// Substep (s); at most 0.001.
+    pub substep_s: f64,
+    /// Solver passes per substep.
+    pub passes: usize,
+    /// Axial stiffness EA of the rope (N).
+    pub stiffness_n: f64,
+    /// Viscous damping of the rope's motion while it is laid (1/s): air drag, roughly.
+    pub damping_per_s: f64,
+    /// Damping while the released ropes settle (1/s).
+    pub settle_damping_per_s: f64,
+    /// The ropes have settled when no point moves faster than this (m/s).
+    pub settle_speed_m_s: f64,
+    /// Longest time the ropes are given to settle after the last release (s).
+    pub max_settle_s: f64,
+    /// Rate of the recorded rope frames (Hz); 0 records none.
+    pub frame_rate_hz: f64,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        SimParams {
+            segment_m: 0.02,
+            substep_s: 1e-3,
+            passes: 4,
+            stiffness_n: 2e4,
+            damping_per_s: 0.5,
+            settle_damping_per_s: 3.0,
+            settle_speed_m_s: 1e-3,
+            max_settle_s: 15.0,
+            frame_rate_hz: 0.0,
+        }
+    }
+}
+
+/// Why a simulation could not run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// A parameter is out of range; the field and what it must be.
+    #[error("{field}: {reason}")]
+    Params {
+        /// The parameter.
+        field: &'static str,
+        /// What it must be.
+        reason: String,
+    },
+    /// The ropes need more points than [`MAX_POINTS`]: use longer segments or fewer ropes.
+    #[error("the ropes need {points} points, more than the {limit} a simulation holds")]
+    TooLarge {
+        /// Points the ropes reached.
+        points: usize,
+        /// The limit.
+        limit: usize,
+    },
+}
+
+/// A knot as the settled rope ties it.
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
+pub struct KnotOutcome {
+    /// Knot id.
+    pub id: String,
+    /// Whether the settled rope, read in the knot plane, has the design's P-data (an anchor:
+    /// always).
+    pub formed: bool,
+    /// The P-data read off the settled rope (absent for an anchor, or where it has none).
+    pub pdata: Option<PData>,
+    /// How far the knot moved along its bar, or let rope through, after it was tied (m).
+    pub slip_m: f64,
+}
+
+/// A link as the settled rope hangs.
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
+pub struct LinkOutcome {
+    /// `"<from>-><to>"`.
+    pub id: String,
+    /// Start knot id.
+    pub from: String,
+    /// End knot id.
+    pub to: String,
+    /// Settled sag: the largest drop below the chord between where the rope leaves the two
+    /// bars (m).
+    pub sag_m: f64,
+    /// The plan's catenary sag (m), if it has one.
+    pub catenary_sag_m: Option<f64>,
+    /// Rope between the two bars (m).
+    pub length_m: f64,
+    /// Tension where the rope leaves the `from` knot (N).
+    pub tension_from_n: f64,
+    /// Tension where it reaches the `to` knot (N).
+    pub tension_to_n: f64,
+}
+
+/// A rope's settled polyline, anchor first.
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
+pub struct SettledRope {
+    /// Rope id.
+    pub id: String,
+    /// The points (m).
+    pub points: Vec<[f64; 3]>,
+}
+
+/// The ropes at one time of the simulation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Frame {
+    /// Time on the plan's timeline (s).
+    pub t: f64,
+    /// Each laid rope's points (m), in [`Simulation::ropes`] order.
+    pub ropes: Vec<Vec<[f32; 3]>>,
+}
+
+/// What the simulated ropes did: each knot, each link, each settled rope, and the verdicts.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Simulation {
+    /// Every knot on a laid rope, in design order.
+    pub knots: Vec<KnotOutcome>,
+    /// Every laid link, rope by rope.
+    pub links: Vec<LinkOutcome>,
+    /// Every laid rope, settled.
+    pub ropes: Vec<SettledRope>,
+    /// The plan's verdicts and the simulation's (`knot-not-formed`, `knot-slips`,
+    /// `sag-mismatch`).
+    pub feasibility: Feasibility,
+    /// Whether the ropes came to rest within [`SimParams::max_settle_s`].
+    pub settled: bool,
+    /// Simulated time, from the first rope laid to rest (s).
+    pub simulated_s: f64,
+    /// The ropes over time, at [`SimParams::frame_rate_hz`].
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub frames: Vec<Frame>,
+}
+
+impl SimParams {
+    fn check(&self) -> Result<(), SimError> {
+        let bad = |field, reason: &str| {
+            Err(SimError::Params {
+                field,
+                reason: reason.to_owned(),
+            })
+        };
+        if !(self.segment_m > 0.0 && self.segment_m <= 0.02) {
+            return bad("segment_m", "must be in (0, 0.02] m");
+        }
+        if !(self.substep_s > 0.0 && self.substep_s <= 1e-3) {
+            return bad("substep_s", "must be in (0, 0.001] s");
+        }
+        if self.passes == 0 || self.passes > 16 {
+            return bad("passes", "must be 1 to 16");
+        }
+        for (field, v) in [
+            ("stiffness_n", self.stiffness_n),
+            ("settle_speed_m_s", self.settle_speed_m_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(field, "must be a positive number");
+            }
+        }
+        for (field, v) in [
+            ("damping_per_s", self.damping_per_s),
+            ("settle_damping_per_s", self.settle_damping_per_s),
+            ("max_settle_s", self.max_settle_s),
+            ("frame_rate_hz", self.frame_rate_hz),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(field, "must be a number ≥ 0");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One knot being followed: its index, bar, the birth times of its rope, and where it gripped
+/// its bar when it was tied.
+struct Watch {
+    knot: usize,
+    bar: BarShape,
+    body: usize,
+    born: (f64, f64),
+    tied_at: f64,
+    tied: Option<(Grip, f64)>,
+}
+
+/// Simulates every rope of `design` as `plan` lays it, lets the released ropes settle, and
+/// reports each knot and link (see the module docs).
+///
+/// Arguments: the design and its plan ([`crate::plan::plan`]), and the simulation's
+/// constants. Returns the outcomes, or why the simulation could not run (bad parameters, too
+/// much rope). Cost: O(points) per substep and pass, a few solves each; the paper's
+/// experiment (`designs/munter-hitch-experiment.json`) is about 10⁷ point-substeps.
+pub fn simulate(design: &Design, plan: &Plan, params: &SimParams) -> Result<Simulation, SimError> {
+    params.check()?;
+    let rope_radius = design.rope.diameter_m / 2.0;
+    let bars: Vec<BarShape> = design
+        .bars
+        .iter()
+        .map(|b| BarShape::new(b.start().coords, b.end().coords, b.radius_m, rope_radius))
+        .collect();
+    let physics = Physics {
+        dt: params.substep_s,
+        iterations: params.passes,
+        compliance: 1.0 / params.stiffness_n,
+        damping_per_s: params.damping_per_s,
+        diameter: design.rope.diameter_m,
+        friction: Friction {
+            stat: design.rope.static_friction,
+            dynamic: design.rope.dynamic_friction,
+        },
+    };
+    let mut world = World::new(bars.clone(), physics);
+    let layings = drive::layings(design, plan, rope_radius);
+    let mass_per_m = design.rope.weight_per_m / GRAVITY;
+    let mut watches = watches(design, plan, &layings, &bars);
+    let dt = params.substep_s;
+    let t0 = layings
+        .iter()
+        .map(|l| l.attach)
+        .fold(f64::INFINITY, f64::min);
+    let t1 = layings
+        .iter()
+        .map(|l| l.release)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut frames = Vec::new();
+    let mut next_frame = t0;
+    let mut created = vec![false; layings.len()];
+    let (mut t, mut settled) = (t0, layings.is_empty());
+    let mut k: u64 = 0;
+    while t0.is_finite() && !settled {
+        t = t0 + k as f64 * dt;
+        k += 1;
+        let laying_done = t > t1;
+        if laying_done {
+            world.physics.damping_per_s = params.settle_damping_per_s;
+        }
+        for (l, laying) in layings.iter().enumerate() {
+            if !created[l] && t >= laying.attach {
+                world.bodies.push(Body::new(
+                    &[laying.anchor],
+                    mass_per_m,
+                    true,
+                    params.segment_m,
+                ));
+                created[l] = true;
+            }
+            let Some(body) = body_of(&mut world, &created, l) else {
+                continue;
+            };
+            // After its last move the vehicle holds the rope fast where it let go of the knot
+            // (its spool locked): the knot then holds its link against the tail.
+            match laying.spool(t.min(laying.release)) {
+                Some((at, vel, force)) if t <= laying.release => {
+                    body.end = End::Spool { at, vel, force };
+                }
+                Some(_) => {
+                    if let Some(&end) = body.x.last() {
+                        body.hold_end(end);
+                    }
+                }
+                None => body.end = End::Free,
+            }
+        }
+        world.substep(t);
+        let points: usize = world.bodies.iter().map(Body::len).sum();
+        if points > MAX_POINTS {
+            return Err(SimError::TooLarge {
+                points,
+                limit: MAX_POINTS,
+            });
+        }
+        for w in &mut watches {
+            if w.tied.is_none()
+                && t >= w.tied_at
+                && let Some(body) = world.bodies.get(w.body)
+            {
+                w.tied = report::grip(body, &w.bar, w.born, physics.diameter)
+                    .map(|g| (g, body.material(g.first)));
+            }
+        }
+        if params.frame_rate_hz > 0.0 && t >= next_frame {
+            frames.push(frame(&world, t));
+            next_frame += 1.0 / params.frame_rate_hz;
+        }
+        if laying_done && k.is_multiple_of(100) {
+            let fastest = world
+                .bodies
+                .iter()
+                .flat_map(|b| b.v.iter().zip(&b.w))
+                .filter(|(_, w)| **w > 0.0)
+                .map(|(v, _)| v.norm())
+                .fold(0.0, f64::max);
+            if fastest < params.settle_speed_m_s {
+                settled = true;
+            } else if t - t1 > params.max_settle_s {
+                break;
+            }
+        }
+    }
+    Ok(outcome(
+        design,
+        plan,
+        &world,
+        &layings,
+        &watches,
+        (t - t0.min(t), settled, frames),
+    ))
+}
+
+/// The body laying `l` (bodies are created in laying order as their ropes attach).
+fn body_of<'w>(world: &'w mut World, created: &[bool], l: usize) -> Option<&'w mut Body> {
+    if !created.get(l).copied().unwrap_or(false) {
+        return None;
+    }
+    let index = created.iter().take(l).filter(|c| **c).count();
+    world.bodies.get_mut(index)
+}
+
+/// The knots to follow: each tied knot of a laid rope, with the birth window of its rope
+/// (from the previous knot's last arc to the next one's first) and when it is tied.
+fn watches(
+    design: &Design,
+    plan: &Plan,
+    layings: &[drive::Laying],
+    bars: &[BarShape],
+) -> Vec<Watch> {
+    let mut out = Vec::new();
+    // Bodies are created in order of attachment.
+    let mut order: Vec<usize> = (0..layings.len()).collect();
+    order.sort_by(|a, b| layings[*a].attach.total_cmp(&layings[*b].attach));
+    for (body, &l) in order.iter().enumerate() {
+        let laying = &layings[l];
+        let Some(rope) = design.ropes.get(laying.rope) else {
+            continue;
+        };
+        let ids: Vec<&str> = rope.links.iter().map(|link| link.to.as_str()).collect();
+        let windows: Vec<Option<[f64; 2]>> = ids
+            .iter()
+            .map(|id| {
+                plan.knots
+                    .iter()
+                    .find(|k| k.id == *id)
+                    .and_then(|k| k.window)
+            })
+            .collect();
+        for (j, id) in ids.iter().enumerate() {
+            let Some(knot) = design.knots.iter().position(|k| k.id == *id) else {
+                continue;
+            };
+            let (Some(Some(window)), Some(bar)) = (
+                windows.get(j),
+                design
+                    .knots
+                    .get(knot)
+                    .and_then(|k| design.bars.iter().position(|b| b.id == k.bar))
+                    .and_then(|b| bars.get(b)),
+            ) else {
+                continue;
+            };
+            let before = j
+                .checked_sub(1)
+                .and_then(|p| windows.get(p).copied().flatten())
+                .map_or(f64::NEG_INFINITY, |w| w[1]);
+            let after = windows
+                .get(j + 1)
+                .copied()
+                .flatten()
+                .map_or(f64::INFINITY, |w| w[0]);
+            out.push(Watch {
+                knot,
+                bar: *bar,
+                body,
+                born: (before, after),
+                tied_at: window[1],
+                tied: None,
+            });
+        }
+    }
+    out
+}
+
+fn frame(world: &World, t: f64) -> Frame {
+    Frame {
+        t,
+        ropes: world
+            .bodies
+            .iter()
+            .map(|b| {
+                b.x.iter()
+                    .map(|p| [p.x as f32, p.y as f32, p.z as f32])
+                    .collect()
+            })
+            .collect(),
+    }
+}
+
+/// The outcomes and verdicts from the settled world.
+fn outcome(
+    design: &Design,
+    plan: &Plan,
+    world: &World,
+    layings: &[drive::Laying],
+    watches: &[Watch],
+    (simulated_s, settled, frames): (f64, bool, Vec<Frame>),
+) -> Simulation {
+    let diameter = design.rope.diameter_m;
+    let dt = world.physics.dt;
+    let mut violations = plan.feasibility.violations.clone();
+    let mut knots = Vec::new();
+    let mut grips: Vec<(usize, usize, Grip)> = Vec::new();
+    for (k, kp) in plan.knots.iter().enumerate() {
+        let Some(w) = watches.iter().find(|w| w.knot == k) else {
+            if kp.rope.is_some() && kp.pdata.is_none() {
+                knots.push(KnotOutcome {
+                    id: kp.id.clone(),
+                    formed: true,
+                    pdata: None,
+                    slip_m: 0.0,
+                });
+            }
+            continue;
+        };
+        let Some(body) = world.bodies.get(w.body) else {
+            continue;
+        };
+        let grip = report::grip(body, &w.bar, w.born, diameter);
+        let c = kp
+            .points
+            .zip(kp.plane)
+            .map_or(kp.clearance_m, |(p, plane)| {
+                -plane.to_local(&nalgebra::Point3::from(p.S)).y
+            });
+        let pdata = grip.and_then(|g| report::read_pdata(body, &w.bar, &g, c, diameter, kp));
+        let want = design.knots.get(k).and_then(knot_pdata);
+        let formed = pdata.is_some() && pdata == want;
+        let slip_m = match (grip, w.tied) {
+            (Some(g), Some((t, material))) => (g.along - t.along)
+                .abs()
+                .max((body.material(g.first) - material).abs()),
+            _ => f64::INFINITY,
+        };
+        if !formed {
+            violations.push(
+                Violation::new(
+                    Code::KnotNotFormed,
+                    format!(
+                        "knot {}: the settled rope reads P-data {}, the design's is {}",
+                        kp.id,
+                        pdata
+                            .as_ref()
+                            .map_or("none".into(), |p| format!("{:?}", p.rows())),
+                        want.as_ref()
+                            .map_or("none".into(), |p| format!("{:?}", p.rows()))
+                    ),
+                )
+                .with_knot(&kp.id),
+            );
+        }
+        if slip_m > SLIP_LIMIT_M {
+            violations.push(
+                Violation::new(
+                    Code::KnotSlips,
+                    format!(
+                        "knot {}: slips {:.3} m after it is tied (limit {SLIP_LIMIT_M} m)",
+                        kp.id, slip_m
+                    ),
+                )
+                .with_knot(&kp.id),
+            );
+        }
+        if let Some(g) = grip {
+            grips.push((k, w.body, g));
+        }
+        knots.push(KnotOutcome {
+            id: kp.id.clone(),
+            formed,
+            pdata,
+            slip_m: if slip_m.is_finite() { slip_m } else { -1.0 },
+        });
+    }
+    let mut links = Vec::new();
+    let mut body_of_rope = vec![None; design.ropes.len()];
+    let mut order: Vec<usize> = (0..layings.len()).collect();
+    order.sort_by(|a, b| layings[*a].attach.total_cmp(&layings[*b].attach));
+    for (body, &l) in order.iter().enumerate() {
+        if let Some(slot) = layings.get(l).and_then(|la| body_of_rope.get_mut(la.rope)) {
+            *slot = Some(body);
+        }
+    }
+    for lp in &plan.links {
+        let Some(r) = design.ropes.iter().position(|r| r.id == lp.rope) else {
+            continue;
+        };
+        let Some(Some(b)) = body_of_rope.get(r) else {
+            continue;
+        };
+        let Some(body) = world.bodies.get(*b) else {
+            continue;
+        };
+        let index = |id: &str| design.knots.iter().position(|k| k.id == id);
+        let end_of = |k: Option<usize>, last: bool| {
+            grips
+                .iter()
+                .find(|(gk, gb, _)| Some(*gk) == k && gb == b)
+                .map(|(_, _, g)| if last { g.last } else { g.first })
+        };
+        let from = end_of(index(&lp.from), true).unwrap_or(0);
+        let Some(to) = end_of(index(&lp.to), false) else {
+            continue;
+        };
+        if to <= from {
+            continue;
+        }
+        let sag_m = report::sag(body, from, to);
+        let catenary_sag_m = lp.catenary.as_ref().map(|c| c.sag);
+        if let Some(want) = catenary_sag_m
+            && (sag_m - want).abs() > SAG_TOLERANCE * want
+        {
+            violations.push(
+                Violation::new(
+                    Code::SagMismatch,
+                    format!(
+                        "link {}: settles with a sag of {sag_m:.3} m, the catenary's is {want:.3} m",
+                        lp.id
+                    ),
+                )
+                .with_link(&lp.id),
+            );
+        }
+        links.push(LinkOutcome {
+            id: lp.id.clone(),
+            from: lp.from.clone(),
+            to: lp.to.clone(),
+            sag_m,
+            catenary_sag_m,
+            length_m: body.material(to) - body.material(from),
+            tension_from_n: report::tension(body, from, dt),
+            tension_to_n: report::tension(body, to.saturating_sub(1), dt),
+        });
+    }
+    let ropes = order
+        .iter()
+        .zip(&world.bodies)
+        .filter_map(|(&l, body)| {
+            let rope = design.ropes.get(layings.get(l)?.rope)?;
+            Some(SettledRope {
+                id: rope.id.clone(),
+                points: body
+                    .x
+                    .iter()
+                    .map(|p: &Vector3<f64>| [p.x, p.y, p.z])
+                    .collect(),
+            })
+        })
+        .collect();
+    Simulation {
+        knots,
+        links,
+        ropes,
+        feasibility: Feasibility::from_violations(violations),
+        settled,
+        simulated_s,
+        frames,
+    }
+}

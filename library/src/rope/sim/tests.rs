@@ -1,0 +1,217 @@
+//! Physics tests of the rope simulation against closed forms.
+
+use nalgebra::Vector3;
+
+use super::body::Body;
+use super::contact::{BarShape, Friction};
+use super::world::{GRAVITY, Physics, World};
+use crate::rope::catenary;
+
+fn physics(diameter: f64, mu: f64, damping: f64) -> Physics {
+    Physics {
+        dt: 1e-3,
+        iterations: 4,
+        compliance: 1e-5,
+        damping_per_s: damping,
+        diameter,
+        friction: Friction {
+            stat: mu,
+            dynamic: mu,
+        },
+    }
+}
+
+/// A straight rope from `a` to `b` in `n` segments.
+fn straight(a: Vector3<f64>, b: Vector3<f64>, n: usize) -> Vec<Vector3<f64>> {
+    (0..=n).map(|i| a.lerp(&b, i as f64 / n as f64)).collect()
+}
+
+#[test]
+fn a_rope_hanging_from_two_points_settles_on_the_catenary() {
+    // 2.2 m of rope between points 2 m apart, 0.3 m apart in height: laid as a V and let go.
+    let (a, b) = (Vector3::new(0.0, 0.0, 2.0), Vector3::new(2.0, 0.0, 2.3));
+    let length = 2.2;
+    let n = 110;
+    let sag_point = Vector3::new(1.0, 0.0, 2.0 - (length * length / 4.0 - 1.0_f64).sqrt());
+    let mut points = straight(a, sag_point, n / 2);
+    points.extend(straight(sag_point, b, n / 2).into_iter().skip(1));
+    let weight = 0.012;
+    let mut body = Body::new(&points, weight / GRAVITY, true, 0.02);
+    body.pin_end();
+    let mut world = World::new(Vec::new(), physics(0.004, 0.0, 2.0));
+    world.bodies.push(body);
+    for k in 0..8000 {
+        world.substep(k as f64 * 1e-3);
+    }
+    assert!(world.kinetic_energy() < 1e-9, "{}", world.kinetic_energy());
+    let body = &world.bodies[0];
+    let length: f64 = body.rest.iter().sum();
+    let c = catenary::solve(2.0, 0.3, length, weight).expect("catenary");
+    let simulated = body
+        .x
+        .iter()
+        .map(|p| (a.z + p.x * 0.15) - p.z)
+        .fold(0.0, f64::max);
+    assert!(
+        (simulated - c.sag).abs() <= 0.01 * c.sag,
+        "sag {simulated} vs {}",
+        c.sag
+    );
+    let tension = -body.lambda[0] / 1e-6;
+    assert!(
+        (tension - c.tension_at(0.0)).abs() <= 0.01 * c.tension_at(0.0),
+        "tension {tension} vs {}",
+        c.tension_at(0.0)
+    );
+}
+
+/// A rope over a horizontal bar with weights `m1` and `m2` (kg) on its ends: how far the
+/// heavier end has moved after 1 s (m).
+fn capstan_slide(mu: f64, m1: f64, m2: f64) -> f64 {
+    let r = 0.02;
+    let bar = BarShape::new(
+        Vector3::new(0.0, -1.0, 2.0),
+        Vector3::new(0.0, 1.0, 2.0),
+        r,
+        0.002,
+    );
+    let reach = r + 0.002;
+    // Up the left side, half round the top, down the right side, a point every centimetre.
+    let (side, arc) = (0.5, std::f64::consts::PI * reach);
+    let step = 0.01;
+    let count = ((2.0 * side + arc) / step).round() as usize;
+    let step = (2.0 * side + arc) / count as f64;
+    let points: Vec<Vector3<f64>> = (0..=count)
+        .map(|k| {
+            let s = k as f64 * step;
+            if s < side {
+                Vector3::new(-reach, 0.0, 2.0 - side + s)
+            } else if s < side + arc {
+                let phi = std::f64::consts::PI * (1.0 - (s - side) / arc);
+                Vector3::new(reach * phi.cos(), 0.0, 2.0 + reach * phi.sin())
+            } else {
+                Vector3::new(reach, 0.0, 2.0 - (s - side - arc))
+            }
+        })
+        .collect();
+    let weight = 0.012;
+    let mut body = Body::new(&points, weight / GRAVITY, false, 0.02);
+    body.load_ends(m1, m2);
+    let mut world = World::new(vec![bar], physics(0.004, mu, 0.0));
+    world.bodies.push(body);
+    let start = world.bodies[0].x.last().map_or(0.0, |p| p.z);
+    for k in 0..1000 {
+        world.substep(k as f64 * 1e-3);
+    }
+    start - world.bodies[0].x.last().map_or(0.0, |p| p.z)
+}
+
+#[test]
+fn a_rope_over_a_frictionless_bar_slides_as_atwoods_machine() {
+    let (m1, m2) = (0.010, 0.012);
+    let slide = capstan_slide(0.0, m1, m2);
+    // Atwood's machine with a heavy rope: x'' = k0 + k1 x, the rope's weight moving to the
+    // heavier side as it slides; x(t) = k0/k1 (cosh(√k1 t) − 1).
+    let rope_mass = 0.012 / GRAVITY * (1.0 + std::f64::consts::PI * 0.022);
+    let total = m1 + m2 + rope_mass;
+    let (k0, k1) = (GRAVITY * (m2 - m1) / total, 2.0 * 0.012 / total);
+    let want = k0 / k1 * (k1.sqrt().cosh() - 1.0);
+    assert!(
+        (slide - want).abs() < 0.02 * want,
+        "slid {slide} m, Atwood {want} m"
+    );
+}
+
+#[test]
+fn a_rope_over_a_rough_bar_holds_up_to_the_capstan_ratio() {
+    let mu = 0.3;
+    let ratio = (mu * std::f64::consts::PI).exp();
+    let m1 = 0.010;
+    let holds = capstan_slide(mu, m1, 0.95 * ratio * m1);
+    let slides = capstan_slide(mu, m1, 1.05 * ratio * m1);
+    assert!(holds.abs() < 0.005, "below the ratio it slid {holds} m");
+    assert!(slides > 0.02, "above the ratio it slid only {slides} m");
+}
+
+#[test]
+fn bad_parameters_are_refused_naming_the_field() {
+    let design = crate::fixtures::munter();
+    let plan = crate::plan(&design).expect("plans");
+    for (params, field) in [
+        (
+            super::SimParams {
+                segment_m: 0.05,
+                ..Default::default()
+            },
+            "segment_m",
+        ),
+        (
+            super::SimParams {
+                substep_s: 0.01,
+                ..Default::default()
+            },
+            "substep_s",
+        ),
+        (
+            super::SimParams {
+                stiffness_n: f64::NAN,
+                ..Default::default()
+            },
+            "stiffness_n",
+        ),
+    ] {
+        match super::simulate(&design, &plan, &params) {
+            Err(super::SimError::Params { field: f, .. }) => assert_eq!(f, field),
+            other => panic!("{field}: {other:?}"),
+        }
+    }
+}
+
+/// The paper's experiment laid by its plan: the same result bit for bit on a second run; the
+/// link hangs near its catenary; the knot grips its bar with the design's bar crossings.
+#[test]
+fn the_munter_experiment_simulates_deterministically_and_hangs_its_link_on_the_catenary() {
+    let design = crate::fixtures::munter();
+    let plan = crate::plan(&design).expect("plans");
+    let params = super::SimParams::default();
+    let first = super::simulate(&design, &plan, &params).expect("simulates");
+    let again = super::simulate(&design, &plan, &params).expect("simulates");
+    assert_eq!(
+        serde_json::to_string(&first).expect("json"),
+        serde_json::to_string(&again).expect("json")
+    );
+    let link = first.links.first().expect("the link");
+    let want = plan.links[0].catenary.as_ref().expect("a catenary");
+    assert!(
+        (link.sag_m - want.sag).abs() < 0.1 * want.sag,
+        "sag {} vs {}",
+        link.sag_m,
+        want.sag
+    );
+    for t in [link.tension_from_n, link.tension_to_n] {
+        assert!(
+            (t - want.tension_to).abs() < 0.1 * want.tension_to,
+            "tension {t}"
+        );
+    }
+    // The bar crossings (over or under, and their order along the bar) are the design's; the
+    // rope-on-rope crossing is read back too, though which passage lies over is not yet
+    // reliable (see the module docs).
+    let knot = first.knots.iter().find(|k| k.id == "k1").expect("k1");
+    let got = knot.pdata.as_ref().expect("read back").rows();
+    let design_rows = crate::plan::knot_pdata(&design.knots[1])
+        .expect("P-data")
+        .rows();
+    assert_eq!(got[1], design_rows[1]);
+    for (k, partner) in design_rows[1].iter().enumerate() {
+        if *partner == 0 {
+            assert_eq!(got[2][k], design_rows[2][k], "bar crossing {}", k + 1);
+        }
+    }
+    assert!(knot.slip_m < 0.05, "slip {}", knot.slip_m);
+    // The settled rope starts at its anchor, on the anchor bar's surface.
+    let start = first.ropes[0].points[0];
+    let axis = design.bars[0].point_at(design.knots[0].at_m);
+    let off = (Vector3::from(start) - axis.coords).norm();
+    assert!((off - 0.022).abs() < 1e-9, "{off}");
+}
