@@ -2,10 +2,10 @@
 //!
 //! The plan proves that the vehicle's *path* has the knot's P-data; the rope is not the path.
 //! Here every rope of a design is simulated as its vehicle flies the plan: a discretised
-//! inextensible rope ([`body`], [`chain`]) under gravity, paid out by the spool at the plan's
+//! inextensible rope (`body`, `chain`) under gravity, paid out by the spool at the plan's
 //! rope force, in contact with the bars (Coulomb friction: the capstan law per run of contact)
-//! and with laid rope ([`contact`]), its anchor fixed. After the last move the vehicle holds
-//! the rope's end fast, the world settles, and [`report`] reads each knot's P-data off the
+//! and with laid rope (`contact`), its anchor fixed. After the last move the vehicle holds
+//! the rope's end fast, the world settles, and `report` reads each knot's P-data off the
 //! settled rope with the library's own topology code, how far it slipped, and each link's
 //! sag and end tensions.
 //!
