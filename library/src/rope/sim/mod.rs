@@ -46,6 +46,8 @@ use world::{GRAVITY, Physics, World};
 pub const SLIP_LIMIT_M: f64 = 0.01;
 /// A link's settled sag off its catenary's by more than this fraction is a mismatch.
 pub const SAG_TOLERANCE: f64 = 0.05;
+/// Substeps between two looks at whether the ropes have settled.
+const SETTLE_CHECK_STEPS: u64 = 100;
 /// Most rope points a simulation holds (all ropes): about 4 km of rope at 2 cm.
 pub const MAX_POINTS: usize = 200_000;
 
@@ -65,7 +67,7 @@ pub struct SimParams {
     pub damping_per_s: f64,
     /// Damping while the released ropes settle (1/s).
     pub settle_damping_per_s: f64,
-    /// The ropes have settled when no point moves faster than this (m/s).
+    /// The ropes have settled when no point moves faster than this (m/s), over 0.1 s.
     pub settle_speed_m_s: f64,
     /// Longest time the ropes are given to settle after the last release (s).
     pub max_settle_s: f64,
@@ -279,6 +281,7 @@ pub fn simulate(design: &Design, plan: &Plan, params: &SimParams) -> Result<Simu
     let mut created = vec![false; layings.len()];
     let (mut t, mut settled) = (t0, layings.is_empty());
     let mut k: u64 = 0;
+    let mut last_check: Vec<Vector3<f64>> = Vec::new();
     while t0.is_finite() && !settled {
         t = t0 + k as f64 * dt;
         k += 1;
@@ -334,14 +337,24 @@ pub fn simulate(design: &Design, plan: &Plan, params: &SimParams) -> Result<Simu
             frames.push(frame(&world, t));
             next_frame += 1.0 / params.frame_rate_hz;
         }
-        if laying_done && k.is_multiple_of(100) {
-            let fastest = world
+        // Settled: no point has moved faster than the threshold over the last 0.1 s (a
+        // point rattling against a bar within a substep does not count as moving).
+        if laying_done && k.is_multiple_of(SETTLE_CHECK_STEPS) {
+            let now: Vec<Vector3<f64>> = world
                 .bodies
                 .iter()
-                .flat_map(|b| b.v.iter().zip(&b.w))
-                .filter(|(_, w)| **w > 0.0)
-                .map(|(v, _)| v.norm())
-                .fold(0.0, f64::max);
+                .flat_map(|b| b.x.iter().copied())
+                .collect();
+            let window = SETTLE_CHECK_STEPS as f64 * dt;
+            let fastest = if now.len() == last_check.len() {
+                now.iter()
+                    .zip(&last_check)
+                    .map(|(a, b)| (a - b).norm() / window)
+                    .fold(0.0, f64::max)
+            } else {
+                f64::INFINITY
+            };
+            last_check = now;
             if fastest < params.settle_speed_m_s {
                 settled = true;
             } else if t - t1 > params.max_settle_s {

@@ -180,6 +180,7 @@ fn the_munter_experiment_simulates_deterministically_and_hangs_its_link_on_the_c
         serde_json::to_string(&first).expect("json"),
         serde_json::to_string(&again).expect("json")
     );
+    assert!(first.settled, "settles within {} s", params.max_settle_s);
     let link = first.links.first().expect("the link");
     let want = plan.links[0].catenary.as_ref().expect("a catenary");
     assert!(
