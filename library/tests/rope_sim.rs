@@ -1,0 +1,61 @@
+//! The rope simulation on knots laid by their plans (issue 10; see `flyknot::rope::sim`):
+//! what it already gets right, so that it does not regress. A round turn settles with exactly
+//! its P-data; a half hitch and a munter hitch settle with their bar crossings (over or under,
+//! and their order along the bar), though not yet with their rope-on-rope crossings; each
+//! link hangs within 15 % of its catenary's sag.
+
+// A test: a failed assumption is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use flyknot::rope::sim::{SimParams, simulate};
+use nalgebra::Vector3;
+
+/// The P-data rows of `kind` as the settled rope reads them, and as the design has them.
+fn settled(kind: &str) -> ([Vec<i64>; 3], [Vec<i64>; 3]) {
+    let design = common::single_knot(
+        kind,
+        Vector3::new(0.0, 1.0, 0.0),
+        Vector3::new(1.0, 0.0, -0.2),
+        2.5,
+    );
+    let plan = flyknot::plan(&design).expect("plans");
+    let sim = simulate(&design, &plan, &SimParams::default()).expect("simulates");
+    assert!(sim.settled, "{kind} settles");
+    let link = &sim.links[0];
+    let want = link.catenary_sag_m.expect("a catenary");
+    assert!(
+        (link.sag_m - want).abs() < 0.15 * want,
+        "{kind}: sag {} vs {want}",
+        link.sag_m
+    );
+    let knot = sim.knots.iter().find(|k| k.id == "k1").expect("k1");
+    let got = knot.pdata.as_ref().expect("read back").rows();
+    let design_rows = plan.knots[1].pdata.as_ref().expect("P-data").rows();
+    (got, design_rows)
+}
+
+/// The bar crossings of P-data rows, in order: over (+) or under (−) and rank.
+fn bar_crossings(rows: &[Vec<i64>; 3]) -> Vec<i64> {
+    rows[1]
+        .iter()
+        .zip(&rows[2])
+        .filter(|(partner, _)| **partner == 0)
+        .map(|(_, attr)| *attr)
+        .collect()
+}
+
+#[test]
+fn a_round_turn_settles_with_its_p_data() {
+    let (got, want) = settled("round-turn");
+    assert_eq!(got, want);
+}
+
+#[test]
+fn half_and_munter_hitches_settle_with_their_bar_crossings() {
+    for kind in ["half-hitch", "munter-hitch"] {
+        let (got, want) = settled(kind);
+        assert_eq!(bar_crossings(&got), bar_crossings(&want), "{kind}: {got:?}");
+    }
+}
