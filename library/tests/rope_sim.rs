@@ -1,8 +1,8 @@
 //! The rope simulation on knots laid by their plans (issue 10; see `flyknot::rope::sim`):
-//! what it already gets right, so that it does not regress. A round turn settles with exactly
-//! its P-data; a half hitch and a munter hitch settle with their bar crossings (over or under,
-//! and their order along the bar), though not yet with their rope-on-rope crossings; each
-//! link hangs within 15 % of its catenary's sag.
+//! what it already gets right, so that it does not regress. A round turn and a half hitch
+//! settle with exactly their P-data; a munter hitch with its bar crossings (over or under, and
+//! their order along the bar), though not yet its rope-on-rope crossing; each link hangs
+//! within 15 % of its catenary's sag.
 
 // A test: a failed assumption is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -47,15 +47,15 @@ fn bar_crossings(rows: &[Vec<i64>; 3]) -> Vec<i64> {
 }
 
 #[test]
-fn a_round_turn_settles_with_its_p_data() {
-    let (got, want) = settled("round-turn");
-    assert_eq!(got, want);
+fn a_round_turn_and_a_half_hitch_settle_with_their_p_data() {
+    for kind in ["round-turn", "half-hitch"] {
+        let (got, want) = settled(kind);
+        assert_eq!(got, want, "{kind}");
+    }
 }
 
 #[test]
-fn half_and_munter_hitches_settle_with_their_bar_crossings() {
-    for kind in ["half-hitch", "munter-hitch"] {
-        let (got, want) = settled(kind);
-        assert_eq!(bar_crossings(&got), bar_crossings(&want), "{kind}: {got:?}");
-    }
+fn a_munter_hitch_settles_with_its_bar_crossings() {
+    let (got, want) = settled("munter-hitch");
+    assert_eq!(bar_crossings(&got), bar_crossings(&want), "{got:?}");
 }

@@ -13,9 +13,9 @@
 //! Atwood's machine within 2 %, the capstan holds up to e^{μθ} within 5 %). Laid by a plan,
 //! the paper's munter hitch forms with its bar crossings and ranks, hangs its link within
 //! 5.1 % of the catenary's sag, and holds; but its rope-on-rope crossing settles with the
-//! wrong passage over (rope on rope has no friction yet). Of the library knots only the round
-//! turn settles with its whole P-data, so knots' verdicts are not yet to be trusted and no
-//! command uses this module yet (issue 10).
+//! wrong passage over (rope on rope has no friction yet). Of the library knots the round turn
+//! and the half hitch settle with their whole P-data, the others not yet, so knots' verdicts
+//! are not yet to be trusted and no command uses this module yet (issue 10).
 //!
 //! Pure and deterministic: no I/O, one thread, a fixed order of operations.
 
@@ -496,7 +496,7 @@ fn outcome(
             .map_or(kp.clearance_m, |(p, plane)| {
                 -plane.to_local(&nalgebra::Point3::from(p.S)).y
             });
-        let pdata = grip.and_then(|g| report::read_pdata(body, &w.bar, &g, c, diameter, kp));
+        let pdata = grip.and_then(|g| report::read_pdata(body, &w.bar, &g, c, kp));
         let want = design.knots.get(k).and_then(knot_pdata);
         let formed = pdata.is_some() && pdata == want;
         let slip_m = match (grip, w.tied) {

@@ -51,15 +51,15 @@ pub(crate) fn grip(body: &Body, bar: &BarShape, born: (f64, f64), diameter: f64)
     })
 }
 
-/// The P-data of the knot at `grip` on `bar`, read in the plan's knot plane: the rope from
-/// where it comes within `c` (m, the distance of the knot's S from the axis) of the axis
-/// before the grip (the standing part) to just after the grip (a diameter off the surface).
+/// The P-data of the knot at `grip` on `bar`, read in the plan's knot plane: the rope within
+/// `c` (m, the distance of the knot's S from the axis) of the axis on either side of the grip,
+/// from the standing part to where the rope leaves, as the plan's proof reads its flown path
+/// from S to the last visit.
 pub(crate) fn read_pdata(
     body: &Body,
     bar: &BarShape,
     grip: &Grip,
     c: f64,
-    diameter: f64,
     knot: &KnotPlan,
 ) -> Option<crate::knot::pdata::PData> {
     let plane = knot.plane?;
@@ -68,11 +68,7 @@ pub(crate) fn read_pdata(
         first -= 1;
     }
     let mut last = grip.last;
-    while body
-        .x
-        .get(last + 1)
-        .is_some_and(|x| bar.radial(x).0 < bar.reach + 2.0 * diameter)
-    {
+    while body.x.get(last + 1).is_some_and(|x| bar.radial(x).0 < c) {
         last += 1;
     }
     let path: Vec<Point3<f64>> = body
