@@ -123,8 +123,10 @@ pub struct KnotOutcome {
     pub formed: bool,
     /// The P-data read off the settled rope (absent for an anchor, or where it has none).
     pub pdata: Option<PData>,
-    /// How far the knot moved along its bar, or let rope through, after it was tied (m).
-    pub slip_m: f64,
+    /// How far the knot moved along its bar, or let rope through, after it was tied (m);
+    /// absent where the rope does not touch the knot's bar (nothing to measure: the knot is
+    /// not formed).
+    pub slip_m: Option<f64>,
 }
 
 /// A link as the settled rope hangs.
@@ -481,7 +483,7 @@ fn outcome(
                     id: kp.id.clone(),
                     formed: true,
                     pdata: None,
-                    slip_m: 0.0,
+                    slip_m: Some(0.0),
                 });
             }
             continue;
@@ -500,10 +502,12 @@ fn outcome(
         let want = design.knots.get(k).and_then(knot_pdata);
         let formed = pdata.is_some() && pdata == want;
         let slip_m = match (grip, w.tied) {
-            (Some(g), Some((t, material))) => (g.along - t.along)
-                .abs()
-                .max((body.material(g.first) - material).abs()),
-            _ => f64::INFINITY,
+            (Some(g), Some((t, material))) => Some(
+                (g.along - t.along)
+                    .abs()
+                    .max((body.material(g.first) - material).abs()),
+            ),
+            _ => None,
         };
         if !formed {
             violations.push(
@@ -522,7 +526,7 @@ fn outcome(
                 .with_knot(&kp.id),
             );
         }
-        if slip_m > SLIP_LIMIT_M {
+        if let Some(slip_m) = slip_m.filter(|s| *s > SLIP_LIMIT_M) {
             violations.push(
                 Violation::new(
                     Code::KnotSlips,
@@ -541,7 +545,7 @@ fn outcome(
             id: kp.id.clone(),
             formed,
             pdata,
-            slip_m: if slip_m.is_finite() { slip_m } else { -1.0 },
+            slip_m,
         });
     }
     let mut links = Vec::new();

@@ -209,7 +209,8 @@ fn the_munter_experiment_simulates_deterministically_and_hangs_its_link_on_the_c
             assert_eq!(got[2][k], design_rows[2][k], "bar crossing {}", k + 1);
         }
     }
-    assert!(knot.slip_m < 0.05, "slip {}", knot.slip_m);
+    let slip = knot.slip_m.expect("the knot grips its bar");
+    assert!(slip < 0.05, "slip {slip}");
     // The settled rope starts at its anchor, on the anchor bar's surface.
     let start = first.ropes[0].points[0];
     let axis = design.bars[0].point_at(design.knots[0].at_m);
