@@ -188,19 +188,7 @@ fn touch(body: &Body, bars: &[BarShape], touch: f64, work: &mut ChainWork) {
         if body.w[i] == 0.0 || work.contacts[i].is_some() {
             continue;
         }
-        let x = body.x[i];
-        let mut best: Option<(f64, usize, Vector3<f64>)> = None;
-        for (b, bar) in bars.iter().enumerate() {
-            if !bar.near(&x) {
-                continue;
-            }
-            let (d, normal) = bar.radial(&x);
-            let depth = bar.reach - d;
-            if depth > -touch && d > 0.0 && best.is_none_or(|(bd, _, _)| depth > bd) {
-                best = Some((depth, b, normal));
-            }
-        }
-        if let Some((_, bar, normal)) = best {
+        if let Some((bar, normal)) = deepest_bar(bars, &body.x[i], touch) {
             let neighbour_slides = [i.wrapping_sub(1), i + 1].iter().any(
                 |&j| matches!(work.contacts.get(j), Some(Some(c)) if c.bar == bar && c.sliding),
             );
@@ -213,6 +201,23 @@ fn touch(body: &Body, bars: &[BarShape], touch: f64, work: &mut ChainWork) {
             });
         }
     }
+}
+
+/// The bar `x` (m) is deepest in, or within `margin` (m) of the surface of, with the unit
+/// normal from its axis to `x`; `None` if it is near none. Cost: O(bars), a box test for most.
+fn deepest_bar(bars: &[BarShape], x: &Vector3<f64>, margin: f64) -> Option<(usize, Vector3<f64>)> {
+    let mut best: Option<(f64, usize, Vector3<f64>)> = None;
+    for (b, bar) in bars.iter().enumerate() {
+        if !bar.near(x) {
+            continue;
+        }
+        let (d, normal) = bar.radial(x);
+        let depth = bar.reach - d;
+        if depth > -margin && d > 0.0 && best.is_none_or(|(bd, _, _)| depth > bd) {
+            best = Some((depth, b, normal));
+        }
+    }
+    best.map(|(_, b, normal)| (b, normal))
 }
 
 /// The runs of consecutive points touching one bar; a run slides if any of its points does,
@@ -312,8 +317,8 @@ fn release_runs(
             * GRAVITY
             * dt
             * dt;
-        let slips =
-            hi > lo * (friction.stat * turning(body, first, last)).exp() + friction.stat * own;
+        let theta = turning(body, first, last);
+        let slips = hi > lo * (friction.stat * theta).exp() + friction.stat * own;
         let pull = first
             .checked_sub(1)
             .map_or(Vector3::zeros(), |j| direction(body, j) * -t_in)
@@ -333,7 +338,7 @@ fn release_runs(
         let axis = work.contacts[first]
             .and_then(|c| bars.get(c.bar))
             .map_or(Vector3::zeros(), |b| b.dir);
-        let normal_force = (t_in + t_out) / 2.0 * turning(body, first, last) + own;
+        let normal_force = (t_in + t_out) / 2.0 * theta + own;
         let along = pull.dot(&axis).abs() > friction.stat * normal_force;
         if along {
             for c in work.contacts[first..=last].iter_mut().flatten() {
@@ -423,22 +428,15 @@ fn catch_penetrating(body: &Body, bars: &[BarShape], work: &mut ChainWork) -> bo
             }
             continue;
         }
-        for (b, bar) in bars.iter().enumerate() {
-            if !bar.near(&x) {
-                continue;
-            }
-            let (d, normal) = bar.radial(&x);
-            if d < bar.reach && d > 0.0 {
-                work.contacts[i] = Some(Contact {
-                    bar: b,
-                    normal,
-                    sliding: true,
-                    axial: false,
-                    pressed: true,
-                });
-                caught = true;
-                break;
-            }
+        if let Some((bar, normal)) = deepest_bar(bars, &x, 0.0) {
+            work.contacts[i] = Some(Contact {
+                bar,
+                normal,
+                sliding: true,
+                axial: false,
+                pressed: true,
+            });
+            caught = true;
         }
     }
     caught
@@ -449,15 +447,14 @@ fn catch_penetrating(body: &Body, bars: &[BarShape], work: &mut ChainWork) -> bo
 fn update_slack(body: &Body, work: &mut ChainWork) -> bool {
     let mut changed = false;
     for j in 0..body.len().saturating_sub(1) {
-        let now = match work.segment_row[j] {
+        let flips = match work.segment_row[j] {
+            // Compressed: it goes slack.
             Some(k) => work.lambda.get(k).is_some_and(|l| *l > 0.0),
+            // Slack and stretched: it is taut again.
             None => work.slack[j] && (work.solved[j + 1] - work.solved[j]).norm() > body.rest[j],
         };
-        if work.segment_row[j].is_some() && now {
-            work.slack[j] = true;
-            changed = true;
-        } else if work.segment_row[j].is_none() && now {
-            work.slack[j] = false;
+        if flips {
+            work.slack[j] = work.segment_row[j].is_some();
             changed = true;
         }
     }

@@ -281,7 +281,11 @@ pub fn simulate(design: &Design, plan: &Plan, params: &SimParams) -> Result<Simu
         .fold(f64::NEG_INFINITY, f64::max);
     let mut frames = Vec::new();
     let mut next_frame = t0;
-    let mut created = vec![false; layings.len()];
+    // One body per laying, in laying order: a lone anchored point until its rope attaches.
+    world.bodies = layings
+        .iter()
+        .map(|l| Body::new(&[l.anchor], mass_per_m, true, params.segment_m))
+        .collect();
     let (mut t, mut settled) = (t0, layings.is_empty());
     let mut k: u64 = 0;
     let mut last_check: Vec<Vector3<f64>> = Vec::new();
@@ -292,19 +296,10 @@ pub fn simulate(design: &Design, plan: &Plan, params: &SimParams) -> Result<Simu
         if laying_done {
             world.physics.damping_per_s = params.settle_damping_per_s;
         }
-        for (l, laying) in layings.iter().enumerate() {
-            if !created[l] && t >= laying.attach {
-                world.bodies.push(Body::new(
-                    &[laying.anchor],
-                    mass_per_m,
-                    true,
-                    params.segment_m,
-                ));
-                created[l] = true;
-            }
-            let Some(body) = body_of(&mut world, &created, l) else {
+        for (laying, body) in layings.iter().zip(world.bodies.iter_mut()) {
+            if t < laying.attach {
                 continue;
-            };
+            }
             // After its last move the vehicle holds the rope fast where it let go of the knot
             // (its spool locked): the knot then holds its link against the tail.
             match laying.spool(t.min(laying.release)) {
@@ -375,15 +370,6 @@ pub fn simulate(design: &Design, plan: &Plan, params: &SimParams) -> Result<Simu
     ))
 }
 
-/// The body laying `l` (bodies are created in laying order as their ropes attach).
-fn body_of<'w>(world: &'w mut World, created: &[bool], l: usize) -> Option<&'w mut Body> {
-    if !created.get(l).copied().unwrap_or(false) {
-        return None;
-    }
-    let index = created.iter().take(l).filter(|c| **c).count();
-    world.bodies.get_mut(index)
-}
-
 /// The knots to follow: each tied knot of a laid rope, with the birth window of its rope
 /// (from the previous knot's last arc to the next one's first) and when it is tied.
 fn watches(
@@ -393,11 +379,8 @@ fn watches(
     bars: &[BarShape],
 ) -> Vec<Watch> {
     let mut out = Vec::new();
-    // Bodies are created in order of attachment.
-    let mut order: Vec<usize> = (0..layings.len()).collect();
-    order.sort_by(|a, b| layings[*a].attach.total_cmp(&layings[*b].attach));
-    for (body, &l) in order.iter().enumerate() {
-        let laying = &layings[l];
+    // Body `body` lays `layings[body]`.
+    for (body, laying) in layings.iter().enumerate() {
         let Some(rope) = design.ropes.get(laying.rope) else {
             continue;
         };
@@ -550,10 +533,8 @@ fn outcome(
     }
     let mut links = Vec::new();
     let mut body_of_rope = vec![None; design.ropes.len()];
-    let mut order: Vec<usize> = (0..layings.len()).collect();
-    order.sort_by(|a, b| layings[*a].attach.total_cmp(&layings[*b].attach));
-    for (body, &l) in order.iter().enumerate() {
-        if let Some(slot) = layings.get(l).and_then(|la| body_of_rope.get_mut(la.rope)) {
+    for (body, laying) in layings.iter().enumerate() {
+        if let Some(slot) = body_of_rope.get_mut(laying.rope) {
             *slot = Some(body);
         }
     }
@@ -608,11 +589,11 @@ fn outcome(
             tension_to_n: report::tension(body, to.saturating_sub(1), dt),
         });
     }
-    let ropes = order
+    let ropes = layings
         .iter()
         .zip(&world.bodies)
-        .filter_map(|(&l, body)| {
-            let rope = design.ropes.get(layings.get(l)?.rope)?;
+        .filter_map(|(laying, body)| {
+            let rope = design.ropes.get(laying.rope)?;
             Some(SettledRope {
                 id: rope.id.clone(),
                 points: body
