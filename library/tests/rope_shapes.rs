@@ -207,3 +207,27 @@ fn a_link_between_vertically_aligned_knots_hangs_folded_below_the_lower_one() {
     let along: f64 = c.points.windows(2).map(|w| (w[1][2] - w[0][2]).abs()).sum();
     assert!((along - 3.0).abs() < 1e-9, "{along}");
 }
+
+/// A nearly taut vertical link: its fold lies within one sample of the lower knot, and the
+/// polyline still starts and ends at the knots (it once put the fold in place of the start).
+#[test]
+fn a_nearly_taut_vertical_link_keeps_its_ends_at_the_knots() {
+    let mut design = level(1.1);
+    design.bars[1] = Bar {
+        id: "b1".into(),
+        from: [0.0, -2.0, 1.0],
+        to: [0.0, 2.0, 1.0],
+        radius_m: 0.02,
+    };
+    // 2 m straight down on 2.01 m of rope: the fold is 5 mm below the knot.
+    design.ropes[0].links[0].length_m = 2.01;
+    let plan = flyknot::plan(&design).unwrap();
+    let c = plan.links[0].catenary.as_ref().expect("a fold");
+    let (first, last) = (c.points[0], c.points[c.points.len() - 1]);
+    let w = design.rope.weight_per_m;
+    assert!((first[2] - 3.0).abs() < 1e-12, "starts at {first:?}");
+    assert!((last[2] - 1.0).abs() < 1e-12, "ends at {last:?}");
+    assert!((c.tension_to - c.tension_from - w * (last[2] - first[2])).abs() < 1e-12);
+    let lowest = c.points.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min);
+    assert!((lowest - 0.995).abs() < 1e-12, "fold at {lowest}");
+}

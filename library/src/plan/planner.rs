@@ -461,7 +461,9 @@ fn link_shape(
         Err(catenary::CatenaryError::VerticallyAligned) => {
             let f = catenary::fold(to.z - from.z, length, w)?;
             let last = (CATENARY_POINTS - 1) as f64;
-            let fold_at = (-f.lowest_z / length * last).round();
+            // The sample nearest the fold becomes the fold, but never an end: the ends stay
+            // at the knots even when the fold is within one sample of one of them.
+            let fold_at = (-f.lowest_z / length * last).round().clamp(1.0, last - 1.0);
             let points = (0..CATENARY_POINTS)
                 .map(|i| {
                     let s = if i as f64 == fold_at {
