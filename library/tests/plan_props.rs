@@ -150,7 +150,11 @@ proptest! {
             if let Some(c) = &l.catenary {
                 let (a, b) = (c.points.first().unwrap(), c.points.last().unwrap());
                 prop_assert!((c.tension_to - c.tension_from - w * (b[2] - a[2])).abs() < 1e-9);
-                prop_assert!(c.horizontal_tension > 0.0 && c.sag >= -1e-12);
+                prop_assert!(c.sag >= -1e-12);
+                // A fold (vertically aligned ends, the catenary's limit) has no horizontal
+                // tension; every other link has some.
+                let vertical = c.points.iter().all(|p| (p[0] - a[0]).hypot(p[1] - a[1]) < 1e-12);
+                prop_assert!(c.horizontal_tension > 0.0 || (vertical && c.horizontal_tension == 0.0));
             }
         }
         for v in &p.vehicles {
@@ -164,9 +168,14 @@ proptest! {
         }
         for violation in &p.feasibility.violations {
             prop_assert!(!violation.message.is_empty());
-            // Every laid-out knot is flown with exactly its P-data.
+            // Every laid-out knot is flown with exactly its P-data in its plane. In the views
+            // tilted by a degree it reads alike too, except where the join search finds no
+            // join that does (the clove hitch's tuck at some bar poses): the plan then says
+            // its diagram is not generic, and is not feasible.
+            let not_generic = violation.message.contains("its diagram is not generic");
             prop_assert!(
-                !matches!(violation.code, Code::KnotTopology | Code::KnotUnrealizable),
+                !matches!(violation.code, Code::KnotTopology | Code::KnotUnrealizable)
+                    || (violation.code == Code::KnotTopology && not_generic),
                 "{}",
                 violation.message
             );

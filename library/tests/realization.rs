@@ -141,14 +141,25 @@ fn every_library_knot_is_laid_out_by_the_policies() {
 
 #[test]
 fn flown_knots_tie_their_pdata_at_every_pose() {
+    let mut clove_refused = 0;
     for k in tied_knots() {
         let pdata = k.pdata().expect("tied knots have P-data");
         for (bar, approach) in poses() {
             let design = single_knot(k.name, bar, approach, 6.0);
             let plan = flyknot::plan(&design).expect("valid design");
             let what = format!("{} with bar {bar:?}, approach {approach:?}", k.name);
+            // The clove hitch's tuck finds no join at some poses that keeps d and reads
+            // alike in every tilted view (see `generic_views.rs`): the plan refuses it then,
+            // though its path still ties the knot in its plane.
+            let refused = k.name == "clove-hitch"
+                && plan.feasibility.violations.iter().all(|v| {
+                    v.code == Code::BarClearance
+                        || (v.code == Code::KnotTopology
+                            && v.message.contains("its diagram is not generic"))
+                });
+            clove_refused += usize::from(refused && !plan.feasibility.ok);
             assert!(
-                plan.feasibility.ok,
+                plan.feasibility.ok || refused,
                 "{what}: {:#?}",
                 plan.feasibility.violations
             );
@@ -167,6 +178,10 @@ fn flown_knots_tie_their_pdata_at_every_pose() {
             );
         }
     }
+    assert!(
+        clove_refused <= 1,
+        "the clove hitch refused at {clove_refused} poses"
+    );
 }
 
 #[test]

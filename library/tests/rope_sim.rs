@@ -1,8 +1,8 @@
 //! The rope simulation on knots laid by their plans (issue 10; see `flyknot::rope::sim`):
 //! what it already gets right, so that it does not regress. A round turn and a half hitch
 //! settle with exactly their P-data; a munter hitch with its bar crossings (over or under, and
-//! their order along the bar), though not yet its rope-on-rope crossing; each link hangs
-//! within 15 % of its catenary's sag.
+//! their order along the bar), though not yet its rope-on-rope crossing; each link hangs as
+//! its catenary within 1 cm of rope.
 
 // A test: a failed assumption is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -10,7 +10,7 @@
 mod common;
 
 use flyknot::rope::sim::{SimParams, simulate};
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
 
 /// The P-data rows of `kind` as the settled rope reads them, and as the design has them.
 fn settled(kind: &str) -> ([Vec<i64>; 3], [Vec<i64>; 3]) {
@@ -23,12 +23,31 @@ fn settled(kind: &str) -> ([Vec<i64>; 3], [Vec<i64>; 3]) {
     let plan = flyknot::plan(&design).expect("plans");
     let sim = simulate(&design, &plan, &SimParams::default()).expect("simulates");
     assert!(sim.settled, "{kind} settles");
+    // A link 0.5 % longer than its span: its sag moves by a third for each centimetre of rope
+    // the spool pays out more or less while the knot is tied. The link hangs as a catenary of
+    // its designed length within 1 cm of rope: its sag lies between those of the catenaries
+    // 1 cm shorter and 1 cm longer.
     let link = &sim.links[0];
-    let want = link.catenary_sag_m.expect("a catenary");
+    let planned = plan.links[0].catenary.as_ref().expect("a catenary");
+    let (a, b) = (planned.points[0], planned.points[planned.points.len() - 1]);
+    let sag_of = |length: f64| {
+        flyknot::rope::catenary::between(
+            &Point3::from(a),
+            &Point3::from(b),
+            length,
+            design.rope.weight_per_m,
+        )
+        .expect("a catenary")
+        .catenary
+        .sag
+    };
+    let length = design.ropes[0].links[0].length_m;
+    let (lo, hi) = (sag_of(length - 0.01), sag_of(length + 0.01));
     assert!(
-        (link.sag_m - want).abs() < 0.15 * want,
-        "{kind}: sag {} vs {want}",
-        link.sag_m
+        (lo..=hi).contains(&link.sag_m),
+        "{kind}: sag {} outside [{lo}, {hi}] (designed {})",
+        link.sag_m,
+        planned.sag
     );
     let knot = sim.knots.iter().find(|k| k.id == "k1").expect("k1");
     let got = knot.pdata.as_ref().expect("read back").rows();

@@ -145,6 +145,21 @@ pub enum TopologyError {
         /// Number of crossing passages found.
         crossings: usize,
     },
+    /// The diagram is not generic: seen from a slightly tilted view, the path reads otherwise
+    /// than in the knot plane (parts of it at different heights lie too close in projection,
+    /// or it passes a point of the plane straight along the normal and curls there).
+    #[error(
+        "seen with the knot plane tilted by {degrees} degrees about {axis}, the path reads \
+         {read}: its diagram is not generic"
+    )]
+    NotGeneric {
+        /// The tilt axis: `"e_bar"` or `"e_ad"`.
+        axis: &'static str,
+        /// The tilt (degrees, signed by the right-hand rule about `axis`).
+        degrees: f64,
+        /// What the tilted view reads: its P-data, or why it has none.
+        read: String,
+    },
 }
 
 /// A projected segment with non-zero length.
@@ -240,6 +255,80 @@ impl TopologyWorkspace {
 /// loops.
 pub fn pdata_from_path(path: &[Point3<f64>], plane: &KnotPlane) -> Result<PData, TopologyError> {
     pdata_from_path_in(path, plane, &mut TopologyWorkspace::new())
+}
+
+/// Tilt (rad) of the views in which [`pdata_generic_in`] reads a path besides its knot plane: 1°.
+pub const GENERIC_TILT_RAD: f64 = std::f64::consts::PI / 180.0;
+
+/// The P-data of a rope path read as a generic diagram: in the knot plane and in the four
+/// views tilted by [`GENERIC_TILT_RAD`] either way about `e_bar` and about `e_ad`.
+///
+/// Why: a path whose parts at different heights nearly coincide in projection (an arc over the
+/// chord of another, a join that dips straight through the plane and curls) reads one way in
+/// the exact plane and another way in a view tilted by a degree; such a diagram does not say
+/// what the rope does, since neither the rope nor a view is ever exactly in the plane. A
+/// generic diagram keeps its crossings under small changes of view.
+/// Arguments: as [`pdata_from_path_in`]. Returns the P-data if all five views agree, else the
+/// plane's own error or [`TopologyError::NotGeneric`] naming the first tilted view that
+/// disagrees. The bar stays the line `v = 0` of each view: over these tilts its height there
+/// changes by under 2 % of the distance along it, far below the clearance at which rope
+/// crosses it.
+/// Cost: five times [`pdata_from_path_in`].
+pub fn pdata_generic_in(
+    path: &[Point3<f64>],
+    plane: &KnotPlane,
+    ws: &mut TopologyWorkspace,
+) -> Result<PData, TopologyError> {
+    let pdata = pdata_from_path_in(path, plane, ws)?;
+    tilted_views_agree(path, plane, &pdata, ws)?;
+    Ok(pdata)
+}
+
+/// Whether `path` reads as `pdata` (its reading in `plane`) in the four views of
+/// [`pdata_generic_in`]: `Ok` if so, else [`TopologyError::NotGeneric`] naming the first view
+/// that reads otherwise. For searches that compare the plane's own reading with a target
+/// first and need the tilted views only when it matches. Cost: four times
+/// [`pdata_from_path_in`].
+pub fn tilted_views_agree(
+    path: &[Point3<f64>],
+    plane: &KnotPlane,
+    pdata: &PData,
+    ws: &mut TopologyWorkspace,
+) -> Result<(), TopologyError> {
+    let (sin, cos) = GENERIC_TILT_RAD.sin_cos();
+    for (axis, sign) in [
+        ("e_bar", 1.0),
+        ("e_bar", -1.0),
+        ("e_ad", 1.0),
+        ("e_ad", -1.0),
+    ] {
+        let s = sign * sin;
+        // The plane rotated by ±tilt about the axis (right-handed, e_n = e_bar × e_ad).
+        let view = if axis == "e_bar" {
+            KnotPlane {
+                e_ad: plane.e_ad * cos + plane.e_n * s,
+                e_n: plane.e_n * cos - plane.e_ad * s,
+                ..*plane
+            }
+        } else {
+            KnotPlane {
+                e_bar: plane.e_bar * cos - plane.e_n * s,
+                e_n: plane.e_n * cos + plane.e_bar * s,
+                ..*plane
+            }
+        };
+        let read = match pdata_from_path_in(path, &view, ws) {
+            Ok(p) if &p == pdata => continue,
+            Ok(p) => p.to_string(),
+            Err(e) => e.to_string(),
+        };
+        return Err(TopologyError::NotGeneric {
+            axis,
+            degrees: sign * GENERIC_TILT_RAD.to_degrees(),
+            read,
+        });
+    }
+    Ok(())
 }
 
 /// [`pdata_from_path`] with caller-owned buffers, for repeated calls (a search loop).

@@ -23,7 +23,10 @@ const STRETCH: f64 = 1.25;
 /// satisfy a geometric preference.
 const SHORTER: [f64; 3] = [0.5, 0.65, 0.8];
 /// Attempts before a primitive is reported as not provably feasible.
-const ATTEMPTS: usize = 12;
+pub const ATTEMPTS: usize = 12;
+/// Stretches of the first guess tried for a piece that must also satisfy a geometric
+/// preference (see [`FlightBuilder::feasible_piece`]).
+pub const PREFER_STRETCHES: usize = 3;
 /// Sampling period of route clearance checks (s).
 const ROUTE_DT: f64 = 0.05;
 /// Heights of the stop points tried above (then below) start and goal when the direct way is
@@ -209,16 +212,45 @@ impl<'a> FlightBuilder<'a> {
     /// A primitive from `start` to `goal`, at least `min_duration` long, proven within the
     /// vehicle's limits under `rope_force` and taken by `accept`; `None` if no duration tried
     /// gives one. Nothing is flown: see [`Self::push_piece`].
+    ///
+    /// Durations tried: shorter ones first (they wander less), then `stretches` stretches of the
+    /// first guess by 1.25 each (at most [`ATTEMPTS`]); a longer piece between the same states
+    /// mostly swings wider, so a few ([`PREFER_STRETCHES`]) usually do.
     pub fn feasible_piece(
         &self,
         start: &State,
         goal: &State,
         min_duration: f64,
         rope_force: RopeForce,
-        accept: &dyn Fn(&Primitive) -> bool,
+        (stretches, accept): (usize, &dyn Fn(&Primitive) -> bool),
     ) -> Option<Primitive> {
-        let (p, problem) = self.timed_where(start, goal, min_duration, rope_force, Some(accept))?;
-        (problem.is_none() && accept(&p)).then_some(p)
+        let input = self
+            .limits
+            .input(rope_force.at(&goal.pos).max(rope_force.at(&start.pos)));
+        let duration = initial_duration(start, goal, &self.limits).max(min_duration);
+        let goal_spec = Goal::state(goal);
+        SHORTER
+            .iter()
+            .map(|f| duration * f)
+            .chain((0..stretches.min(ATTEMPTS)).map(|i| duration * STRETCH.powi(i as i32)))
+            .map_while(|d| Primitive::generate(start, &goal_spec, d).ok())
+            .find(|p| self.problem(p, &input).is_none() && accept(p))
+    }
+
+    /// Why `p` is not proven within the limits (`input`, and the speed limit): the input
+    /// verdict and the speed (NaN where the inputs already fail); `None` if it is proven.
+    fn problem(&self, p: &Primitive, input: &InputLimits) -> Option<(InputFeasibility, f64)> {
+        let verdict = p.check_input_feasibility(input, &GRAVITY);
+        // The exact speed bound costs a root search: only for pieces that pass the inputs.
+        let speed = if verdict != InputFeasibility::Feasible {
+            f64::NAN
+        } else if p.speed_within(self.limits.speed) {
+            0.0 // proven within the limit, mostly without the exact maximum
+        } else {
+            p.max_speed()
+        };
+        (verdict != InputFeasibility::Feasible || speed > self.limits.speed)
+            .then_some((verdict, speed))
     }
 
     /// The primitive from `start` to `goal` of exactly `duration` seconds if it is proven within
@@ -257,56 +289,23 @@ impl<'a> FlightBuilder<'a> {
         min_duration: f64,
         rope_force: RopeForce,
     ) -> Option<(Primitive, Option<(InputFeasibility, f64)>)> {
-        self.timed_where(start, goal, min_duration, rope_force, None)
-    }
-
-    /// Like [`Self::timed`], preferring the shortest feasible duration whose primitive `accept`
-    /// takes; if no feasible one is accepted, the shortest feasible one.
-    fn timed_where(
-        &self,
-        start: &State,
-        goal: &State,
-        min_duration: f64,
-        rope_force: RopeForce,
-        accept: Option<&dyn Fn(&Primitive) -> bool>,
-    ) -> Option<(Primitive, Option<(InputFeasibility, f64)>)> {
-        let accept_all = accept.is_none();
-        let accept = |p: &Primitive| accept.is_none_or(|a| a(p));
-        let force = rope_force.at(&goal.pos).max(rope_force.at(&start.pos));
-        let input = self.limits.input(force);
+        let input = self
+            .limits
+            .input(rope_force.at(&goal.pos).max(rope_force.at(&start.pos)));
         let duration = initial_duration(start, goal, &self.limits).max(min_duration);
         let goal_spec = Goal::state(goal);
         let mut last = None;
-        let mut fallback = None;
-        // With a real preference, also try shorter pieces first: they wander less.
-        let shorter = if accept_all { &[][..] } else { &SHORTER[..] };
-        let tries = shorter
-            .iter()
-            .map(|f| duration * f)
-            .chain((0..ATTEMPTS).map(|i| duration * STRETCH.powi(i as i32)));
-        for duration in tries {
-            let Ok(p) = Primitive::generate(start, &goal_spec, duration) else {
+        for i in 0..ATTEMPTS {
+            let Ok(p) = Primitive::generate(start, &goal_spec, duration * STRETCH.powi(i as i32))
+            else {
                 break;
             };
-            let verdict = p.check_input_feasibility(&input, &GRAVITY);
-            // The exact speed bound costs a root search: only for pieces that pass the inputs.
-            let speed = if verdict != InputFeasibility::Feasible {
-                f64::NAN
-            } else if p.speed_within(self.limits.speed) {
-                0.0 // proven within the limit, mostly without the exact maximum
-            } else {
-                p.max_speed()
-            };
-            if verdict == InputFeasibility::Feasible && speed <= self.limits.speed {
-                if accept(&p) {
-                    return Some((p, None));
-                }
-                fallback.get_or_insert(p);
-            } else if fallback.is_none() {
-                last = Some((p, Some((verdict, speed))));
+            match self.problem(&p, &input) {
+                None => return Some((p, None)),
+                problem => last = Some((p, problem)),
             }
         }
-        fallback.map(|p| (p, None)).or(last)
+        last
     }
 
     /// Appends a timed primitive, reporting the limit it breaks if it was not proven feasible.

@@ -104,8 +104,8 @@ impl JoinKey {
 }
 
 /// Trims (rad) tried for the end of an arc and the start of the next, in order, when looking
-/// for a clean join between them.
-pub(super) const JOIN_TRIMS: [(f64, f64); 10] = [
+/// for a clean join between them: about even ones, which round the corner at the visited point.
+pub(super) const EVEN_TRIMS: [(f64, f64); 10] = [
     (0.3, 0.3),
     (0.5, 0.5),
     (0.2, 0.2),
@@ -116,4 +116,38 @@ pub(super) const JOIN_TRIMS: [(f64, f64); 10] = [
     (0.9, 0.9),
     (0.15, 0.6),
     (0.6, 0.15),
+];
+
+/// Uneven trims, tried first at a hairpin and after [`EVEN_TRIMS`] elsewhere. Where two arcs
+/// meet at a sharp hairpin in the knot plane (the rope dips through the plane and comes back
+/// beside itself), only a join that leaves one arc near the visited point and meets the other
+/// well along it turns wide enough in the plane to read alike in every tilted view (see
+/// [`crate::knot::topology::pdata_generic_in`]) and still keeps d from the bar; the long trims
+/// of the next arc also let a join that touches the plane and goes back (two arcs on one side)
+/// turn without curling.
+pub(super) const UNEVEN_TRIMS: [(f64, f64); 24] = [
+    (0.6, 1.2),
+    (1.2, 0.6),
+    (0.4, 0.8),
+    (0.8, 0.4),
+    (0.3, 0.9),
+    (0.9, 0.3),
+    (0.3, 0.8),
+    (0.8, 0.3),
+    (0.3, 1.1),
+    (1.1, 0.3),
+    (0.2, 1.0),
+    (1.0, 0.2),
+    (0.2, 1.1),
+    (1.1, 0.2),
+    (0.5, 1.1),
+    (1.1, 0.5),
+    (0.4, 1.2),
+    (1.2, 0.4),
+    (0.4, 1.5),
+    (1.5, 0.4),
+    (0.3, 1.5),
+    (1.5, 0.3),
+    (0.2, 1.4),
+    (1.4, 0.2),
 ];

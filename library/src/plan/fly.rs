@@ -6,14 +6,13 @@ use std::f64::consts::PI;
 
 use nalgebra::{Point3, Vector3};
 
-use crate::check::clearance::{self, CLEARANCE_TOLERANCE_M, OwnWork};
+use crate::check::clearance::{self, OwnWork};
 use crate::check::feasibility::{Code, Violation};
-use crate::knot::topology::pdata_from_path;
 use crate::motion::flight::{FlightBuilder, at_rest, near_end_clearance};
-use crate::motion::primitive::Primitive;
-use crate::motion::trajectory::{Role, RopeForce, SegmentKind, Shape};
+use crate::motion::trajectory::{Role, RopeForce, SegmentKind};
 
 use super::cache::*;
+use super::joins::{JoinChoice, JoinSearch};
 use super::output::*;
 use super::planner::*;
 use super::proof::*;
@@ -335,27 +334,37 @@ impl Planner<'_> {
         );
         flight.fly_to(&entry, SETTLE_TIME, approach);
         let t_start = flight.trajectory.duration();
-        let mut start_trim = ARC_TRIM;
         let pdata = plan.pdata.clone();
-        // The knot's rope as drawn so far: the standing part, then every piece flown.
-        let mut drawn = standing_part(plan).unwrap_or_default();
+        // What the flown path must read once each next arc is flown.
+        let targets: Vec<_> = (1..arcs.len())
+            .map(|i| {
+                let m = plan.cross_moves.get(i)?;
+                pdata.as_ref()?.prefix(m.passage)
+            })
+            .collect();
         // Knots laid out alike, in the same orientation, by the same vehicle fly alike: reuse
         // the joins found for the first one (each is still proven feasible here, and the
-        // flown path's topology is proven for every knot at the end).
+        // flown path's topology is proven for every knot at the end); its arcs, flown within
+        // the limits there, need no check again.
         let key = JoinKey::of(plan, &plane, &flight.limits());
-        let mut choices = Vec::new();
-        let mut clean_joins = true;
-        let violations_before = flight.violations.len();
-        // While every join so far is the cached one, the arcs are those of a knot already
-        // flown within the limits: no need to check them again.
-        let mut as_cached = self.joins.get(&key).is_some_and(|j| j.arcs_ok);
-        let fly_arc = |flight: &mut FlightBuilder, arc, duration, role, checked: bool| {
-            if checked {
-                flight.fly_arc_checked(arc, duration, role);
-            } else {
-                flight.fly_arc(arc, duration, role);
-            }
+        let cached = self.joins.get(&key);
+        let search = JoinSearch {
+            flight,
+            arcs: &arcs,
+            targets: &targets,
+            plane,
+            bar_clearance,
+            rope_force: sided,
+            speed,
         };
+        let replayed = cached.and_then(|j| search.replay(&j.choices));
+        let as_cached = replayed.is_some() && cached.is_some_and(|j| j.arcs_ok);
+        let (choices, complete) = match replayed {
+            Some(choices) => (choices, true),
+            None => search.run(&standing_part(plan).unwrap_or_default()),
+        };
+        let violations_before = flight.violations.len();
+        let mut start_trim = ARC_TRIM;
         for (i, arc) in arcs.iter().enumerate() {
             let support = if i == 0 { prev } else { origin };
             let role = Role {
@@ -363,103 +372,34 @@ impl Planner<'_> {
                 ..tying
             };
             let flying = arc.trimmed(start_trim);
-            let Some(next) = arcs.get(i + 1) else {
-                let duration = flying.duration_for(PI - ARC_TRIM - start_trim);
-                fly_arc(flight, flying, duration, role, as_cached);
-                break;
-            };
-            // Choose where this arc ends, where the next begins and the join between them so
-            // that the join is feasible and the flown path so far, with the next arc, has
-            // exactly the knot's P-data up to that arc's passage: no kink, no extra crossing.
-            let target = plan
-                .cross_moves
-                .get(i + 1)
-                .and_then(|m| pdata.as_ref()?.prefix(m.passage));
-            let cached = self
-                .joins
-                .get(&key)
-                .and_then(|c| c.choices.get(i))
-                .and_then(|&(end_trim, next_trim, duration)| {
-                    let end = flying.duration_for(PI - end_trim - start_trim);
-                    let to = next.trimmed(next_trim);
-                    let join = flight.piece_of_duration(
-                        &flying.state(end),
-                        &to.state(0.0),
-                        duration,
-                        sided,
-                    )?;
-                    Some((end_trim, end, next_trim, join))
-                });
-            as_cached &= cached.is_some();
-            // Joins that keep d from the knot's bar (proven on the polynomial, as the arcs keep
-            // it) are preferred; where none does, the clean join closest in trims is flown and
-            // the clearance check reports how close it comes.
-            let found = cached.or_else(|| {
-                [true, false].into_iter().find_map(|keep_d| {
-                    JOIN_TRIMS.iter().find_map(|&(end_trim, next_trim)| {
-                        let end = flying.duration_for(PI - end_trim - start_trim);
-                        let to = next.trimmed(next_trim);
-                        let min = (end_trim * arc.radius + next_trim * next.radius) / speed;
-                        let clean = |join: &Primitive| {
-                            if keep_d
-                                && join.min_distance_to_line(&origin.coords, &plane.e_bar)
-                                    < bar_clearance - CLEARANCE_TOLERANCE_M
-                            {
-                                return false;
-                            }
-                            let mut path = drawn.clone();
-                            sample_into(&mut path, end, |t| flying.state(t).pos);
-                            sample_into(&mut path, join.duration(), |t| join.position(t));
-                            sample_into(
-                                &mut path,
-                                to.duration_for(PI - ARC_TRIM - next_trim),
-                                |t| to.state(t).pos,
-                            );
-                            target.as_ref().is_some_and(|want| {
-                                pdata_from_path(&path, &plane).is_ok_and(|got| &got == want)
-                            })
-                        };
-                        let (from, goal) = (flying.state(end), to.state(0.0));
-                        let join = flight.feasible_piece(&from, &goal, min, sided, &clean)?;
-                        // Its duration to the nanosecond, so that every knot of this geometry
-                        // flies the same join, whichever found it first (see `JoinKey`).
-                        let rounded = (join.duration() * 1e9).round() / 1e9;
-                        let join = flight
-                            .piece_of_duration(&from, &goal, rounded, sided)
-                            .filter(|j| clean(j))
-                            .unwrap_or(join);
-                        Some((end_trim, end, next_trim, join))
-                    })
-                })
-            });
-            let (end, next_trim) = match found {
-                Some((end_trim, end, next_trim, join)) => {
-                    choices.push((end_trim, next_trim, join.duration()));
-                    fly_arc(flight, flying, end, role, as_cached);
-                    flight.push_piece(join, tying);
-                    (end, next_trim)
-                }
-                None => {
-                    // No clean join: fly the default one; the topology proof reports it.
-                    let end = flying.duration_for(PI - ARC_TRIM - start_trim);
-                    flight.fly_arc(flying, end, role);
-                    let min = ARC_TRIM * (arc.radius + next.radius) / speed;
-                    flight.fly_to(&next.trimmed(ARC_TRIM).state(0.0), min, tying);
-                    clean_joins = false;
-                    (end, ARC_TRIM)
+            let fly_arc = |flight: &mut FlightBuilder, duration| {
+                if as_cached {
+                    flight.fly_arc(flying, duration, role);
+                } else {
+                    flight.fly_arc_checked(flying, duration, role);
                 }
             };
-            sample_into(&mut drawn, end, |t| flying.state(t).pos);
-            if let Some(Shape::Polynomial(join)) =
-                flight.trajectory.segments.last().map(|s| &s.shape)
-            {
-                sample_into(&mut drawn, join.duration(), |t| join.position(t));
+            if let Some(choice) = choices.get(i) {
+                fly_arc(flight, choice.end);
+                flight.push_piece(choice.join, tying);
+                start_trim = choice.next_trim;
+            } else if let Some(next) = arcs.get(i + 1) {
+                // No clean join: fly the default one; the topology proof reports it.
+                fly_arc(flight, flying.duration_for(PI - ARC_TRIM - start_trim));
+                let min = ARC_TRIM * (arc.radius + next.radius) / speed;
+                flight.fly_to(&next.trimmed(ARC_TRIM).state(0.0), min, tying);
+                start_trim = ARC_TRIM;
+            } else {
+                fly_arc(flight, flying.duration_for(PI - ARC_TRIM - start_trim));
             }
-            start_trim = next_trim;
         }
-        if clean_joins {
+        if complete {
+            self.geometries.insert(k, key.clone());
             let arcs_ok = flight.violations.len() == violations_before;
-            self.joins.entry(key).or_insert(Joins { choices, arcs_ok });
+            self.joins.entry(key).or_insert(Joins {
+                choices: choices.iter().map(JoinChoice::key).collect(),
+                arcs_ok,
+            });
         }
         let t_end = flight.trajectory.duration();
         plan.window = Some([t_start, t_end]);

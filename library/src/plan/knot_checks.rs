@@ -3,30 +3,29 @@
 //! knot's flown path, so they run with the topology proof (`proof`) and are kept with it for
 //! flights a replan reuses.
 
-use nalgebra::Point3;
-
 use crate::check::feasibility::{Code, Violation};
 use crate::plan::output::{KnotPlan, LinkPlan};
 use crate::rope::friction;
 
 use super::planner::Planner;
+use super::proof::FlownShape;
 
 impl Planner<'_> {
     /// The violations of tied knot `k` (`plan`), whose flown path (standing part, then its arcs
-    /// and joins) is `path`: [`Code::KnotPastBarEnd`] when the path comes closer than the
-    /// knot's clearance d to an end of its bar, [`Code::KnotSlips`] when its wrap cannot hold
-    /// its link.
+    /// and joins) is read in `shape`: [`Code::KnotPastBarEnd`] when the path comes closer than
+    /// the knot's clearance d to an end of its bar, [`Code::KnotSlips`] when its wrap cannot
+    /// hold its link.
     ///
-    /// The wrap is the net angle `path` turns around the bar axis. The knot holds (capstan,
+    /// The wrap is the net angle the path turns around the bar axis. The knot holds (capstan,
     /// eq. 7, with the rope's static friction μ) when the link's tension at the knot and the
     /// pull on the rope beyond it differ by less than the factor `exp(μ θ)`. The pull beyond is
     /// the next link's tension at the knot, or, for a rope's last knot, the smaller spool force
-    /// of the knot (α1, α2), which the vehicle keeps on the rope after it. Cost: O(path).
+    /// of the knot (α1, α2), which the vehicle keeps on the rope after it. Cost: O(1).
     pub(super) fn knot_checks(
         &self,
         k: usize,
         plan: &KnotPlan,
-        path: &[Point3<f64>],
+        shape: &FlownShape,
         links: &[LinkPlan],
     ) -> Vec<Violation> {
         let mut out = Vec::new();
@@ -39,12 +38,15 @@ impl Planner<'_> {
         };
         if let Some(bar) = self.bar_index.get(plan.bar.as_str()).copied() {
             let (from, e, length) = (bar.start(), bar.direction(), bar.length());
-            let (lo, hi) = path
-                .iter()
-                .map(|p| (p - from).dot(&e))
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| {
-                    (lo.min(s), hi.max(s))
-                });
+            // The extent along the bar from its start: the knot's origin's place, plus the
+            // path's extent along e_bar, which runs along the bar one way or the other.
+            let base = (plane.origin - from).dot(&e);
+            let [lo, hi] = shape.along;
+            let (lo, hi) = if plane.e_bar.dot(&e) >= 0.0 {
+                (base + lo, base + hi)
+            } else {
+                (base - hi, base - lo)
+            };
             let d = plan.clearance_m;
             let past = [(d - lo, "from", lo), (hi - (length - d), "to", hi)];
             if let Some(&(by, end, reach)) = past
@@ -78,7 +80,7 @@ impl Planner<'_> {
             .and_then(|l| l.catenary.as_ref())
             .map_or(plan.alpha[1].min(plan.alpha[2]), |c| c.tension_from);
         let mu = self.design.rope.static_friction;
-        let wrap = friction::net_winding(&plane.origin, &plane.e_bar, path).abs();
+        let wrap = shape.wrap;
         if !friction::holds(beyond, pull, mu, wrap) {
             let ratio = friction::capstan_ratio(mu, wrap);
             out.push(

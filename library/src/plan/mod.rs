@@ -7,6 +7,8 @@
 //!   design order, the final checks;
 //! - `fly`: flying one vehicle (its knots' arcs and joins, the routes between them), or
 //!   reusing its previous flight;
+//! - `joins`: choosing a knot's joins so that its flown path keeps d and reads as its
+//!   P-data in every slightly tilted view;
 //! - `cache`: what [`replan`] keeps between plans ([`PlanCache`]);
 //! - `proof`: the topology proof, the P-data of every flown knot path read back;
 //! - `knot_checks`: each tied knot within its bar's ends and holding its link (eq. 7);
@@ -14,6 +16,7 @@
 
 mod cache;
 mod fly;
+mod joins;
 mod knot_checks;
 pub(crate) mod output;
 mod planner;

@@ -36,8 +36,11 @@ pub(super) const LANDING_HEIGHT_M: f64 = 1.0;
 pub const VISIT_MARGIN: f64 = 1.02;
 /// Points per link catenary in the plan.
 pub const CATENARY_POINTS: usize = 33;
-/// Samples per cross arc and per join in the knot topology proof.
+/// Fewest samples per cross arc and per join in the knot topology proof.
 pub(super) const PROOF_SAMPLES: usize = 24;
+/// Longest time between samples in the knot topology proof (s): at the knot's speeds (about
+/// 1 m/s) samples at most a few centimetres apart, so a join that curls is seen to.
+pub(super) const PROOF_STEP_S: f64 = 0.05;
 
 /// Where a knot sits in the ropes: its rope, its vehicle, and the knot before it.
 #[derive(Debug, Clone, Copy)]
@@ -57,6 +60,10 @@ pub(super) struct Planner<'a> {
     pub(super) holds: &'a Holds,
     /// Joins chosen for knots flown so far, per knot geometry.
     pub(super) joins: HashMap<JoinKey, Joins>,
+    /// The geometry of each knot flown with a complete set of joins (by knot index): knots of
+    /// one geometry fly the same path relative to their origin, so one topology proof serves
+    /// them all.
+    pub(super) geometries: HashMap<usize, JoinKey>,
     /// Knot layouts found so far.
     pub(super) layouts: Layouts,
     pub(super) knot_index: HashMap<&'a str, usize>,
@@ -126,6 +133,7 @@ impl<'a> Planner<'a> {
             previous,
             holds,
             joins,
+            geometries: HashMap::new(),
             layouts,
             knot_index,
             bar_index: design.bars.iter().map(|b| (b.id.as_str(), b)).collect(),

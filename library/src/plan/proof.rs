@@ -8,9 +8,11 @@ use crate::check::feasibility::{Code, Violation};
 use crate::design::Knot;
 use crate::knot::library;
 use crate::knot::pdata::PData;
-use crate::knot::topology::pdata_from_path;
+use crate::knot::plane::KnotPlane;
+use crate::knot::topology::{TopologyWorkspace, pdata_from_path_in, tilted_views_agree};
 use crate::motion::cross::CrossArc;
 use crate::motion::trajectory::Trajectory;
+use crate::rope::friction;
 
 use super::cache::*;
 use super::output::*;
@@ -29,6 +31,8 @@ impl Planner<'_> {
         let by_id: HashMap<&str, &VehiclePlan> =
             vehicles.iter().map(|v| (v.id.as_str(), v)).collect();
         let mut fresh: HashMap<&str, Vec<(usize, Violation)>> = HashMap::new();
+        // What the flown path of each knot geometry gives the checks.
+        let mut shapes: HashMap<&JoinKey, FlownShape> = HashMap::new();
         for (k, plan) in knots.iter().enumerate() {
             let (Some(pdata), Some(plane), Some(vid)) = (&plan.pdata, plan.plane, &plan.vehicle)
             else {
@@ -49,26 +53,28 @@ impl Planner<'_> {
                 continue;
             }
             let found = fresh.entry(vid.as_str()).or_default();
-            let Some(path) = by_id
-                .get(vid.as_str())
-                .and_then(|v| knot_path(&v.trajectory, plan))
-            else {
-                continue;
+            let geometry = self.geometries.get(&k);
+            let shape = match geometry.and_then(|g| shapes.get(g)) {
+                Some(known) => known.clone(),
+                None => {
+                    let Some(path) = by_id
+                        .get(vid.as_str())
+                        .and_then(|v| knot_path(&v.trajectory, plan))
+                    else {
+                        continue;
+                    };
+                    let shape = FlownShape::of(&path, &plane, pdata);
+                    if let Some(g) = geometry {
+                        shapes.insert(g, shape.clone());
+                    }
+                    shape
+                }
             };
-            let mut violations = self.knot_checks(k, plan, &path, links);
-            let message = match pdata_from_path(&path, &plane) {
-                Ok(p) if &p == pdata => None,
-                Ok(p) => Some(format!(
-                    "knot {}: the flown path ties {p}, not {pdata}",
-                    plan.id
-                )),
-                Err(e) => Some(format!(
-                    "knot {}: the flown path's topology is undetermined: {e}",
-                    plan.id
-                )),
-            };
-            violations
-                .extend(message.map(|m| Violation::new(Code::KnotTopology, m).with_knot(&plan.id)));
+            let mut violations = self.knot_checks(k, plan, &shape, links);
+            violations.extend(shape.problem.map(|m| {
+                Violation::new(Code::KnotTopology, format!("knot {}: {m}", plan.id))
+                    .with_knot(&plan.id)
+            }));
             for violation in violations {
                 found.push((k, violation.clone()));
                 self.violations.push(violation);
@@ -78,6 +84,47 @@ impl Planner<'_> {
             if let Some(f) = flights.get_mut(vid) {
                 f.proven = Some(proven);
             }
+        }
+    }
+}
+
+/// What the checks of a tied knot read from its flown path (standing part, arcs and joins),
+/// relative to its knot plane. Knots of one geometry (see [`JoinKey`]) fly the same path
+/// relative to their origin, so one reading serves them all.
+#[derive(Debug, Clone)]
+pub(super) struct FlownShape {
+    /// The path's extent along `e_bar` from the knot's origin (m): least and greatest.
+    pub(super) along: [f64; 2],
+    /// The net angle the path turns around the bar axis (rad, ≥ 0).
+    pub(super) wrap: f64,
+    /// What is wrong with its topology, read as a generic diagram: `None` if nothing.
+    pub(super) problem: Option<String>,
+}
+
+impl FlownShape {
+    /// Reads `path`, which should tie `pdata`, in `plane`. Cost: O(path) plus five topology
+    /// readings.
+    fn of(path: &[Point3<f64>], plane: &KnotPlane, pdata: &PData) -> FlownShape {
+        let along = path
+            .iter()
+            .map(|p| (p - plane.origin).dot(&plane.e_bar))
+            .fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], s| {
+                [lo.min(s), hi.max(s)]
+            });
+        // The plane's own reading first: a path that ties another knot says so, whatever the
+        // tilted views read.
+        let mut ws = TopologyWorkspace::new();
+        let problem = match pdata_from_path_in(path, plane, &mut ws) {
+            Ok(p) if &p == pdata => tilted_views_agree(path, plane, pdata, &mut ws)
+                .err()
+                .map(|e| format!("the flown path's topology is undetermined: {e}")),
+            Ok(p) => Some(format!("the flown path ties {p}, not {pdata}")),
+            Err(e) => Some(format!("the flown path's topology is undetermined: {e}")),
+        };
+        FlownShape {
+            along,
+            wrap: friction::net_winding(&plane.origin, &plane.e_bar, path).abs(),
+            problem,
         }
     }
 }
@@ -150,15 +197,17 @@ pub(super) fn standing_part(plan: &KnotPlan) -> Option<Vec<Point3<f64>>> {
     ])
 }
 
-/// Appends [`PROOF_SAMPLES`] + 1 samples of `pos` over `[0, duration]`, skipping a first
-/// sample where the path already ends.
+/// Appends evenly timed samples of `pos` over `[0, duration]`, at least [`PROOF_SAMPLES`] + 1
+/// and at most [`PROOF_STEP_S`] apart, skipping a first sample where the path already ends.
 pub(super) fn sample_into(
     path: &mut Vec<Point3<f64>>,
     duration: f64,
     pos: impl Fn(f64) -> Vector3<f64>,
 ) {
-    for i in 0..=PROOF_SAMPLES {
-        let p = Point3::from(pos(duration * i as f64 / PROOF_SAMPLES as f64));
+    // Bounded so that a nonsensical duration cannot exhaust memory.
+    let n = ((duration / PROOF_STEP_S).ceil().min(1e5) as usize).max(PROOF_SAMPLES);
+    for i in 0..=n {
+        let p = Point3::from(pos(duration * i as f64 / n as f64));
         if path.last().is_none_or(|q| (q - p).norm() > 1e-12) {
             path.push(p);
         }
