@@ -5,8 +5,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, bail};
 use clap::{Parser, Subcommand};
+use flyknot::check::feasibility::Feasibility;
 use flyknot::knot::library;
 use flyknot::output::export;
+use flyknot::rope::sim::{SimParams, Simulation, simulate};
 use flyknot::{Design, Plan};
 use flyknot_server::{atomic, record};
 
@@ -83,6 +85,20 @@ enum Command {
         #[arg(long, group = "sink")]
         connect: Option<String>,
     },
+    /// Simulate the rope as the plan lays it (experimental, see docs/physics.md): whether each
+    /// knot forms and holds, each link's settled sag and end tensions. Exit 0 if feasible, 1 if
+    /// infeasible, 2 if invalid, as `check`.
+    Simulate {
+        /// The design file (JSON).
+        design: PathBuf,
+        /// Print the outcome as JSON (knots, links, settled ropes, feasibility).
+        #[arg(long)]
+        json: bool,
+        /// Also write the plan's recording with the simulated ropes over time
+        /// (`ropes/<link>/simulated`).
+        #[arg(long, value_name = "FILE.rrd")]
+        record: Option<PathBuf>,
+    },
     /// Print the JSON Schema of the design document.
     Schema,
     /// Learn a knot's parameters from measured errors, or on a simulated plant.
@@ -133,30 +149,43 @@ pub fn run(cli: Cli) -> anyhow::Result<Exit> {
             let (_, plan) = load_planned(&design)?;
             if json {
                 emit!("{}", to_json(&plan.feasibility))?;
-            } else if plan.feasibility.ok {
-                emit!("{}: feasible", design.display())?;
             } else {
-                emit!(
-                    "{}: infeasible ({} violations)",
-                    design.display(),
-                    plan.feasibility.violations.len()
-                )?;
-                for v in &plan.feasibility.violations {
-                    emit!(
-                        "  {}: {}",
-                        serde_json::to_value(v.code)
-                            .ok()
-                            .and_then(|c| c.as_str().map(str::to_owned))
-                            .unwrap_or_default(),
-                        v.message
-                    )?;
-                }
+                print_verdict(&design, &plan.feasibility)?;
             }
-            Ok(if plan.feasibility.ok {
-                Exit::Success
+            Ok(verdict_exit(&plan.feasibility))
+        }
+        Command::Simulate {
+            design: file,
+            json,
+            record: recording,
+        } => {
+            let (design, plan) = load_planned(&file)?;
+            let params = SimParams {
+                frame_rate_hz: if recording.is_some() {
+                    record::SIMULATED_RATE_HZ
+                } else {
+                    0.0
+                },
+                ..SimParams::default()
+            };
+            let sim = simulate(&design, &plan, &params)
+                .with_context(|| format!("{}: cannot simulate", file.display()))?;
+            if let Some(out) = &recording {
+                let bytes = record::to_bytes_simulated(&design, &plan, &sim)?;
+                atomic::write(out, &bytes)?;
+            }
+            if json {
+                // The frames go to the recording, not the report.
+                let mut value = serde_json::to_value(&sim)?;
+                if let Some(fields) = value.as_object_mut() {
+                    fields.remove("frames");
+                }
+                emit!("{}", to_json(&value))?;
             } else {
-                Exit::Infeasible
-            })
+                emit!("{}", sim_summary(&sim))?;
+                print_verdict(&file, &sim.feasibility)?;
+            }
+            Ok(verdict_exit(&sim.feasibility))
         }
         Command::Plan {
             design,
@@ -238,6 +267,73 @@ pub fn run(cli: Cli) -> anyhow::Result<Exit> {
             Ok(Exit::Success)
         }
     }
+}
+
+/// Prints a verdict: feasible, or each violation's code and message.
+fn print_verdict(design: &Path, feasibility: &Feasibility) -> anyhow::Result<()> {
+    if feasibility.ok {
+        emit!("{}: feasible", design.display())?;
+        return Ok(());
+    }
+    emit!(
+        "{}: infeasible ({} violations)",
+        design.display(),
+        feasibility.violations.len()
+    )?;
+    for v in &feasibility.violations {
+        emit!(
+            "  {}: {}",
+            serde_json::to_value(v.code)
+                .ok()
+                .and_then(|c| c.as_str().map(str::to_owned))
+                .unwrap_or_default(),
+            v.message
+        )?;
+    }
+    Ok(())
+}
+
+/// The exit status of a verdict.
+fn verdict_exit(feasibility: &Feasibility) -> Exit {
+    if feasibility.ok {
+        Exit::Success
+    } else {
+        Exit::Infeasible
+    }
+}
+
+/// A human-readable summary of a rope simulation: each knot and link as the rope settled.
+fn sim_summary(sim: &Simulation) -> String {
+    let mut s = format!(
+        "simulated {:.2} s, {}\n",
+        sim.simulated_s,
+        if sim.settled {
+            "settled"
+        } else {
+            "not settled"
+        }
+    );
+    for k in &sim.knots {
+        let pdata = k
+            .pdata
+            .as_ref()
+            .map_or_else(|| "-".to_owned(), ToString::to_string);
+        let slip = k
+            .slip_m
+            .map_or_else(|| "off its bar".to_owned(), |m| format!("slip {m:.3} m"));
+        let formed = if k.formed { "formed" } else { "not formed" };
+        s += &format!("knot {}: {formed}, reads {pdata}, {slip}\n", k.id);
+    }
+    for l in &sim.links {
+        let catenary = l
+            .catenary_sag_m
+            .map_or_else(String::new, |c| format!(" (catenary {c:.3} m)"));
+        s += &format!(
+            "link {}: sag {:.3} m{catenary}, tension {:.2} N -> {:.2} N\n",
+            l.id, l.sag_m, l.tension_from_n, l.tension_to_n
+        );
+    }
+    s.trim_end().to_owned()
 }
 
 fn print_knots(json: bool) -> anyhow::Result<()> {

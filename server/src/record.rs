@@ -18,13 +18,18 @@
 //! | `ropes/<link>` | `LineStrips3D`: while laid, from the link's first knot over the current support point to the vehicle (straight pieces); once complete, the link's catenary | while laid, then at completion |
 //! | `feasibility` | `TextLog` (ERROR): `<code>: <message>` of each violation (those at the same time as several texts of one entry) | at its time (0 if none) |
 //!
+//! | `ropes/<link>/simulated` | `LineStrips3D`: the rope of the link as the rope simulation lays and settles it (`flyknot simulate --record`) | every 1/10 s of simulated time |
+//!
 //! `<link>` is the link id `<from>-><to>`, one path part (Rerun prints it escaped: `a1-\>n2`).
+//! A simulated rope is cut into its links where it comes nearest to each knot on its bar; a
+//! link not yet reached ends at the rope's free end.
 
 use std::collections::HashMap;
 
 use anyhow::Context as _;
 use flyknot::output::export::{self, Setpoint};
 use flyknot::plan::{LinkPlan, VehiclePlan};
+use flyknot::rope::sim::Simulation;
 use flyknot::{Design, Plan};
 use nalgebra::Vector3;
 use rerun::{
@@ -59,6 +64,83 @@ pub fn to_bytes(design: &Design, plan: &Plan) -> anyhow::Result<Vec<u8>> {
     storage
         .drain_as_bytes()
         .context("cannot encode the Rerun recording")
+}
+
+/// Rate of the simulated rope frames of [`to_bytes_simulated`] (Hz).
+pub const SIMULATED_RATE_HZ: f64 = 10.0;
+/// How near a simulated rope must come to a knot's axis point to have reached it (m): the bar
+/// radius and the rope around it, with room.
+const REACHED_M: f64 = 0.1;
+
+/// The recording of a plan as [`to_bytes`], with the ropes of a rope simulation over time
+/// (`ropes/<link>/simulated`; `sim` simulated with frames, see [`SIMULATED_RATE_HZ`]).
+pub fn to_bytes_simulated(
+    design: &Design,
+    plan: &Plan,
+    sim: &Simulation,
+) -> anyhow::Result<Vec<u8>> {
+    let (rec, storage) = RecordingStreamBuilder::new(APPLICATION_ID)
+        .memory()
+        .context("cannot start a Rerun recording")?;
+    log_plan(&rec, design, plan)?;
+    log_simulated(&rec, design, plan, sim)?;
+    rec.flush_blocking()
+        .context("cannot flush the Rerun recording")?;
+    storage
+        .drain_as_bytes()
+        .context("cannot encode the Rerun recording")
+}
+
+/// Logs each simulated frame's ropes, cut into their links.
+fn log_simulated(
+    rec: &RecordingStream,
+    design: &Design,
+    plan: &Plan,
+    sim: &Simulation,
+) -> anyhow::Result<()> {
+    let origins: HashMap<&str, Vector3<f64>> = plan
+        .knots
+        .iter()
+        .filter_map(|k| Some((k.id.as_str(), k.plane?.origin.coords)))
+        .collect();
+    for frame in &sim.frames {
+        rec.set_duration_secs(TIMELINE, frame.t);
+        for (settled, points) in sim.ropes.iter().zip(&frame.ropes) {
+            let Some(rope) = design.ropes.iter().find(|r| r.id == settled.id) else {
+                continue;
+            };
+            let mut from = rope.start.as_str();
+            let mut start = 0;
+            for link in &rope.links {
+                let Some(piece) = points.get(start..).filter(|p| p.len() >= 2) else {
+                    break;
+                };
+                // Where the rope comes nearest the link's end knot, if it reached it.
+                let nearest = origins.get(link.to.as_str()).and_then(|o| {
+                    piece
+                        .iter()
+                        .map(|p| (Vector3::new(p[0], p[1], p[2]).cast::<f64>() - o).norm())
+                        .enumerate()
+                        .min_by(|a, b| a.1.total_cmp(&b.1))
+                        .filter(|(_, d)| *d < REACHED_M)
+                        .map(|(i, _)| i)
+                });
+                let end = nearest.map_or(piece.len(), |i| i + 1);
+                let strip = piece.get(..end.max(2)).unwrap_or(piece);
+                let id = format!("{from}->{}", link.to);
+                rec.log(
+                    path(&["ropes", &id, "simulated"]),
+                    &LineStrips3D::new([strip.to_vec()]).with_radii([ROPE_RADIUS_M]),
+                )?;
+                match nearest {
+                    Some(i) => start += i,
+                    None => break,
+                }
+                from = link.to.as_str();
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Streams the recording of a plan to a running Rerun viewer at `url`

@@ -306,3 +306,61 @@ fn a_design_is_an_object_not_a_positional_array() {
         text(&out.stderr)
     );
 }
+
+/// `simulate` on the paper's experiment: the settled rope read back independently from
+/// `ropes[].points` crosses the knot's bar as the design says, its link hangs within 5 % of the
+/// catenary's sag, the verdict's exit code follows `feasibility`, the recording is written,
+/// and a bad design exits 2 as for `check`.
+#[test]
+fn simulate_reports_the_settled_rope_and_follows_the_verdict() {
+    let dir = temp_dir("simulate");
+    let design = designs().join("munter-hitch-experiment.json");
+    let rrd = dir.join("sim.rrd");
+    let out = run(&[
+        "simulate",
+        design.to_str().expect("utf-8"),
+        "--json",
+        "--record",
+        rrd.to_str().expect("utf-8"),
+    ]);
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON report");
+    let ok = report["feasibility"]["ok"].as_bool().expect("a verdict");
+    assert_eq!(out.status.code(), Some(if ok { 0 } else { 1 }));
+    assert!(report.get("frames").is_none(), "frames go to the recording");
+    let link = &report["links"][0];
+    let (sag, want) = (
+        link["sag_m"].as_f64().expect("sag"),
+        link["catenary_sag_m"].as_f64().expect("catenary sag"),
+    );
+    assert!((sag - want).abs() < 0.05 * want, "sag {sag} vs {want}");
+    for key in ["from", "to", "tension_from_n", "tension_to_n"] {
+        assert!(!link[key].is_null(), "links[0].{key}");
+    }
+    let knot = report["knots"]
+        .as_array()
+        .expect("knots")
+        .iter()
+        .find(|k| k["id"] == "k1")
+        .expect("k1");
+    assert!(knot["slip_m"].as_f64().expect("grips its bar") < 0.01);
+    // The settled rope, read independently: it lies against the knot's bar (along y at
+    // x = 6.03 m, z = 2 m) both above and below its axis: it wraps the bar.
+    let points: Vec<[f64; 3]> =
+        serde_json::from_value(report["ropes"][0]["points"].clone()).expect("points");
+    let near: Vec<&[f64; 3]> = points
+        .iter()
+        .filter(|p| (p[0] - 6.03).hypot(p[2] - 2.0) < 0.05)
+        .collect();
+    assert!(
+        near.iter().any(|p| p[2] > 2.01) && near.iter().any(|p| p[2] < 1.99),
+        "the rope wraps the bar"
+    );
+    let bytes = std::fs::read(&rrd).expect("the recording");
+    assert!(bytes.len() > 1000);
+
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, "{\"format\": ").expect("write");
+    let out = run(&["simulate", bad.to_str().expect("utf-8")]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("malformed JSON"));
+}

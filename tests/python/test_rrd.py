@@ -9,7 +9,9 @@ For each design it records `flyknot record DESIGN -o FILE.rrd`, exports the setp
   heading, path, rope force and speed, every link's rope), and the bars are static;
 - each vehicle's logged positions equal its CSV's at the same times (to float32 precision);
 - each link's rope, at the end, is its catenary from the plan (first and last point on the knots);
-- a design with violations logs each as a `feasibility` text entry.
+- a design with violations logs each as a `feasibility` text entry;
+- `flyknot simulate DESIGN --record FILE.rrd` logs each link's simulated rope over time, ending
+  on the settled rope the JSON report gives, from the anchor.
 Exits non-zero on the first failure.
 """
 
@@ -122,6 +124,32 @@ def check_design(flyknot: str, rerun_cli: str, design: Path, work: Path) -> None
         print(f"{design.name}: {len(flat)} violations logged as text")
 
 
+def check_simulated(flyknot: str, rerun_cli: str, design: Path, work: Path) -> None:
+    rrd = work / f"{design.stem}-simulated.rrd"
+    done = subprocess.run(
+        [flyknot, "simulate", str(design), "--json", "--record", str(rrd)],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode in (0, 1), f"simulate {design.name}: {done.stderr}"
+    report = json.loads(done.stdout)
+    verify = subprocess.run([rerun_cli, "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert verify.returncode == 0, f"rerun rrd verify {rrd}: {verify.stdout}{verify.stderr}"
+    store = rr.experimental.RrdReader(str(rrd)).stream().collect()
+    settled = report["ropes"][0]["points"]
+    for link in report["links"]:
+        entity = "/ropes/" + link["id"].replace(">", "\\>") + "/simulated"
+        table = store.reader("time", contents=entity).to_arrow_table()
+        strips = [s[0] for s in column(table, f"{entity}:LineStrips3D:strips") if s]
+        assert len(strips) > 10, f"{entity}: {len(strips)} frames"
+        assert len(strips[0]) < len(strips[-1]), f"{entity}: the rope does not grow as it is laid"
+        # The last frame is the settled rope, from the anchor on: within 1 mm, since the last
+        # frame may come up to 0.1 s before the ropes are found at rest.
+        for a, b in zip(strips[-1], settled):
+            assert math.dist(a, b) <= 1e-3, f"{entity}: {a} != settled {b}"
+    print(f"{design.name}: simulated ropes logged, {len(strips)} frames")
+
+
 def main() -> int:
     if len(sys.argv) != 2:
         print(__doc__, file=sys.stderr)
@@ -131,6 +159,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="flyknot-rrd-") as tmp:
         for design in DESIGNS:
             check_design(flyknot, rerun_cli, design, Path(tmp))
+        check_simulated(flyknot, rerun_cli, ROOT / "designs/munter-hitch-experiment.json", Path(tmp))
     print("rrd checks passed")
     return 0
 
