@@ -163,9 +163,8 @@ fn links_that_cross_away_from_a_knot_are_named_and_links_meeting_at_a_knot_are_n
     assert!(violations(&chain, Code::LinkCrossing).is_empty());
 }
 
-#[test]
-fn a_link_between_vertically_aligned_knots_hangs_folded_below_the_lower_one() {
-    // The knot 2 m straight below the anchor, on 3 m of rope.
+/// The knot 2 m straight below the anchor, on `length` m of rope.
+fn vertical(length: f64) -> Design {
     let mut design = level(1.1);
     design.bars[1] = Bar {
         id: "b1".into(),
@@ -173,7 +172,13 @@ fn a_link_between_vertically_aligned_knots_hangs_folded_below_the_lower_one() {
         to: [0.0, 2.0, 1.0],
         radius_m: 0.02,
     };
-    design.ropes[0].links[0].length_m = 3.0;
+    design.ropes[0].links[0].length_m = length;
+    design
+}
+
+#[test]
+fn a_link_between_vertically_aligned_knots_hangs_folded_below_the_lower_one() {
+    let design = vertical(3.0);
     let plan = flyknot::plan(&design).unwrap();
     assert!(
         !plan
@@ -212,15 +217,8 @@ fn a_link_between_vertically_aligned_knots_hangs_folded_below_the_lower_one() {
 /// polyline still starts and ends at the knots (it once put the fold in place of the start).
 #[test]
 fn a_nearly_taut_vertical_link_keeps_its_ends_at_the_knots() {
-    let mut design = level(1.1);
-    design.bars[1] = Bar {
-        id: "b1".into(),
-        from: [0.0, -2.0, 1.0],
-        to: [0.0, 2.0, 1.0],
-        radius_m: 0.02,
-    };
     // 2 m straight down on 2.01 m of rope: the fold is 5 mm below the knot.
-    design.ropes[0].links[0].length_m = 2.01;
+    let design = vertical(2.01);
     let plan = flyknot::plan(&design).unwrap();
     let c = plan.links[0].catenary.as_ref().expect("a fold");
     let (first, last) = (c.points[0], c.points[c.points.len() - 1]);

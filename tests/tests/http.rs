@@ -824,3 +824,67 @@ async fn concurrent_plan_requests_share_one_computation() {
     assert_eq!(server.plans_computed(), 1);
     server.stop().await.unwrap();
 }
+
+/// `GET /api/designs/{id}/simulation`: the rope simulation of the current revision (as
+/// `flyknot simulate --json`), shared by concurrent requests and kept per revision; a request
+/// for a newer revision stops the run of the older one, which answers 409 `superseded`.
+#[tokio::test]
+async fn simulations_are_kept_by_revision_and_a_newer_revision_stops_an_older_run() {
+    let dir = folder(&[(ID, MUNTER)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let url = format!("{}/api/designs/{ID}", base(&server));
+    let http = Client::new();
+    let rev1 = etag(&http.get(&url).send().await.unwrap());
+
+    // The first run of revision 1, then an edit saved while it runs, then its simulation.
+    let older = tokio::spawn({
+        let (http, url) = (http.clone(), url.clone());
+        async move { http.get(format!("{url}/simulation")).send().await.unwrap() }
+    });
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    let edited = MUNTER.replace("Munter hitch experiment", "Edited");
+    let saved = http
+        .put(&url)
+        .header("If-Match", &rev1)
+        .body(edited)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(saved.status(), StatusCode::OK);
+    let rev2 = etag(&saved);
+    let newer = futures_util::future::join_all(
+        (0..2).map(|_| async { http.get(format!("{url}/simulation")).send().await.unwrap() }),
+    );
+    let (older, newer) = tokio::join!(older, newer);
+    let (status, err) = error_code(older.unwrap()).await;
+    assert_eq!(
+        (status, err["code"].as_str()),
+        (StatusCode::CONFLICT, Some("superseded"))
+    );
+    let mut texts = Vec::new();
+    for answer in newer {
+        assert_eq!(answer.status(), StatusCode::OK);
+        assert_eq!(etag(&answer), rev2);
+        texts.push(answer.text().await.unwrap());
+    }
+    assert_eq!(texts[0], texts[1], "concurrent requests share one run");
+    let report: Value = serde_json::from_str(&texts[0]).unwrap();
+    let link = &report["links"][0];
+    let (sag, want) = (
+        link["sag_m"].as_f64().unwrap(),
+        link["catenary_sag_m"].as_f64().unwrap(),
+    );
+    assert!((sag - want).abs() < 0.05 * want, "sag {sag} vs {want}");
+    assert!(report["ropes"][0]["points"].as_array().unwrap().len() > 100);
+    assert!(report.get("frames").is_none());
+    // Kept: the same answer again.
+    let again = http.get(format!("{url}/simulation")).send().await.unwrap();
+    assert_eq!(again.text().await.unwrap(), texts[0]);
+
+    // A design broken by hand is reported, not simulated.
+    std::fs::write(dir.path().join("broken.json"), "{\"format\": 3}").unwrap();
+    let (status, _) =
+        refusal(http.get(format!("{}/api/designs/broken/simulation", base(&server)))).await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY);
+    server.stop().await.unwrap();
+}

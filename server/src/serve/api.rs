@@ -26,6 +26,7 @@ use super::error::ApiError;
 use super::http::{body_text, design_id, etag, if_match, parse_design};
 use super::live::{self, LiveQuery};
 use super::state::AppState;
+use super::store::DesignId;
 
 /// The whole application: `/api` routes and the editor at `/`, all behind the Host and Origin
 /// checks and the token.
@@ -40,6 +41,7 @@ pub fn router(state: AppState, web_dir: &FsPath) -> Router {
         .route("/api/designs/{id}/plan", get(plan_design))
         .route("/api/designs/{id}/export", get(export_design))
         .route("/api/designs/{id}/recording.rrd", get(recording))
+        .route("/api/designs/{id}/simulation", get(simulation))
         .route("/api/designs/{id}/live", get(live_socket))
         .route(
             "/api/designs/{id}/knots/{knot}/learn",
@@ -178,11 +180,15 @@ async fn planned(
     state: &AppState,
     id: Result<Path<String>, PathRejection>,
 ) -> Result<(String, Outcome), ApiError> {
-    let id = design_id(id)?;
-    let stored = state.store.get(&id).await?;
+    planned_id(state, &design_id(id)?).await
+}
+
+/// The current revision of design `id` and its plan.
+async fn planned_id(state: &AppState, id: &DesignId) -> Result<(String, Outcome), ApiError> {
+    let stored = state.store.get(id).await?;
     let outcome = state
         .compute
-        .plan(&id, &stored.revision, stored.text)
+        .plan(id, &stored.revision, stored.text)
         .await?;
     Ok((stored.revision, outcome))
 }
@@ -293,6 +299,25 @@ async fn recording(
             (ETAG, etag(&revision)),
         ],
         rrd,
+    )
+        .into_response())
+}
+
+/// The rope simulation of a design's current revision (experimental, see
+/// `flyknot::rope::sim`): JSON, as `flyknot simulate --json`, with the revision as ETag.
+async fn simulation(
+    State(state): State<AppState>,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Response, ApiError> {
+    let id = design_id(id)?;
+    let (revision, outcome) = planned_id(&state, &id).await?;
+    let report = state.simulations.report(&id, &revision, outcome).await?;
+    Ok((
+        [
+            (CONTENT_TYPE, HeaderValue::from_static("application/json")),
+            (ETAG, etag(&revision)),
+        ],
+        report.as_ref().clone(),
     )
         .into_response())
 }

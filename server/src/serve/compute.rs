@@ -36,17 +36,83 @@ pub type Outcome = Arc<Result<Planned, DesignErrors>>;
 
 /// Planning failed for a reason other than the design (the blocking task was cancelled or
 /// panicked).
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 #[error("planning was interrupted: {0}")]
 pub struct Interrupted(String);
+
+/// What is computed from a revision, which never changes: the last `N` results kept, and the
+/// computations in flight, which requests for the same revision share (single flight).
+/// Failures are shared with the requests waiting at the time, not kept.
+#[derive(Debug)]
+pub struct ByRevision<T, const N: usize> {
+    kept: Mutex<VecDeque<(String, T)>>,
+    running: Mutex<HashMap<String, Arc<OnceCell<T>>>>,
+}
+
+impl<T, const N: usize> Default for ByRevision<T, N> {
+    fn default() -> Self {
+        ByRevision {
+            kept: Mutex::default(),
+            running: Mutex::default(),
+        }
+    }
+}
+
+impl<V: Clone, E: Clone, const N: usize> ByRevision<Result<V, E>, N> {
+    /// The result for `revision`: kept, shared with its computation in flight, or `compute`d.
+    pub async fn get_or_compute(
+        &self,
+        revision: &str,
+        compute: impl Future<Output = Result<V, E>>,
+    ) -> Result<V, E> {
+        if let Some(hit) = self.kept(revision) {
+            return Ok(hit);
+        }
+        let cell = self
+            .running
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .entry(revision.to_owned())
+            .or_default()
+            .clone();
+        let result = cell
+            .get_or_init(|| async {
+                let result = compute.await;
+                if let Ok(value) = &result {
+                    self.keep(revision, value.clone());
+                }
+                result
+            })
+            .await
+            .clone();
+        self.running
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .remove(revision);
+        result
+    }
+
+    /// Keeps `value` as the result for `revision`, dropping the oldest beyond `N`.
+    pub fn keep(&self, revision: &str, value: V) {
+        let mut kept = self.kept.lock().unwrap_or_else(PoisonError::into_inner);
+        if kept.len() >= N {
+            kept.pop_front();
+        }
+        kept.push_back((revision.to_owned(), Ok(value)));
+    }
+
+    fn kept(&self, revision: &str) -> Option<V> {
+        let kept = self.kept.lock().unwrap_or_else(PoisonError::into_inner);
+        kept.iter()
+            .find(|(r, _)| r == revision)
+            .and_then(|(_, v)| v.as_ref().ok().cloned())
+    }
+}
 
 /// The plan cache, and each design's replanning cache.
 #[derive(Debug, Default)]
 pub struct Compute {
-    cache: Mutex<VecDeque<(String, Outcome)>>,
-    /// The plans being computed, by revision: requests for a revision already being planned
-    /// wait for that plan instead of computing it again (single flight).
-    running: Mutex<HashMap<String, Arc<OnceCell<Outcome>>>>,
+    plans: ByRevision<Result<Outcome, Interrupted>, CACHE_SIZE>,
     /// Plans computed so far.
     computed: AtomicUsize,
     /// By design: the cache of its last plan. Taken out while a plan of the design runs (a
@@ -63,29 +129,12 @@ impl Compute {
         revision: &str,
         text: String,
     ) -> Result<Outcome, Interrupted> {
-        if let Some(hit) = self.cached(revision) {
-            return Ok(hit);
-        }
-        let cell = self
-            .running
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner)
-            .entry(revision.to_owned())
-            .or_default()
-            .clone();
-        let outcome = cell
-            .get_or_try_init(|| async {
-                let outcome = self.plan_with(id, move || Design::from_json(&text)).await?;
-                self.remember(revision, &outcome);
-                Ok::<_, Interrupted>(outcome)
-            })
+        self.plans
+            .get_or_compute(
+                revision,
+                self.plan_with(id, move || Design::from_json(&text)),
+            )
             .await
-            .cloned();
-        self.running
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner)
-            .remove(revision);
-        outcome
     }
 
     /// How many plans this server has computed (cache hits and shared plans not counted).
@@ -102,11 +151,7 @@ impl Compute {
 
     /// Keeps `outcome` as the plan of `revision`.
     pub fn remember(&self, revision: &str, outcome: &Outcome) {
-        let mut cache = self.cache.lock().unwrap_or_else(PoisonError::into_inner);
-        if cache.len() >= CACHE_SIZE {
-            cache.pop_front();
-        }
-        cache.push_back((revision.to_owned(), outcome.clone()));
+        self.plans.keep(revision, outcome.clone());
     }
 
     async fn plan_with(
@@ -142,14 +187,6 @@ impl Compute {
             .unwrap_or_else(PoisonError::into_inner)
             .insert(id.clone(), replan);
         Ok(Arc::new(outcome))
-    }
-
-    fn cached(&self, revision: &str) -> Option<Outcome> {
-        let cache = self.cache.lock().unwrap_or_else(PoisonError::into_inner);
-        cache
-            .iter()
-            .find(|(r, _)| r == revision)
-            .map(|(_, o)| o.clone())
     }
 }
 

@@ -19,6 +19,7 @@ mod http;
 mod learn;
 mod live;
 mod room;
+mod simulate;
 mod state;
 mod store;
 mod token;
@@ -162,6 +163,7 @@ impl Server {
         let state = AppState {
             store: store.clone(),
             compute,
+            simulations: Arc::default(),
             hub,
             token: token.map(Arc::from),
             limits: options.limits,

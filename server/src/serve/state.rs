@@ -1,4 +1,5 @@
-//! What every request handler shares: the designs folder, the plan cache, the live sessions,
+//! What every request handler shares: the designs folder, the plan and simulation caches, the
+//! live sessions,
 //! the token, the limits and the names and origins it answers.
 
 use std::sync::Arc;
@@ -9,6 +10,7 @@ use super::Limits;
 use super::compute::Compute;
 use super::guard::Allowed;
 use super::room::Hub;
+use super::simulate::Simulations;
 use super::store::Store;
 
 /// What every handler shares.
@@ -18,6 +20,8 @@ pub struct AppState {
     pub store: Arc<Store>,
     /// The plan cache.
     pub compute: Arc<Compute>,
+    /// The rope simulations' cache.
+    pub simulations: Arc<Simulations>,
     /// The live sessions.
     pub hub: Arc<Hub>,
     /// The token `/api` requests must carry, if any.

@@ -111,7 +111,17 @@ pub enum SimError {
         /// The limit.
         limit: usize,
     },
+    /// The caller asked to stop (see [`simulate_until`]) at simulated time `t` (s).
+    #[error("the simulation was stopped at t = {t:.2} s")]
+    Stopped {
+        /// Simulated time when it stopped (s).
+        t: f64,
+    },
 }
+
+/// Substeps between two checks of [`simulate_until`]'s stop condition: 0.1 s of simulated
+/// time at the default substep, a few milliseconds of computing.
+const STOP_CHECK_STEPS: u64 = 100;
 
 /// A knot as the settled rope ties it.
 #[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
@@ -248,6 +258,18 @@ struct Watch {
 /// much rope). Cost: O(points) per substep and pass, a few solves each; the paper's
 /// experiment (`designs/munter-hitch-experiment.json`) is about 10⁷ point-substeps.
 pub fn simulate(design: &Design, plan: &Plan, params: &SimParams) -> Result<Simulation, SimError> {
+    simulate_until(design, plan, params, &|| false)
+}
+
+/// [`simulate`], stopping with [`SimError::Stopped`] as soon as `stop` returns true (asked every
+/// [`STOP_CHECK_STEPS`] substeps): for a caller whose design changed while it was simulated.
+/// Cost: as [`simulate`], plus one call of `stop` per check.
+pub fn simulate_until(
+    design: &Design,
+    plan: &Plan,
+    params: &SimParams,
+    stop: &dyn Fn() -> bool,
+) -> Result<Simulation, SimError> {
     params.check()?;
     let rope_radius = design.rope.diameter_m / 2.0;
     let bars: Vec<BarShape> = design
@@ -315,6 +337,9 @@ pub fn simulate(design: &Design, plan: &Plan, params: &SimParams) -> Result<Simu
             }
         }
         world.substep(t);
+        if k.is_multiple_of(STOP_CHECK_STEPS) && stop() {
+            return Err(SimError::Stopped { t });
+        }
         let points: usize = world.bodies.iter().map(Body::len).sum();
         if points > MAX_POINTS {
             return Err(SimError::TooLarge {

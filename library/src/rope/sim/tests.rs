@@ -217,3 +217,20 @@ fn the_munter_experiment_simulates_deterministically_and_hangs_its_link_on_the_c
     let off = (Vector3::from(start) - axis.coords).norm();
     assert!((off - 0.022).abs() < 1e-9, "{off}");
 }
+
+/// A simulation asked to stop stops at its next check, saying when.
+#[test]
+fn a_simulation_stops_when_asked() {
+    let design = crate::fixtures::munter();
+    let plan = crate::plan(&design).expect("plans");
+    let calls = std::cell::Cell::new(0);
+    let stop = || {
+        calls.set(calls.get() + 1);
+        calls.get() > 3
+    };
+    match super::simulate_until(&design, &plan, &super::SimParams::default(), &stop) {
+        Err(super::SimError::Stopped { t }) => assert!(t > 0.0, "{t}"),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(calls.get(), 4);
+}
