@@ -262,7 +262,8 @@ pub fn simulate(design: &Design, plan: &Plan, params: &SimParams) -> Result<Simu
 }
 
 /// [`simulate`], stopping with [`SimError::Stopped`] as soon as `stop` returns true (asked every
-/// [`STOP_CHECK_STEPS`] substeps): for a caller whose design changed while it was simulated.
+/// 100 substeps, 0.1 s at the default substep): for a caller whose design changed while it was
+/// simulated.
 /// Cost: as [`simulate`], plus one call of `stop` per check.
 pub fn simulate_until(
     design: &Design,
