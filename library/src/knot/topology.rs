@@ -859,6 +859,36 @@ mod tests {
         p.iter().map(|&[x, y, z]| Point3::new(x, y, z)).collect()
     }
 
+    /// Up over the bar, through the plane at the top, and back down under it: 1 mm beside the
+    /// way up, the hairpin reads as two bar crossings in the plane but as a curl (an extra
+    /// rope crossing) a degree off; 30 cm beside it, alike in every view.
+    #[test]
+    fn a_hairpin_closer_than_its_heights_allow_is_not_generic() {
+        let hairpin = |beside: f64| {
+            pts(&[
+                [0.0, -1.5, 0.3],
+                [0.0, 1.0, 0.3],
+                [beside, 1.0, -0.3],
+                [beside + 0.2, -1.5, -0.3],
+            ])
+        };
+        let mut ws = TopologyWorkspace::new();
+        let exact = pdata_from_path_in(&hairpin(0.001), &identity(), &mut ws);
+        assert_eq!(
+            exact.map(|p| p.to_string()),
+            Ok("[[1,2],[0,0],[1,-2]]".into())
+        );
+        match pdata_generic_in(&hairpin(0.001), &identity(), &mut ws) {
+            Err(TopologyError::NotGeneric { axis, .. }) => assert_eq!(axis, "e_ad"),
+            other => panic!("{other:?}"),
+        }
+        let wide = pdata_generic_in(&hairpin(0.3), &identity(), &mut ws);
+        assert_eq!(
+            wide.map(|p| p.to_string()),
+            Ok("[[1,2],[0,0],[1,-2]]".into())
+        );
+    }
+
     #[test]
     fn single_over_and_under() {
         let p = pdata_from_path(&pts(&[[0.0, -1.0, 1.0], [0.0, 1.0, 1.0]]), &identity());
