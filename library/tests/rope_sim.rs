@@ -78,3 +78,33 @@ fn a_munter_hitch_settles_with_its_bar_crossings() {
     let (got, want) = settled("munter-hitch");
     assert_eq!(bar_crossings(&got), bar_crossings(&want), "{got:?}");
 }
+
+/// The paper's experiment tied with a nearly frictionless rope (μ 0.02 static, 0.01 dynamic):
+/// the knot cannot hold its link, slides along and off its wraps, and the simulation says so
+/// (`knot-slips`, naming it); with the design's rope (μ 0.35) it holds, slipping by millimetres.
+#[test]
+fn a_knot_on_a_nearly_frictionless_rope_slips_and_is_reported() {
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../designs/munter-hitch-experiment.json"),
+    )
+    .expect("the example");
+    let rough = flyknot::Design::from_json(&text).expect("a design");
+    let mut slippery = rough.clone();
+    slippery.rope.static_friction = 0.02;
+    slippery.rope.dynamic_friction = 0.01;
+    let slip = |design: &flyknot::Design| {
+        let plan = flyknot::plan(design).expect("plans");
+        let sim = simulate(design, &plan, &SimParams::default()).expect("simulates");
+        let knot = sim.knots.iter().find(|k| k.id == "k1").expect("k1");
+        let reported = sim.feasibility.violations.iter().any(|v| {
+            v.code == flyknot::check::feasibility::Code::KnotSlips
+                && v.knot.as_deref() == Some("k1")
+        });
+        (knot.slip_m, reported)
+    };
+    let (held, reported) = slip(&rough);
+    assert!(held.is_some_and(|s| s < 0.01) && !reported, "{held:?}");
+    let (slid, reported) = slip(&slippery);
+    assert!(slid.is_some_and(|s| s > 0.05) && reported, "{slid:?}");
+}
