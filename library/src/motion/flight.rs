@@ -222,19 +222,31 @@ impl<'a> FlightBuilder<'a> {
         goal: &State,
         min_duration: f64,
         rope_force: RopeForce,
-        (stretches, accept): (usize, &dyn Fn(&Primitive) -> bool),
+        stretches: usize,
+        accept: &mut dyn FnMut(&Primitive) -> bool,
     ) -> Option<Primitive> {
-        let input = self
-            .limits
-            .input(rope_force.at(&goal.pos).max(rope_force.at(&start.pos)));
-        let duration = initial_duration(start, goal, &self.limits).max(min_duration);
-        let goal_spec = Goal::state(goal);
+        let (input, duration, goal_spec) = self.first_guess(start, goal, min_duration, rope_force);
         SHORTER
             .iter()
             .map(|f| duration * f)
             .chain((0..stretches.min(ATTEMPTS)).map(|i| duration * STRETCH.powi(i as i32)))
             .map_while(|d| Primitive::generate(start, &goal_spec, d).ok())
             .find(|p| self.problem(p, &input).is_none() && accept(p))
+    }
+
+    /// What every duration tried from `start` to `goal` shares: the input limits under the
+    /// larger rope force at either end, the first guess of the duration (at least
+    /// `min_duration`) and the goal.
+    fn first_guess(
+        &self,
+        start: &State,
+        goal: &State,
+        min_duration: f64,
+        rope_force: RopeForce,
+    ) -> (InputLimits, f64, Goal) {
+        let force = rope_force.at(&goal.pos).max(rope_force.at(&start.pos));
+        let duration = initial_duration(start, goal, &self.limits).max(min_duration);
+        (self.limits.input(force), duration, Goal::state(goal))
     }
 
     /// Why `p` is not proven within the limits (`input`, and the speed limit): the input
@@ -289,11 +301,7 @@ impl<'a> FlightBuilder<'a> {
         min_duration: f64,
         rope_force: RopeForce,
     ) -> Option<(Primitive, Option<(InputFeasibility, f64)>)> {
-        let input = self
-            .limits
-            .input(rope_force.at(&goal.pos).max(rope_force.at(&start.pos)));
-        let duration = initial_duration(start, goal, &self.limits).max(min_duration);
-        let goal_spec = Goal::state(goal);
+        let (input, duration, goal_spec) = self.first_guess(start, goal, min_duration, rope_force);
         let mut last = None;
         for i in 0..ATTEMPTS {
             let Ok(p) = Primitive::generate(start, &goal_spec, duration * STRETCH.powi(i as i32))

@@ -26,7 +26,7 @@ use crate::motion::trajectory::RopeForce;
 
 use super::cache::{EVEN_TRIMS, UNEVEN_TRIMS};
 use super::planner::ARC_TRIM;
-use super::proof::sample_into;
+use super::proof::{extend_path, sample_into};
 
 /// Candidate joins one search may try (each a [`FlightBuilder::feasible_piece`]); a knot whose
 /// joins all work at once tries one per join.
@@ -232,6 +232,14 @@ impl JoinSearch<'_> {
         let min = (end_trim * arc.radius + next_trim * next.radius) / self.speed;
         let origin = self.plane.origin.coords;
         let mut ws = TopologyWorkspace::new();
+        // The path before the join (the rope so far, then this arc to its end) and after it
+        // (the next arc) are the same for every duration tried: sampled once.
+        let mut head = drawn.to_vec();
+        sample_into(&mut head, end, |t| flying.state(t).pos);
+        let mut tail = Vec::new();
+        sample_into(&mut tail, to.duration_for(PI - ARC_TRIM - next_trim), |t| {
+            to.state(t).pos
+        });
         let mut path = Vec::new();
         let mut clean = |join: &Primitive| {
             if need.keep_d
@@ -240,35 +248,34 @@ impl JoinSearch<'_> {
             {
                 return false;
             }
-            path.clear();
-            path.extend_from_slice(drawn);
-            sample_into(&mut path, end, |t| flying.state(t).pos);
+            path.clone_from(&head);
             sample_into(&mut path, join.duration(), |t| join.position(t));
-            sample_into(&mut path, to.duration_for(PI - ARC_TRIM - next_trim), |t| {
-                to.state(t).pos
-            });
+            extend_path(&mut path, tail.iter().copied());
             pdata_from_path_in(&path, &self.plane, &mut ws).is_ok_and(|got| &got == want)
                 && (!need.generic || tilted_views_agree(&path, &self.plane, want, &mut ws).is_ok())
         };
         let (from, goal) = (flying.state(end), to.state(0.0));
-        let clean = std::cell::RefCell::new(&mut clean);
-        let accept = |j: &Primitive| (clean.borrow_mut())(j);
         // A generic join is short; the last resort may also be long (and curl).
         let stretches = if need.generic {
             PREFER_STRETCHES
         } else {
             ATTEMPTS
         };
-        let join =
-            self.flight
-                .feasible_piece(&from, &goal, min, self.rope_force, (stretches, &accept))?;
+        let join = self.flight.feasible_piece(
+            &from,
+            &goal,
+            min,
+            self.rope_force,
+            stretches,
+            &mut clean,
+        )?;
         // Its duration to the nanosecond, so that every knot of this geometry flies the same
         // join, whichever found it first (see `JoinKey`).
         let rounded = (join.duration() * 1e9).round() / 1e9;
         let join = self
             .flight
             .piece_of_duration(&from, &goal, rounded, self.rope_force)
-            .filter(|j| accept(j))
+            .filter(|j| clean(j))
             .unwrap_or(join);
         Some(JoinChoice {
             end_trim,

@@ -206,8 +206,19 @@ pub(super) fn sample_into(
 ) {
     // Bounded so that a nonsensical duration cannot exhaust memory.
     let n = ((duration / PROOF_STEP_S).ceil().min(1e5) as usize).max(PROOF_SAMPLES);
-    for i in 0..=n {
-        let p = Point3::from(pos(duration * i as f64 / n as f64));
+    extend_path(
+        path,
+        (0..=n).map(|i| Point3::from(pos(duration * i as f64 / n as f64))),
+    );
+}
+
+/// Appends `points` to `path`, skipping each that repeats the point before it (within
+/// 1e-12 m): what [`sample_into`] does with its samples, for samples taken beforehand.
+pub(super) fn extend_path(
+    path: &mut Vec<Point3<f64>>,
+    points: impl IntoIterator<Item = Point3<f64>>,
+) {
+    for p in points {
         if path.last().is_none_or(|q| (q - p).norm() > 1e-12) {
             path.push(p);
         }
