@@ -55,10 +55,15 @@ const ROPE_RADIUS_M: f32 = 0.01;
 
 /// The recording of a plan as the bytes of an `.rrd` file (through Rerun's memory sink).
 pub fn to_bytes(design: &Design, plan: &Plan) -> anyhow::Result<Vec<u8>> {
+    to_memory(|rec| log_plan(rec, design, plan))
+}
+
+/// The bytes of an `.rrd` file of what `log` logs (through Rerun's memory sink).
+fn to_memory(log: impl FnOnce(&RecordingStream) -> anyhow::Result<()>) -> anyhow::Result<Vec<u8>> {
     let (rec, storage) = RecordingStreamBuilder::new(APPLICATION_ID)
         .memory()
         .context("cannot start a Rerun recording")?;
-    log_plan(&rec, design, plan)?;
+    log(&rec)?;
     rec.flush_blocking()
         .context("cannot flush the Rerun recording")?;
     storage
@@ -79,39 +84,20 @@ pub fn to_bytes_simulated(
     plan: &Plan,
     sim: &Simulation,
 ) -> anyhow::Result<Vec<u8>> {
-    let (rec, storage) = RecordingStreamBuilder::new(APPLICATION_ID)
-        .memory()
-        .context("cannot start a Rerun recording")?;
-    log_plan(&rec, design, plan)?;
-    log_simulated(&rec, design, plan, sim)?;
-    rec.flush_blocking()
-        .context("cannot flush the Rerun recording")?;
-    storage
-        .drain_as_bytes()
-        .context("cannot encode the Rerun recording")
+    to_memory(|rec| {
+        log_plan(rec, design, plan)?;
+        log_simulated(rec, plan, sim)
+    })
 }
 
 /// Logs each simulated frame's ropes, cut into their links.
-fn log_simulated(
-    rec: &RecordingStream,
-    design: &Design,
-    plan: &Plan,
-    sim: &Simulation,
-) -> anyhow::Result<()> {
-    let origins: HashMap<&str, Vector3<f64>> = plan
-        .knots
-        .iter()
-        .filter_map(|k| Some((k.id.as_str(), k.plane?.origin.coords)))
-        .collect();
+fn log_simulated(rec: &RecordingStream, plan: &Plan, sim: &Simulation) -> anyhow::Result<()> {
+    let origins = knot_origins(plan);
     for frame in &sim.frames {
         rec.set_duration_secs(TIMELINE, frame.t);
         for (settled, points) in sim.ropes.iter().zip(&frame.ropes) {
-            let Some(rope) = design.ropes.iter().find(|r| r.id == settled.id) else {
-                continue;
-            };
-            let mut from = rope.start.as_str();
             let mut start = 0;
-            for link in &rope.links {
+            for link in plan.links.iter().filter(|l| l.rope == settled.id) {
                 let Some(piece) = points.get(start..).filter(|p| p.len() >= 2) else {
                     break;
                 };
@@ -127,16 +113,14 @@ fn log_simulated(
                 });
                 let end = nearest.map_or(piece.len(), |i| i + 1);
                 let strip = piece.get(..end.max(2)).unwrap_or(piece);
-                let id = format!("{from}->{}", link.to);
                 rec.log(
-                    path(&["ropes", &id, "simulated"]),
+                    path(&["ropes", &link.id, "simulated"]),
                     &LineStrips3D::new([strip.to_vec()]).with_radii([ROPE_RADIUS_M]),
                 )?;
                 match nearest {
                     Some(i) => start += i,
                     None => break,
                 }
-                from = link.to.as_str();
             }
         }
     }
@@ -163,15 +147,19 @@ fn f32s(v: &Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
 }
 
+/// Each laid-out knot's point on its bar axis (its plane's origin), by id.
+fn knot_origins(plan: &Plan) -> HashMap<&str, Vector3<f64>> {
+    plan.knots
+        .iter()
+        .filter_map(|k| Some((k.id.as_str(), k.plane?.origin.coords)))
+        .collect()
+}
+
 /// Logs everything of a plan to `rec`.
 fn log_plan(rec: &RecordingStream, design: &Design, plan: &Plan) -> anyhow::Result<()> {
     rec.log_static("/", &ViewCoordinates::RIGHT_HAND_Z_UP())?;
     log_structure(rec, design, plan)?;
-    let origins: HashMap<&str, Vector3<f64>> = plan
-        .knots
-        .iter()
-        .filter_map(|k| Some((k.id.as_str(), k.plane?.origin.coords)))
-        .collect();
+    let origins = knot_origins(plan);
     for v in &plan.vehicles {
         log_vehicle(rec, plan, v, &origins)?;
     }
