@@ -16,7 +16,8 @@ impl Planner<'_> {
     /// the knot's clearance d to an end of its bar, [`Code::KnotSlips`] when its wrap cannot
     /// hold its link.
     ///
-    /// The wrap is the net angle the path turns around the bar axis. The knot holds (capstan,
+    /// The wrap is the rope's contact angle along the path, the wrap of its passages
+    /// ([`friction::contact_angle`]). The knot holds (capstan,
     /// eq. 7, with the rope's static friction μ) when the link's tension at the knot and the
     /// pull on the rope beyond it differ by less than the factor `exp(μ θ)`. The pull beyond is
     /// the next link's tension at the knot, or, for a rope's last knot, the smaller spool force

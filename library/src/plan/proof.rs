@@ -95,7 +95,8 @@ impl Planner<'_> {
 pub(super) struct FlownShape {
     /// The path's extent along `e_bar` from the knot's origin (m): least and greatest.
     pub(super) along: [f64; 2],
-    /// The net angle the path turns around the bar axis (rad, ≥ 0).
+    /// The rope's contact angle on the bar along the path (rad, ≥ 0): the wrap of its
+    /// passages, [`friction::contact_angle`].
     pub(super) wrap: f64,
     /// What is wrong with its topology, read as a generic diagram: `None` if nothing.
     pub(super) problem: Option<String>,
@@ -123,7 +124,13 @@ impl FlownShape {
         };
         FlownShape {
             along,
-            wrap: friction::net_winding(&plane.origin, &plane.e_bar, path).abs(),
+            wrap: friction::contact_angle(
+                &friction::winding_angle(&plane.origin, &plane.e_bar, path),
+                friction::PASSAGE_REVERSAL_RAD,
+            )
+            .last()
+            .copied()
+            .unwrap_or(0.0),
             problem,
         }
     }

@@ -3,7 +3,8 @@
 //!
 //! A rope wound by an angle `θ` (rad) on a cylinder with static friction coefficient `μ` holds
 //! without slipping while the larger end force `S_high` stays below `S_low exp(μ|θ|)`.
-//! Pure arithmetic: no I/O; only [`winding_angle`] allocates (its result).
+//! Pure arithmetic: no I/O; only [`winding_angle`] and [`contact_angle`] allocate (their
+//! results).
 
 use nalgebra::{Point3, Vector3};
 
@@ -51,10 +52,53 @@ pub fn winding_angle(
     windings(axis_point, axis_dir, path).collect()
 }
 
-/// The last value of [`winding_angle`]: the net angle (rad) `path` turns around the axis,
-/// `0` for an empty path. Cost: O(n), no allocation.
-pub fn net_winding(axis_point: &Point3<f64>, axis_dir: &Vector3<f64>, path: &[Point3<f64>]) -> f64 {
-    windings(axis_point, axis_dir, path).last().unwrap_or(0.0)
+/// How far (rad) the winding must go back from its furthest point before the rope lies on the
+/// bar as a new passage: a quarter turn, the rope then bearing on another face of the bar.
+/// A smaller reversal is a wiggle of the vehicle that neither lays nor lifts rope.
+pub const PASSAGE_REVERSAL_RAD: f64 = std::f64::consts::FRAC_PI_2;
+
+/// The rope's contact angle (rad) on the bar at each value of a running winding angle
+/// (from [`winding_angle`]): the wrap of the rope's passages, θ of eq. 8 and 7.
+///
+/// A passage winds one way; its contact is its net winding. The path only lays a new passage
+/// once it goes back more than `reversal` (rad, see [`PASSAGE_REVERSAL_RAD`]) from the
+/// passage's furthest point, and that passage counts from there, so motion that does not wind
+/// the rope (a vehicle swinging back and forth on one face of the bar, a join's zig-zag) adds
+/// nothing, while a knot's return around the bar (the munter hitch's second passage) adds its
+/// own wrap. The result starts at 0, never decreases, is continuous in the winding, and never
+/// exceeds the winding's total variation (equal to it when every reversal is longer than
+/// `reversal`, equal to `|θ_last − θ_first|` for a monotone winding). A negative or NaN
+/// `reversal` counts every reversal; non-finite windings are skipped. Cost: O(n), one allocation.
+pub fn contact_angle(winding: &[f64], reversal: f64) -> Vec<f64> {
+    let reversal = if reversal > 0.0 { reversal } else { 0.0 };
+    let mut contact = 0.0;
+    // The furthest winding of the current passage and its sense (0 before any motion).
+    let mut furthest = winding.first().copied().unwrap_or(0.0);
+    let mut sense = 0.0_f64;
+    winding
+        .iter()
+        .map(|&w| {
+            let ahead = (w - furthest) * sense;
+            if !w.is_finite() {
+                // Nothing to learn from this point.
+            } else if sense == 0.0 {
+                if w != furthest {
+                    sense = (w - furthest).signum();
+                    contact += (w - furthest).abs();
+                    furthest = w;
+                }
+            } else if ahead > 0.0 {
+                contact += ahead;
+                furthest = w;
+            } else if -ahead > reversal {
+                // A new passage the other way, counted from a quarter turn back.
+                contact += -ahead - reversal;
+                sense = -sense;
+                furthest = w;
+            }
+            contact
+        })
+        .collect()
 }
 
 /// The running winding angle at each point of `path` (see [`winding_angle`]).
@@ -153,6 +197,58 @@ mod tests {
             th.windows(2)
                 .all(|w| w[1] * last.signum() >= w[0] * last.signum())
         );
+    }
+
+    #[test]
+    fn contact_counts_passages_not_wiggles() {
+        let q = PASSAGE_REVERSAL_RAD;
+        let contact = |w: &[f64]| contact_angle(w, q);
+        // A monotone winding: its net angle, either sense.
+        assert_eq!(contact(&[0.0, -1.0, -3.0]), vec![0.0, 1.0, 3.0]);
+        // Back by less than a quarter turn and on again: only the furthest winding counts.
+        assert_eq!(contact(&[0.0, 2.0, 1.0, 2.5]), vec![0.0, 2.0, 2.0, 2.5]);
+        // Back by a full turn: a new passage, counted from a quarter turn back.
+        let back = contact(&[0.0, 2.0 * PI, PI, 0.0]);
+        assert!((back[2] - (2.0 * PI + PI - q)).abs() < 1e-12, "{back:?}");
+        assert!(
+            (back[3] - (2.0 * PI + 2.0 * PI - q)).abs() < 1e-12,
+            "{back:?}"
+        );
+        // With no hysteresis it is the total variation.
+        assert_eq!(
+            contact_angle(&[0.0, 2.0, 1.0, 2.5], 0.0),
+            vec![0.0, 2.0, 3.0, 4.5]
+        );
+        // A standing start and bad values add nothing.
+        assert_eq!(
+            contact(&[1.0, 1.0, f64::NAN, 0.5]),
+            vec![0.0, 0.0, 0.0, 0.5]
+        );
+        assert!(contact(&[]).is_empty());
+    }
+
+    #[test]
+    fn contact_of_a_path_that_swings_on_one_face() {
+        // A vehicle swinging ±0.3 rad above a bar along x (as a join's zig-zag does) after
+        // winding half a turn on it: the contact stays at half a turn.
+        let o = Point3::origin();
+        let mut path: Vec<_> = (0..=100)
+            .map(|i| {
+                let a = -PI / 2.0 + PI * i as f64 / 100.0;
+                Point3::new(0.0, a.cos(), a.sin())
+            })
+            .collect();
+        path.extend((0..=200).map(|i| {
+            let a = PI / 2.0 + 0.3 * (i as f64 * 0.2).sin();
+            Point3::new(0.0, a.cos(), a.sin())
+        }));
+        let wound = winding_angle(&o, &Vector3::x(), &path);
+        let c = contact_angle(&wound, PASSAGE_REVERSAL_RAD);
+        let last = c.last().copied().unwrap_or(0.0);
+        assert!((last - PI - 0.3).abs() < 1e-3, "{last}");
+        // The running sum of |Δθ| counted the swinging as winding: many times more.
+        let variation: f64 = wound.windows(2).map(|w| (w[1] - w[0]).abs()).sum();
+        assert!(variation > 3.0 * last, "{variation}");
     }
 
     #[test]

@@ -13,10 +13,11 @@
 //!   and so drives `l`; the part along the bar drives `y`. It depends on the vehicle position
 //!   and the bar direction, as in the paper.
 //! * Friction: `C_i = exp(μ_i θ(t))`, where θ(t) is the rope's contact angle on the bar so far:
-//!   the running sum of the absolute increments of [`friction::winding_angle`] along the
-//!   flown path. Contact accumulates friction whichever way the rope turns (a munter hitch
-//!   winds back under the bar), so the knot holds better and better as it is tied, as §IV-C
-//!   observes.
+//!   the wrap of its passages ([`friction::contact_angle`] of the flown path's
+//!   [`friction::winding_angle`]). Each passage counts its net winding, a return around the bar
+//!   (a munter hitch winds back under it) is a passage of its own, and the vehicle swinging
+//!   back and forth on one face of the bar adds nothing; so the knot holds better and better
+//!   as it is tied, as §IV-C observes.
 //!
 //! ```text
 //! q̈ = P (f_u + f_r) / (m C1) − b C2 q̇          (eq. 8, pulls as vectors)
@@ -338,16 +339,10 @@ impl Trial {
             .chain((0..=n).map(|i| self.position(params, self.time(i as f64 / n as f64))))
             .collect();
         let signed = friction::winding_angle(&self.origin, &self.e_bar, &path);
-        let mut total = 0.0;
-        signed
-            .windows(2)
-            .map(|w| {
-                if let [a, b] = w {
-                    total += (b - a).abs();
-                }
-                total
-            })
-            .collect()
+        let mut contact = friction::contact_angle(&signed, friction::PASSAGE_REVERSAL_RAD);
+        // The first value is at the previous knot, before the knot's first sample.
+        contact.remove(0);
+        contact
     }
 
     /// Time (s) at fraction `s` of the knot.
