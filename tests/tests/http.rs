@@ -4,6 +4,7 @@
 // A test: a failed assumption is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use flyknot::output::simulated::{MAX_VIEW_POINTS, SimulatedView};
 use flyknot_server::serve::{Limits, Options, Server};
 use flyknot_tests::{MUNTER, base, folder, grid_text, options};
 use reqwest::{Client, StatusCode};
@@ -880,6 +881,50 @@ async fn simulations_are_kept_by_revision_and_a_newer_revision_stops_an_older_ru
     // Kept: the same answer again.
     let again = http.get(format!("{url}/simulation")).send().await.unwrap();
     assert_eq!(again.text().await.unwrap(), texts[0]);
+
+    // The editor's view of the same run: the revision, the ropes growing over time and
+    // settling on the report's ropes, the same outcomes.
+    let answer = http
+        .get(format!("{url}/simulation/view"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(answer.status(), StatusCode::OK);
+    assert_eq!(etag(&answer), rev2);
+    let bytes = answer.bytes().await.unwrap();
+    let view: SimulatedView = flyknot::output::wire::decode(&bytes).unwrap();
+    assert_eq!(format!("\"{}\"", view.revision), rev2);
+    assert!(view.frames.len() > 100, "{} frames", view.frames.len());
+    assert!(view.frames.windows(2).all(|w| w[0].t <= w[1].t));
+    let settled = view.frames.last().unwrap();
+    let points = report["ropes"][0]["points"].as_array().unwrap();
+    let drawn = &settled.ropes[0];
+    assert!(drawn.len() / 3 <= MAX_VIEW_POINTS + 1);
+    for (got, want) in [
+        (&drawn[..3], &points[0]),
+        (&drawn[drawn.len() - 3..], &points[points.len() - 1]),
+    ] {
+        for (g, w) in got.iter().zip(want.as_array().unwrap()) {
+            assert!((f64::from(*g) - w.as_f64().unwrap()).abs() < 1e-5);
+        }
+    }
+    let formed: Vec<bool> = report["knots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| k["formed"].as_bool().unwrap())
+        .collect();
+    assert_eq!(
+        view.knots.iter().map(|k| k.formed).collect::<Vec<_>>(),
+        formed
+    );
+    assert_eq!(
+        view.violations.len(),
+        report["feasibility"]["violations"]
+            .as_array()
+            .unwrap()
+            .len()
+    );
 
     // A design broken by hand is reported, not simulated.
     std::fs::write(dir.path().join("broken.json"), "{\"format\": 3}").unwrap();

@@ -8,6 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::check::feasibility::Violation;
 use crate::design::{Bar, Design, LearningRecord, Rope};
 use crate::motion::trajectory::{Segment, SegmentKind, Shape};
 use crate::plan::output::{KnotPlan, LinkPlan, Plan, VehiclePlan};
@@ -198,6 +199,23 @@ pub struct SceneViolation {
     pub t: Option<f32>,
 }
 
+impl SceneViolation {
+    /// A plan's (or a simulation's) violation as the editor lists it.
+    pub fn of(v: &Violation) -> SceneViolation {
+        SceneViolation {
+            code: serde_json::to_value(v.code)
+                .ok()
+                .and_then(|c| c.as_str().map(str::to_owned))
+                .unwrap_or_default(),
+            message: v.message.clone(),
+            vehicle: v.vehicle.clone(),
+            knot: v.knot.clone(),
+            link: v.link.clone(),
+            t: v.t.map(|t| t as f32),
+        }
+    }
+}
+
 impl Scene {
     /// The scene of `design` at `revision`, drawn from its plan.
     ///
@@ -219,17 +237,7 @@ impl Scene {
             .feasibility
             .violations
             .iter()
-            .map(|v| SceneViolation {
-                code: serde_json::to_value(v.code)
-                    .ok()
-                    .and_then(|c| c.as_str().map(str::to_owned))
-                    .unwrap_or_default(),
-                message: v.message.clone(),
-                vehicle: v.vehicle.clone(),
-                knot: v.knot.clone(),
-                link: v.link.clone(),
-                t: v.t.map(|t| t as f32),
-            })
+            .map(SceneViolation::of)
             .collect();
         let named = |pick: fn(&SceneViolation) -> Option<&String>, id: &str| {
             violations.iter().any(|v| pick(v).is_some_and(|x| x == id))

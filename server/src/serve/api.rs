@@ -25,6 +25,7 @@ use super::compute::{Outcome, run_blocking};
 use super::error::ApiError;
 use super::http::{body_text, design_id, etag, if_match, parse_design};
 use super::live::{self, LiveQuery};
+use super::simulate::Simulated;
 use super::state::AppState;
 use super::store::DesignId;
 
@@ -42,6 +43,7 @@ pub fn router(state: AppState, web_dir: &FsPath) -> Router {
         .route("/api/designs/{id}/export", get(export_design))
         .route("/api/designs/{id}/recording.rrd", get(recording))
         .route("/api/designs/{id}/simulation", get(simulation))
+        .route("/api/designs/{id}/simulation/view", get(simulation_view))
         .route("/api/designs/{id}/live", get(live_socket))
         .route(
             "/api/designs/{id}/knots/{knot}/learn",
@@ -303,21 +305,40 @@ async fn recording(
         .into_response())
 }
 
-/// The rope simulation of a design's current revision (experimental, see
-/// `flyknot::rope::sim`): JSON, as `flyknot simulate --json`, with the revision as ETag.
+/// The rope simulation of a design's current revision (see `flyknot::rope::sim`): JSON, as
+/// `flyknot simulate --json`, with the revision as ETag.
 async fn simulation(
     State(state): State<AppState>,
     id: Result<Path<String>, PathRejection>,
 ) -> Result<Response, ApiError> {
+    simulated(state, id, "application/json", |s| s.json.clone()).await
+}
+
+/// What the editor draws of the same simulation: a `SimulatedView` as one wire frame
+/// (`flyknot::output::wire`), with the revision as ETag.
+async fn simulation_view(
+    State(state): State<AppState>,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Response, ApiError> {
+    simulated(state, id, "application/octet-stream", |s| s.view.clone()).await
+}
+
+/// The simulation of the current revision of design `id`, answered as `pick` encodes it.
+async fn simulated(
+    state: AppState,
+    id: Result<Path<String>, PathRejection>,
+    content_type: &'static str,
+    pick: fn(&Simulated) -> Bytes,
+) -> Result<Response, ApiError> {
     let id = design_id(id)?;
     let (revision, outcome) = planned_id(&state, &id).await?;
-    let report = state.simulations.report(&id, &revision, outcome).await?;
+    let simulated = state.simulations.report(&id, &revision, outcome).await?;
     Ok((
         [
-            (CONTENT_TYPE, HeaderValue::from_static("application/json")),
+            (CONTENT_TYPE, HeaderValue::from_static(content_type)),
             (ETAG, etag(&revision)),
         ],
-        report.as_ref().clone(),
+        pick(&simulated),
     )
         .into_response())
 }

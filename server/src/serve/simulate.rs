@@ -1,5 +1,5 @@
-//! Rope simulations (`GET /api/designs/{id}/simulation`) off the async workers, cached by
-//! revision, one per design at a time.
+//! Rope simulations (`GET /api/designs/{id}/simulation`, and `…/simulation/view` for the
+//! editor) off the async workers, cached by revision, one per design at a time.
 //!
 //! A revision's simulation never changes, so the cache needs only a bound on its size.
 //! Requests for a revision being simulated share that run (single flight). A request for a
@@ -10,7 +10,10 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
+use axum::body::Bytes;
 use axum::http::StatusCode;
+use flyknot::output::simulated::SimulatedView;
+use flyknot::output::wire;
 use flyknot::rope::sim::{SimError, SimParams, simulate_until};
 
 use super::compute::{ByRevision, Outcome, run_blocking};
@@ -20,8 +23,21 @@ use super::store::DesignId;
 /// Simulations kept in the cache.
 const CACHE_SIZE: usize = 8;
 
-/// A simulation's report: the JSON of [`flyknot::rope::sim::Simulation`] (no frames).
-pub type Report = Arc<Vec<u8>>;
+/// Rate of the ropes' frames in the editor's view (Hz): the recording's rate.
+const VIEW_RATE_HZ: f64 = crate::record::SIMULATED_RATE_HZ;
+
+/// A simulated revision, encoded once for each of its readers.
+#[derive(Debug)]
+pub struct Simulated {
+    /// The JSON of [`flyknot::rope::sim::Simulation`], without its frames (as
+    /// `flyknot simulate --json`).
+    pub json: Bytes,
+    /// The [`SimulatedView`] the editor draws, as one [`wire`] frame.
+    pub view: Bytes,
+}
+
+/// A simulation's report, shared.
+pub type Report = Arc<Simulated>;
 
 /// The simulation cache, the runs in flight and each design's current run.
 #[derive(Debug, Default)]
@@ -32,7 +48,7 @@ pub struct Simulations {
 }
 
 impl Simulations {
-    /// The simulation report of design `id` at `revision`, planned as `outcome`: from the
+    /// The simulation of design `id` at `revision`, planned as `outcome`: from the
     /// cache, shared with a run in flight, or simulated on the blocking pool (stopping the run
     /// of an older revision of the same design).
     ///
@@ -66,21 +82,29 @@ impl Simulations {
             older.store(true, Ordering::Relaxed);
         }
         let flag = stop.clone();
+        let simulated = revision.to_owned();
         let result = run_blocking(move || {
             let planned = match &*outcome {
                 Ok(p) => p,
                 Err(errors) => return Err(ApiError::invalid(errors)),
             };
             let stopped = || flag.load(Ordering::Relaxed);
-            match simulate_until(
-                &planned.design,
-                &planned.plan,
-                &SimParams::default(),
-                &stopped,
-            ) {
-                Ok(sim) => serde_json::to_vec_pretty(&sim)
-                    .map(Arc::new)
-                    .map_err(|e| ApiError::internal(e.to_string())),
+            let params = SimParams {
+                frame_rate_hz: VIEW_RATE_HZ,
+                ..SimParams::default()
+            };
+            match simulate_until(&planned.design, &planned.plan, &params, &stopped) {
+                Ok(mut sim) => {
+                    let view = wire::encode(&SimulatedView::of(&sim, &simulated))
+                        .map_err(|e| ApiError::internal(e.to_string()))?;
+                    sim.frames = Vec::new();
+                    let json = serde_json::to_vec_pretty(&sim)
+                        .map_err(|e| ApiError::internal(e.to_string()))?;
+                    Ok(Arc::new(Simulated {
+                        json: json.into(),
+                        view: view.into(),
+                    }))
+                }
                 Err(SimError::Stopped { .. }) => Err(ApiError::new(
                     StatusCode::CONFLICT,
                     "superseded",
