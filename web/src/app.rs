@@ -44,6 +44,9 @@ impl App {
                 ui.separator();
                 ui.heading("Feasibility");
                 review::feasibility(ui, ed);
+                ui.separator();
+                ui.heading("Rope simulation");
+                review::simulation(ui, ed);
             });
         egui::Panel::bottom("timeline").show(ui, |ui| {
             review::timeline_bar(ui, ed);

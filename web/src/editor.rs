@@ -11,6 +11,7 @@ use flyknot::design::edit::{Edit, LearnReport, LearnTrial};
 use flyknot::knot::library;
 use flyknot::output::patch::ScenePatch;
 use flyknot::output::scene::Scene;
+use flyknot::output::simulated::SimulatedView;
 use flyknot::output::wire::{ClientMsg, ServerMsg, Viewer};
 
 use crate::camera::Camera;
@@ -29,6 +30,26 @@ pub enum Connection {
         reason: String,
         /// Seconds until the next attempt.
         retry_in_s: f32,
+    },
+}
+
+/// The rope simulation of the design, as far as the editor knows it.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum Simulation {
+    /// Not asked for.
+    #[default]
+    NotAsked,
+    /// Asked for at this revision; the server is simulating.
+    Running {
+        /// The revision shown when it was asked for.
+        revision: String,
+    },
+    /// The server's simulation of [`SimulatedView::revision`].
+    Done(Arc<SimulatedView>),
+    /// The server could not simulate the design.
+    Failed {
+        /// Why, as the server says it.
+        reason: String,
     },
 }
 
@@ -131,6 +152,11 @@ pub struct Editor {
     pub learned: BTreeMap<String, LearnReport>,
     /// Where each field was drawn in the last frame (points), for tests and probes.
     pub field_rects: BTreeMap<Field, egui::Rect>,
+    /// The rope simulation asked for, and its answer.
+    pub simulation: Simulation,
+    /// Set when the user asks for a simulation, until the platform sends the request
+    /// ([`Editor::take_simulation_request`]).
+    simulation_wanted: bool,
     next_seq: u64,
 }
 
@@ -163,6 +189,8 @@ impl Editor {
             resync: None,
             learned: BTreeMap::new(),
             field_rects: BTreeMap::new(),
+            simulation: Simulation::NotAsked,
+            simulation_wanted: false,
             next_seq: 1,
         }
     }
@@ -304,6 +332,41 @@ impl Editor {
                 .insert(field, "not sent: the connection dropped".to_owned());
         }
         self.connection = Connection::Closed { reason, retry_in_s };
+    }
+
+    /// Asks for the rope simulation of the revision shown (the platform fetches it, see
+    /// [`Editor::take_simulation_request`]); nothing while one is running.
+    pub fn request_simulation(&mut self) {
+        if matches!(self.simulation, Simulation::Running { .. }) {
+            return;
+        }
+        if let Some(revision) = self.revision.clone() {
+            self.simulation = Simulation::Running { revision };
+            self.simulation_wanted = true;
+        }
+    }
+
+    /// Whether a simulation was asked for since the last call: the platform then fetches it
+    /// and hands the answer to [`Editor::simulated`].
+    pub fn take_simulation_request(&mut self) -> bool {
+        std::mem::take(&mut self.simulation_wanted)
+    }
+
+    /// Takes in the server's simulation, or why there is none.
+    pub fn simulated(&mut self, answer: Result<SimulatedView, String>) {
+        self.simulation = match answer {
+            Ok(view) => Simulation::Done(Arc::new(view)),
+            Err(reason) => Simulation::Failed { reason },
+        };
+    }
+
+    /// The simulation to draw: one of the revision shown (a simulation of an earlier revision
+    /// is not drawn over the new design).
+    pub fn shown_simulation(&self) -> Option<&SimulatedView> {
+        match &self.simulation {
+            Simulation::Done(view) if Some(&view.revision) == self.revision.as_ref() => Some(view),
+            _ => None,
+        }
     }
 
     /// True while an edit from `field` awaits the server's answer.

@@ -6,6 +6,7 @@
 use std::collections::BTreeMap;
 
 use flyknot::output::scene::{Scene, SceneLink, ScenePath};
+use flyknot::output::simulated::ViewFrame;
 
 use crate::editor::Selection;
 use crate::mesh::Mesh;
@@ -136,6 +137,8 @@ pub struct Look<'a> {
     pub t: Option<f32>,
     /// A knot being dragged and where it would go (m).
     pub ghost: Option<[f32; 3]>,
+    /// The simulated ropes to draw: the simulation's frame at the time shown.
+    pub simulated: Option<&'a ViewFrame>,
 }
 
 /// Display sizes derived from the scene's extent (m), so thin bars and ropes stay visible.
@@ -237,6 +240,11 @@ pub fn mesh(scene: &Scene, look: &Look<'_>) -> Mesh {
                 range: (lo, hi),
             };
             vehicle_at(&mut m, &ctx, vi, v, t);
+        }
+    }
+    if let Some(frame) = look.simulated {
+        for rope in &frame.ropes {
+            m.tube(rope, size.rope * 0.8, &[palette::SIMULATED]);
         }
     }
     if let Some(g) = look.ghost {

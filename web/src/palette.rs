@@ -26,6 +26,8 @@ pub const SELECTED: [u8; 4] = [255, 230, 0, 255];
 pub const PLANE_EDGE: [u8; 4] = [80, 160, 255, 255];
 /// A vehicle in the timeline.
 pub const VEHICLE: [u8; 4] = [255, 255, 255, 255];
+/// The rope as the simulation lays it (beside the planned catenaries and paths).
+pub const SIMULATED: [u8; 4] = [80, 235, 235, 255];
 
 /// Stops of the tension scale from low to high: blue, magenta, orange.
 const TENSION_STOPS: [[f32; 3]; 3] = [

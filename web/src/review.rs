@@ -1,17 +1,19 @@
-//! Review panels: the feasibility list (a click frames the violation), the timeline (play,
+//! Review panels: the feasibility list (a click frames the violation), the rope simulation, the timeline (play,
 //! pause, scrub, speed) and the plot of rope force and speed of the selected vehicle.
 
 use egui::{Align2, Color32, FontId, Pos2, RichText, Sense, Stroke, Ui, Vec2};
 use flyknot::output::scene::{Scene, SceneViolation};
 use nalgebra::Vector3;
 
-use crate::editor::{self, Editor, Selection};
+use crate::editor::{self, Editor, Selection, Simulation};
 use crate::geometry;
 use crate::refusal::REFUSED;
 use crate::timeline::{self, SPEEDS};
 
+/// Colour of a verdict that is good news.
+const OK_COLOR: Color32 = Color32::from_rgb(90, 210, 130);
 /// Colour of the speed curve.
-const SPEED_COLOR: Color32 = Color32::from_rgb(90, 210, 130);
+const SPEED_COLOR: Color32 = OK_COLOR;
 /// Colour of the rope force curve.
 const FORCE_COLOR: Color32 = Color32::from_rgb(255, 170, 40);
 
@@ -21,7 +23,7 @@ pub fn feasibility(ui: &mut Ui, ed: &mut Editor) {
         return;
     };
     if scene.feasible {
-        ui.label(RichText::new("Feasible: no violations").color(Color32::from_rgb(90, 210, 130)));
+        ui.label(RichText::new("Feasible: no violations").color(OK_COLOR));
         return;
     }
     ui.label(RichText::new(format!("{} violations", scene.violations.len())).color(REFUSED));
@@ -42,6 +44,85 @@ pub fn feasibility(ui: &mut Ui, ed: &mut Editor) {
                 }
             }
         });
+}
+
+/// The rope simulation panel: its state, each knot formed or not, each link's settled sag
+/// against its catenary, and the verdicts the simulation adds to the plan's (a click frames
+/// them, as in the feasibility list).
+pub fn simulation(ui: &mut Ui, ed: &mut Editor) {
+    let Some(scene) = ed.scene.clone() else {
+        return;
+    };
+    let view = match &ed.simulation {
+        Simulation::NotAsked => {
+            ui.label(RichText::new("Not simulated: press Simulate in the top bar").weak());
+            return;
+        }
+        Simulation::Running { .. } => {
+            ui.horizontal(|ui| {
+                ui.spinner();
+                ui.label("simulating the ropes as they are laid...");
+            });
+            return;
+        }
+        Simulation::Failed { reason } => {
+            ui.label(RichText::new(format!("cannot simulate: {reason}")).color(REFUSED));
+            return;
+        }
+        Simulation::Done(view) => view.clone(),
+    };
+    if ed.revision.as_deref() != Some(view.revision.as_str()) {
+        ui.label(
+            RichText::new("The design changed since it was simulated: press Simulate again").weak(),
+        );
+        return;
+    }
+    let formed = view.knots.iter().filter(|k| k.formed).count();
+    let color = |ok: bool| if ok { OK_COLOR } else { REFUSED };
+    ui.label(
+        RichText::new(format!("{formed} of {} knots formed", view.knots.len()))
+            .color(color(formed == view.knots.len())),
+    );
+    ui.label(if view.settled {
+        format!("settled after {:.1} s", view.simulated_s)
+    } else {
+        format!("not at rest after {:.1} s", view.simulated_s)
+    });
+    egui::Grid::new("simulated links")
+        .num_columns(3)
+        .show(ui, |ui| {
+            ui.label(RichText::new("link").weak());
+            ui.label(RichText::new("sag").weak());
+            ui.label(RichText::new("catenary").weak());
+            ui.end_row();
+            for l in &view.links {
+                ui.label(&l.id);
+                ui.label(format!("{:.3} m", l.sag_m));
+                ui.label(
+                    l.catenary_sag_m
+                        .map_or("-".to_owned(), |c| format!("{c:.3} m")),
+                );
+                ui.end_row();
+            }
+        });
+    let added: Vec<&SceneViolation> = view
+        .violations
+        .iter()
+        .filter(|v| !scene.violations.contains(v))
+        .collect();
+    if added.is_empty() {
+        ui.label(RichText::new("the simulation adds no violations").color(OK_COLOR));
+    }
+    for v in added {
+        let text = format!("{}: {}", v.code, v.message);
+        if ui
+            .add(egui::Button::selectable(false, text).wrap())
+            .on_hover_text("frame it in the view")
+            .clicked()
+        {
+            frame_violation(ed, &scene, v);
+        }
+    }
 }
 
 /// Selects what a violation names and turns the camera to it; moves the timeline to its time.

@@ -1,10 +1,10 @@
-//! The top bar: the design, the connection state, who else is viewing, undo/redo and the
-//! downloads (per-vehicle flight plans, the recording of the build).
+//! The top bar: the design, the connection state, who else is viewing, undo/redo, the rope
+//! simulation and the downloads (per-vehicle flight plans, the recording of the build).
 
 use egui::{Color32, RichText, Ui};
 use flyknot::design::edit::Edit;
 
-use crate::editor::{Connection, Editor, Field, Selection};
+use crate::editor::{Connection, Editor, Field, Selection, Simulation};
 use crate::refusal;
 
 /// Shows the top bar.
@@ -51,6 +51,18 @@ pub fn show(ui: &mut Ui, ed: &mut Editor) {
             ed.send(Field::History, Edit::Redo);
         }
         refusal::show(ui, ed, &Field::History);
+        ui.separator();
+        let running = matches!(ed.simulation, Simulation::Running { .. });
+        if ui
+            .add_enabled(!running, egui::Button::new("Simulate"))
+            .on_hover_text("simulate the ropes as the plan lays them, and check that each knot forms and holds (takes seconds)")
+            .clicked()
+        {
+            ed.request_simulation();
+        }
+        if running {
+            ui.spinner();
+        }
         ui.separator();
         let id = ed.design.clone();
         ui.hyperlink_to(

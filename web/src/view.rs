@@ -28,6 +28,8 @@ struct MeshKey {
     selection: Option<Selection>,
     t_bits: Option<u32>,
     ghost: Option<[u32; 3]>,
+    /// The simulated revision and the index of its frame drawn.
+    simulated: Option<(String, usize)>,
 }
 
 /// State of the 3D view kept across frames.
@@ -152,17 +154,22 @@ impl View {
             let bar = scene.bars.iter().find(|b| b.id == d.bar)?;
             Some(pick::bar_point(bar.from, bar.to, d.at_m))
         });
+        let simulated = ed
+            .shown_simulation()
+            .and_then(|s| Some((s.revision.as_str(), s.frame_at(ed.timeline.t)?)));
         let key = MeshKey {
             revision: scene.revision.clone(),
             selection: ed.selection.clone(),
             t_bits: ed.timeline.t.map(f32::to_bits),
             ghost: ghost.map(|g| g.map(f32::to_bits)),
+            simulated: simulated.map(|(rev, (i, _))| (rev.to_owned(), i)),
         };
         if self.key.as_ref() != Some(&key) {
             let look = Look {
                 selection: ed.selection.as_ref(),
                 t: ed.timeline.t,
                 ghost,
+                simulated: simulated.map(|(_, (_, f))| f),
             };
             self.mesh = Arc::new(geometry::mesh(&scene, &look));
             self.version += 1;
@@ -179,7 +186,7 @@ impl View {
             SceneCallback { frame, rect },
         ));
         self.labels(&painter, &scene, &proj, ed);
-        legend(&painter, &scene, rect);
+        legend(&painter, &scene, rect, ed.shown_simulation().is_some());
         if let Some(h) = &hover {
             let text = describe(&scene, h);
             if !text.is_empty() {
@@ -493,7 +500,8 @@ fn describe(scene: &Scene, hit: &Hit) -> String {
 }
 
 /// The tension colour scale, bottom left of the view.
-fn legend(painter: &egui::Painter, scene: &Scene, rect: Rect) {
+/// The tension scale, and the colour of the simulated rope when one is drawn.
+fn legend(painter: &egui::Painter, scene: &Scene, rect: Rect, simulated: bool) {
     let (lo, hi) = geometry::tension_range(scene);
     let size = Vec2::new(180.0, 12.0);
     let origin = rect.left_bottom() + Vec2::new(12.0, -34.0);
@@ -540,7 +548,26 @@ fn legend(painter: &egui::Painter, scene: &Scene, rect: Rect) {
         origin + Vec2::new(size.x, size.y + 3.0),
         Align2::RIGHT_TOP,
         format!("{hi:.2} N"),
-        font,
+        font.clone(),
         Color32::LIGHT_GRAY,
     );
+    if simulated {
+        let at = origin - Vec2::new(0.0, 40.0);
+        painter.rect_filled(
+            Rect::from_min_size(at - Vec2::new(6.0, 6.0), Vec2::new(size.x + 12.0, 20.0)),
+            4.0,
+            Color32::from_black_alpha(150),
+        );
+        painter.line_segment(
+            [at + Vec2::new(0.0, 4.0), at + Vec2::new(24.0, 4.0)],
+            Stroke::new(3.0, palette::color32(palette::SIMULATED)),
+        );
+        painter.text(
+            at + Vec2::new(30.0, 4.0),
+            Align2::LEFT_CENTER,
+            "simulated rope",
+            font,
+            Color32::LIGHT_GRAY,
+        );
+    }
 }

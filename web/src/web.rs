@@ -4,6 +4,10 @@
 //! that the end-to-end test and the measurements read.
 
 use std::cell::RefCell;
+use std::rc::Rc;
+
+use flyknot::output::simulated::SimulatedView;
+use flyknot::output::wire;
 
 use wasm_bindgen::JsCast as _;
 use wasm_bindgen::prelude::*;
@@ -11,7 +15,7 @@ use wasm_bindgen_futures::JsFuture;
 
 use crate::app::App;
 use crate::connection::Connection;
-use crate::editor::{Field, Selection};
+use crate::editor::{Field, Selection, Simulation};
 use crate::{geometry, palette, render};
 
 /// Frame intervals kept for the probe's average.
@@ -38,6 +42,49 @@ async fn fetch_text(url: &str) -> Result<String, JsValue> {
     let text = JsFuture::from(resp.text()?).await?;
     text.as_string().ok_or_else(|| "not text".into())
 }
+
+/// The body of a GET of `url`, or why there is none: the server's own message for an error
+/// answer (`{"code", "message"}`), else the HTTP status.
+async fn fetch_bytes(url: &str) -> Result<Vec<u8>, String> {
+    let js = |e: JsValue| e.as_string().unwrap_or_else(|| format!("{e:?}"));
+    let window = web_sys::window().ok_or("no window")?;
+    let resp: web_sys::Response = JsFuture::from(window.fetch_with_str(url))
+        .await
+        .map_err(js)?
+        .dyn_into()
+        .map_err(js)?;
+    if !resp.ok() {
+        let status = resp.status();
+        let text = match resp.text() {
+            Ok(p) => JsFuture::from(p).await.ok().and_then(|t| t.as_string()),
+            Err(_) => None,
+        };
+        let message = text
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| v.get("message")?.as_str().map(str::to_owned));
+        return Err(message.unwrap_or_else(|| format!("HTTP {status}")));
+    }
+    let buf = JsFuture::from(resp.array_buffer().map_err(js)?)
+        .await
+        .map_err(js)?;
+    Ok(js_sys::Uint8Array::new(&buf).to_vec())
+}
+
+/// Fetches the simulation view of design `id` into `answer`, then asks for a repaint.
+fn fetch_simulation(id: &str, answer: SimAnswer, ctx: egui::Context) {
+    let url = format!("/api/designs/{id}/simulation/view");
+    wasm_bindgen_futures::spawn_local(async move {
+        let got = fetch_bytes(&url).await.and_then(|bytes| {
+            wire::decode::<SimulatedView>(&bytes)
+                .map_err(|e| format!("unreadable simulation from the server: {e}"))
+        });
+        *answer.borrow_mut() = Some(got);
+        ctx.request_repaint();
+    });
+}
+
+/// Where a fetched simulation waits for the next frame.
+type SimAnswer = Rc<RefCell<Option<Result<SimulatedView, String>>>>;
 
 /// The design to open: `?design=<id>`, else the first listed by the server.
 async fn design_id() -> Result<String, JsValue> {
@@ -67,6 +114,7 @@ fn now_ms() -> f64 {
 struct WebApp {
     app: App,
     connection: Connection,
+    simulation: SimAnswer,
     first_scene_frame_ms: Option<f64>,
     last_frame_ms: Option<f64>,
     intervals: Vec<f64>,
@@ -75,7 +123,14 @@ struct WebApp {
 impl eframe::App for WebApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         self.connection.poll(&mut self.app.editor);
+        if let Some(answer) = self.simulation.borrow_mut().take() {
+            self.app.editor.simulated(answer);
+        }
         self.app.ui(ui);
+        if self.app.editor.take_simulation_request() {
+            let ctx = ui.ctx().clone();
+            fetch_simulation(&self.app.editor.design, self.simulation.clone(), ctx);
+        }
         let now = now_ms();
         if let Some(last) = self.last_frame_ms {
             if self.intervals.len() == FRAME_WINDOW {
@@ -134,6 +189,18 @@ impl WebApp {
             "bar_color": palette::BAR,
             "refusals": ed.refusals.values().collect::<Vec<_>>(),
             "playing": ed.timeline.playing,
+            "simulation": match &ed.simulation {
+                Simulation::NotAsked => serde_json::json!({"state": "not-asked"}),
+                Simulation::Running { revision } => serde_json::json!({"state": "running", "revision": revision}),
+                Simulation::Failed { reason } => serde_json::json!({"state": "failed", "reason": reason}),
+                Simulation::Done(v) => serde_json::json!({
+                    "state": "done",
+                    "revision": v.revision,
+                    "frames": v.frames.len(),
+                    "formed": v.knots.iter().filter(|k| k.formed).count(),
+                    "knots": v.knots.len(),
+                }),
+            },
         });
         PROBE.with(|p| *p.borrow_mut() = json.to_string());
     }
@@ -170,6 +237,7 @@ pub async fn start(canvas_id: String) -> Result<(), JsValue> {
                 Ok(Box::new(WebApp {
                     app,
                     connection: Connection::new(url, cc.egui_ctx.clone()),
+                    simulation: SimAnswer::default(),
                     first_scene_frame_ms: None,
                     last_frame_ms: None,
                     intervals: Vec::new(),

@@ -12,7 +12,9 @@ use egui_kittest::{Harness, SnapshotOptions};
 use flyknot::Design;
 use flyknot::design::edit::{Edit, LearnReport, LearnTrial};
 use flyknot::output::scene::Scene;
+use flyknot::output::simulated::SimulatedView;
 use flyknot::output::wire::{ClientMsg, ServerMsg, Viewer};
+use flyknot::rope::sim::{SimParams, simulate};
 use flyknot_web::app::App;
 use flyknot_web::editor::{Field, Selection};
 use flyknot_web::{geometry, learn, palette, render};
@@ -363,4 +365,77 @@ fn the_vehicle_inspector_reorders_and_reassigns_ropes() {
         }
     );
     h.snapshot_options("vehicle_ropes", &options());
+}
+
+/// Pixels of the image that are `want` under the renderer's shading.
+fn count_shaded(img: &image::RgbaImage, want: [u8; 4]) -> usize {
+    img.pixels()
+        .filter(|px| {
+            (50..=100).any(|s| {
+                (0..3).all(|k| {
+                    (f32::from(px[k]) - f32::from(want[k]) * s as f32 / 100.0).abs() <= 14.0
+                })
+            })
+        })
+        .count()
+}
+
+#[test]
+fn simulate_draws_the_simulated_rope_and_lists_its_verdicts() {
+    let design = Design::from_json(MUNTER).expect("example design parses");
+    let plan = flyknot::plan(&design).expect("example design plans");
+    let mut h = harness(app_with(Scene::build("rev-test", &design, &plan)));
+    h.run();
+    let before = count_shaded(&h.render().expect("renders"), palette::SIMULATED);
+    h.get_by_label("Not simulated: press Simulate in the top bar");
+    h.get_by_label("Simulate").click();
+    h.run_steps(2);
+    assert!(h.state_mut().editor.take_simulation_request(), "asked once");
+    assert!(!h.state_mut().editor.take_simulation_request());
+    h.get_by_label_contains("simulating the ropes");
+    // The server's answer: the real simulation of this plan, as the server builds it.
+    let params = SimParams {
+        frame_rate_hz: 10.0,
+        ..SimParams::default()
+    };
+    let sim = simulate(&design, &plan, &params).expect("simulates");
+    let view = SimulatedView::of(&sim, "rev-test");
+    let formed = view.knots.iter().filter(|k| k.formed).count();
+    let added: Vec<String> = view
+        .violations
+        .iter()
+        .filter(|v| {
+            !h.state()
+                .editor
+                .scene
+                .as_ref()
+                .unwrap()
+                .violations
+                .contains(v)
+        })
+        .map(|v| v.message.clone())
+        .collect();
+    h.state_mut().editor.simulated(Ok(view));
+    h.run_steps(3);
+    h.get_by_label(&format!("{formed} of 2 knots formed"));
+    for message in &added {
+        h.get_by_label_contains(message);
+    }
+    let after = count_shaded(&h.render().expect("renders"), palette::SIMULATED);
+    assert!(
+        after > before + 200,
+        "the simulated rope is drawn: {before} -> {after} pixels of its colour"
+    );
+    h.snapshot_options("simulated_rope", &options());
+    // Halfway through the flight the rope laid so far is drawn (the planned link is not yet).
+    h.state_mut().editor.timeline.t = Some(10.0);
+    h.run_steps(2);
+    let half = count_shaded(&h.render().expect("renders"), palette::SIMULATED);
+    assert!(half > before + 200, "{before} -> {half}");
+    // A new revision: the old simulation is not drawn over it.
+    let mut scene = Scene::build("rev-2", &design, &plan);
+    scene.name = "edited".into();
+    h.state_mut().editor.receive(ServerMsg::Scene(scene));
+    h.run_steps(3);
+    h.get_by_label("The design changed since it was simulated: press Simulate again");
 }

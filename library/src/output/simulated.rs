@@ -164,6 +164,33 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_frame_at_a_time_is_the_last_one_laid_by_then() {
+        let frame = |t: f32| ViewFrame {
+            t,
+            ropes: vec![vec![t, 0.0, 0.0]],
+        };
+        let mut view = SimulatedView {
+            revision: "r".into(),
+            settled: true,
+            simulated_s: 2.0,
+            ropes: vec!["r1".into()],
+            frames: vec![frame(0.5), frame(1.0), frame(2.0)],
+            knots: vec![],
+            links: vec![],
+            violations: vec![],
+        };
+        let at = |v: &SimulatedView, t| v.frame_at(t).map(|(i, _)| i);
+        assert_eq!(at(&view, Some(0.0)), Some(0), "before the first: the first");
+        assert_eq!(at(&view, Some(1.0)), Some(1));
+        assert_eq!(at(&view, Some(1.9)), Some(1));
+        assert_eq!(at(&view, Some(9.0)), Some(2));
+        assert_eq!(at(&view, None), Some(2), "finished: settled");
+        view.frames.clear();
+        assert_eq!(at(&view, None), None);
+        assert_eq!(at(&view, Some(1.0)), None);
+    }
+
+    #[test]
     fn thinning_keeps_the_ends_and_the_bound() {
         for n in [0, 1, 2, 239, 240, 241, 1000, 4801] {
             let points: Vec<[f32; 3]> = (0..n).map(|i| [i as f32, 0.0, 0.0]).collect();
