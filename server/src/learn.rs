@@ -1,5 +1,6 @@
 //! `flyknot learn`: one learning step of a knot from the errors measured after a trial
-//! (§IV-A, eq. 4), or a learning run against a simulated plant.
+//! (§IV-A, eq. 4), or a learning run against a simulated plant: the knot model with hidden
+//! parameters, or the rope simulation (`--plant rope`).
 //!
 //! Exit codes: 0 done, 1 the simulated learning diverged (reported on standard error),
 //! 2 invalid input (the design file is then left untouched).
@@ -9,6 +10,7 @@ use std::path::PathBuf;
 use clap::Args;
 use flyknot::design::edit::LearnTrial;
 use flyknot::rope::learning::{self, Outcome, Plant, Simulation};
+use flyknot::rope::sim::SimParams;
 
 use anyhow::anyhow;
 use flyknot_server::atomic;
@@ -49,18 +51,44 @@ pub struct LearnArgs {
     /// Run N iterations against a simulated plant instead of using measured errors.
     #[arg(long, value_name = "N", conflicts_with_all = ["length_error", "lateral_error"])]
     simulate: Option<usize>,
+    /// The plant of `--simulate`: `model`, the knot model with parameters the learner does not
+    /// see, or `rope`, the rope simulation laying and settling each trial (seconds each).
+    /// [default: model]
+    #[arg(long, value_enum)]
+    plant: Option<PlantKind>,
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
+}
+
+/// What `flyknot learn --simulate` flies its trials on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlantKind {
+    /// The knot model with hidden parameters and measurement noise.
+    Model,
+    /// The rope simulation, each trial measured as the paper's §V-C measures the knot.
+    Rope,
 }
 
 /// Runs `flyknot learn`.
 pub fn run(args: LearnArgs) -> anyhow::Result<Exit> {
     let mut design = load_design(&args.design)?;
     let path = args.design.display();
+    if args.plant.is_some() && args.simulate.is_none() {
+        return Err(anyhow!(
+            "--plant chooses what --simulate N flies its trials on: give --simulate N too"
+        ));
+    }
     if let Some(n) = args.simulate {
-        let sim = learning::simulate(&design, &args.knot, n, args.step, &Plant::default())
-            .map_err(|e| anyhow!("{path}: {e}"))?;
+        let sim = match args.plant.unwrap_or(PlantKind::Model) {
+            PlantKind::Model => {
+                learning::simulate(&design, &args.knot, n, args.step, &Plant::default())
+            }
+            PlantKind::Rope => {
+                learning::simulate_on_rope(&design, &args.knot, n, args.step, &SimParams::default())
+            }
+        }
+        .map_err(|e| anyhow!("{path}: {e}"))?;
         print_simulation(&sim, args.json)?;
         return Ok(match &sim.diverged {
             Some(d) => {

@@ -201,3 +201,85 @@ fn bad_input_exits_2_and_leaves_the_file_byte_identical() {
     let leftovers = std::fs::read_dir(path.parent().unwrap()).unwrap().count();
     assert_eq!(leftovers, 1, "no temporary file is left behind");
 }
+
+/// `--plant rope`: each trial is the rope simulation of the design, measured as §V-C measures
+/// a knot. The first trial's errors are those `flyknot simulate` reports for the design: the
+/// knot's place along its bar, and the rope length whose catenary between the link's ends
+/// hangs with the settled sag, less the designed 6.06 m.
+#[test]
+fn the_rope_plant_measures_what_the_simulation_settles_to() {
+    let design = experiment();
+    let d = design.to_str().unwrap();
+    let out = flyknot(&[
+        "learn",
+        d,
+        "--knot",
+        "k1",
+        "--simulate",
+        "1",
+        "--plant",
+        "rope",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let learned: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let first = &learned["iterations"][0];
+    let out = flyknot(&["simulate", d, "--json"]);
+    let sim: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let knot = sim["knots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|k| k["id"] == "k1")
+        .expect("k1 simulated");
+    assert_eq!(first["lateral_error"], knot["lateral_m"]);
+    let sag = sim["links"][0]["sag_m"].as_f64().unwrap();
+    let plan: serde_json::Value =
+        serde_json::from_slice(&flyknot(&["plan", d, "--json"]).stdout).expect("JSON");
+    let points = plan["links"][0]["catenary"]["points"].as_array().unwrap();
+    let end = |p: &serde_json::Value| {
+        let c: Vec<f64> = p
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        nalgebra::Point3::new(c[0], c[1], c[2])
+    };
+    let length = flyknot::rope::catenary::length_for_sag(
+        &end(&points[0]),
+        &end(&points[points.len() - 1]),
+        sag,
+        0.012,
+    )
+    .unwrap();
+    let dl = first["length_error"].as_f64().unwrap();
+    assert!(
+        (dl - (length - 6.06)).abs() < 1e-6,
+        "{dl} vs {}",
+        length - 6.06
+    );
+    assert!(
+        dl.abs() < 0.05,
+        "the simulated link is near its design: {dl}"
+    );
+    // The plant is only for --simulate.
+    let out = flyknot(&[
+        "learn",
+        d,
+        "--knot",
+        "k1",
+        "--plant",
+        "rope",
+        "--length-error",
+        "0",
+        "--lateral-error",
+        "0",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--simulate"));
+}

@@ -371,6 +371,47 @@ pub fn between(
     })
 }
 
+/// The rope length (m) whose catenary between `from` and `to` hangs with sag `sag` (m, its
+/// [`Catenary::sag`]): the inverse of [`between`]'s sag, to read a hanging rope's length off
+/// its measured sag (the paper reconstructs rope shapes this way, Fig. 7). The sag grows
+/// monotonically with the length, so the length is found by bisection to 10⁻⁹ of the chord.
+///
+/// Errors: those of [`between`]; [`CatenaryError::Invalid`] with `field` `"sag"` for a sag
+/// that is not a finite number greater than zero. Cost: about 40 to 80 solves of [`between`].
+pub fn length_for_sag(
+    from: &Point3<f64>,
+    to: &Point3<f64>,
+    sag: f64,
+    weight_per_m: f64,
+) -> Result<f64, CatenaryError> {
+    if !sag.is_finite() {
+        return Err(invalid("sag", sag, InvalidReason::NotFinite));
+    }
+    if sag <= 0.0 {
+        return Err(invalid("sag", sag, InvalidReason::NotPositive));
+    }
+    let chord = (to - from).norm();
+    let sag_of = |length: f64| between(from, to, length, weight_per_m).map(|c| c.catenary.sag);
+    // Bracket: double the extra rope until the catenary hangs at least as deep.
+    let (mut lo, mut extra) = (chord * (1.0 + 1e-12), sag.max(1e-9 * chord));
+    while sag_of(chord + extra)? < sag && extra < 1e12 * chord.max(1.0) {
+        extra *= 2.0;
+    }
+    let mut hi = chord + extra;
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if sag_of(mid)? < sag {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo <= 1e-9 * chord.max(1e-3) {
+            break;
+        }
+    }
+    Ok(0.5 * (lo + hi))
+}
+
 /// The limit of a catenary as its horizontal span goes to zero: a rope whose ends are vertically
 /// aligned hangs straight down from both ends to a fold below the lower one.
 ///
@@ -682,6 +723,31 @@ fn sag_of(dx: f64, dz: f64, a: f64, xi: f64, m: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_length_read_off_a_sag_is_the_length_that_hangs_so() {
+        let (a, b) = (Point3::new(0.0, 0.0, 3.0), Point3::new(6.03, 0.0, 3.0));
+        for (from, to, length) in [
+            (a, b, 6.06),
+            (a, b, 6.031),
+            (a, Point3::new(4.0, 3.0, 1.0), 7.5),
+            (a, Point3::new(0.5, 0.0, 9.0), 6.2),
+        ] {
+            let sag = between(&from, &to, length, 0.02).unwrap().catenary.sag;
+            let back = length_for_sag(&from, &to, sag, 0.02).unwrap();
+            assert!((back - length).abs() < 1e-7, "{length}: {back}");
+        }
+        // Level and shallow: s ≈ √(3 C ΔL / 8), the paper's link.
+        let sag = (3.0f64 * 6.03 * 0.03 / 8.0).sqrt();
+        let l = length_for_sag(&a, &b, sag, 0.02).unwrap();
+        assert!((l - 6.06).abs() < 1e-3, "{l}");
+        for bad in [0.0, -1.0, f64::NAN] {
+            assert!(matches!(
+                length_for_sag(&a, &b, bad, 0.02),
+                Err(CatenaryError::Invalid { field: "sag", .. })
+            ));
+        }
+    }
 
     #[test]
     fn paper_experiment() {

@@ -19,15 +19,19 @@
 //!   learning survives restarts; a growing error is flagged ([`Outcome::error_growth`]).
 //!
 //! [`simulate`] runs the loop against a simulated plant ([`Plant`]): the same model with
-//! different parameters that the learner does not see, and measurement noise. Pure: no I/O.
+//! different parameters that the learner does not see, and measurement noise.
+//! [`simulate_on_rope`] runs it against the simulated rope ([`crate::rope::sim`]) instead:
+//! the paper's §V-C experiment in silico. Pure: no I/O.
 
-use nalgebra::{Matrix2, SMatrix, Vector2};
+use nalgebra::{Matrix2, Point3, SMatrix, Vector2};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use serde::Serialize;
 
 use crate::design::{Design, LearningRecord, RopeMaterial};
+use crate::rope::catenary;
 use crate::rope::model::{KnotState, ModelError, ModelParams, Trial};
+use crate::rope::sim::SimParams;
 
 /// Default step size σ (dimensionless): the full Newton step. The re-anchored model's gain is
 /// close to the knot's, so the error shrinks by an order of magnitude per iteration; a gain
@@ -87,6 +91,14 @@ pub enum LearningError {
         knot: String,
         /// The vehicle's rope-force limit (N).
         limit_n: f64,
+    },
+    /// The simulated rope, as the plant of [`simulate_on_rope`], gave no measurement.
+    #[error("knot \"{knot}\": the simulated rope gives no measurement: {reason}")]
+    RopePlant {
+        /// Knot id.
+        knot: String,
+        /// Why.
+        reason: String,
     },
     /// J is not of full row rank: some error cannot be corrected by any change of α.
     #[error(
@@ -508,15 +520,151 @@ pub fn simulate(
     let params = plant.params(&design.rope);
     let mut rng = ChaCha8Rng::seed_from_u64(plant.seed);
     let mut noise = || plant.noise_m * (2.0 * unit(rng.next_u64()) - 1.0);
+    let fly = |design: &Design| {
+        let trial = Trial::plan(design, knot_id, None)?;
+        let state = trial.run(&params, trial.steps(&params))?;
+        Ok((
+            trial.alpha,
+            Measurement {
+                length_error_m: state.length_error_m + noise(),
+                lateral_error_m: state.lateral_error_m + noise(),
+            },
+        ))
+    };
+    learn_on(design, knot_id, iterations, step_size, plant.noise_m, fly)
+}
+
+/// Resolution of the measurements taken off the simulated rope (m): what the divergence test
+/// allows for (the simulation itself is deterministic).
+pub const ROPE_MEASUREMENT_M: f64 = 1e-3;
+
+/// Runs `iterations` trials of knot `knot_id` on the simulated rope (the paper's §V-C
+/// experiment in silico): each trial plans the design with the parameters learned so far,
+/// lays and settles its ropes with [`crate::rope::sim::simulate`] under `params`, and
+/// measures the knot as §V-C does:
+///
+/// * Δl: the rope length of the link ending at the knot whose catenary, between the plan's
+///   link ends, has the settled sag, less the designed length (the paper reconstructs the
+///   rope's shape with the catenary equations, Fig. 7);
+/// * Δy: where the settled knot sits along its bar from its designed point
+///   ([`crate::rope::sim::KnotOutcome::lateral_m`]).
+///
+/// The learner's model (eq. 7-8) gives the Jacobian, as with measured trials ([`step`]).
+/// Stops early as [`simulate`] does; the divergence test allows [`ROPE_MEASUREMENT_M`].
+///
+/// Errors: those of [`step`], no iterations, and [`LearningError::RopePlant`] when the first
+/// trial cannot be simulated or measured (later ones end the run as a divergence).
+/// Cost: a rope simulation per iteration (seconds each) plus [`step`]'s model runs.
+pub fn simulate_on_rope(
+    design: &Design,
+    knot_id: &str,
+    iterations: usize,
+    step_size: f64,
+    params: &SimParams,
+) -> Result<Simulation, LearningError> {
+    if iterations == 0 {
+        return Err(LearningError::NoIterations);
+    }
+    if !(step_size.is_finite() && step_size > 0.0 && step_size <= MAX_STEP) {
+        return Err(LearningError::Step(step_size));
+    }
+    // The knot must be one the model covers, before seconds of simulation are spent on it.
+    Trial::plan(design, knot_id, None)?;
+    let fly = |design: &Design| measure_on_rope(design, knot_id, params);
+    learn_on(
+        design,
+        knot_id,
+        iterations,
+        step_size,
+        ROPE_MEASUREMENT_M,
+        fly,
+    )
+}
+
+/// One trial of knot `knot_id` on the simulated rope: the α flown and the measured error.
+fn measure_on_rope(
+    design: &Design,
+    knot_id: &str,
+    params: &SimParams,
+) -> Result<([f64; 3], Measurement), LearningError> {
+    let fail = |reason: String| LearningError::RopePlant {
+        knot: knot_id.to_owned(),
+        reason,
+    };
+    let plan = crate::plan::plan(design).map_err(ModelError::Design)?;
+    let knot = plan
+        .knots
+        .iter()
+        .find(|k| k.id == knot_id)
+        .ok_or_else(|| ModelError::UnknownKnot(knot_id.to_owned()))?;
+    let link = plan
+        .links
+        .iter()
+        .find(|l| l.to == knot_id)
+        .ok_or_else(|| fail("no link ends at it".into()))?;
+    let catenary = link
+        .catenary
+        .as_ref()
+        .ok_or_else(|| fail(format!("link {} has no catenary", link.id)))?;
+    let designed = design
+        .ropes
+        .iter()
+        .flat_map(|r| &r.links)
+        .find(|l| l.to == knot_id)
+        .map(|l| l.length_m)
+        .ok_or_else(|| fail("no link ends at it".into()))?;
+    let sim = crate::rope::sim::simulate(design, &plan, params).map_err(|e| fail(e.to_string()))?;
+    let lateral = sim
+        .knots
+        .iter()
+        .find(|k| k.id == knot_id)
+        .and_then(|k| k.lateral_m)
+        .ok_or_else(|| fail("the settled rope does not touch its bar".into()))?;
+    let sag = sim
+        .links
+        .iter()
+        .find(|l| l.id == link.id)
+        .map(|l| l.sag_m)
+        .ok_or_else(|| fail(format!("link {} was not laid", link.id)))?;
+    let (Some(a), Some(b)) = (catenary.points.first(), catenary.points.last()) else {
+        return Err(fail(format!("link {} has an empty catenary", link.id)));
+    };
+    let length = catenary::length_for_sag(
+        &Point3::from(*a),
+        &Point3::from(*b),
+        sag,
+        design.rope.weight_per_m,
+    )
+    .map_err(|e| fail(format!("its settled sag {sag:.4} m: {e}")))?;
+    Ok((
+        knot.alpha,
+        Measurement {
+            length_error_m: length - designed,
+            lateral_error_m: lateral,
+        },
+    ))
+}
+
+/// The learning loop: `iterations` trials flown by `fly` (the α flown and the measured
+/// error, for the design with the parameters learned so far), a learning step of `step_size`
+/// between them, stopping at a divergence beyond measurements of resolution `resolution_m`
+/// (see [`simulate`]). The first trial's failure is an error; a later one ends the run.
+fn learn_on(
+    design: &Design,
+    knot_id: &str,
+    iterations: usize,
+    step_size: f64,
+    resolution_m: f64,
+    mut fly: impl FnMut(&Design) -> Result<([f64; 3], Measurement), LearningError>,
+) -> Result<Simulation, LearningError> {
     let mut design = design.clone();
     let mut out = Simulation {
         iterations: Vec::new(),
         diverged: None,
     };
     for i in 0..iterations {
-        let trial = Trial::plan(&design, knot_id, None)?;
-        let state = match trial.run(&params, trial.steps(&params)) {
-            Ok(s) => s,
+        let (alpha, measured) = match fly(&design) {
+            Ok(m) => m,
             Err(e) if i > 0 => {
                 out.diverged = Some(Divergence {
                     iteration: i,
@@ -524,18 +672,14 @@ pub fn simulate(
                 });
                 break;
             }
-            Err(e) => return Err(e.into()),
-        };
-        let measured = Measurement {
-            length_error_m: state.length_error_m + noise(),
-            lateral_error_m: state.lateral_error_m + noise(),
+            Err(e) => return Err(e),
         };
         out.iterations.push(Iteration {
-            alpha: trial.alpha,
+            alpha,
             length_error: measured.length_error_m,
             lateral_error: measured.lateral_error_m,
         });
-        if let Some(reason) = divergence(&out.iterations, plant.noise_m) {
+        if let Some(reason) = divergence(&out.iterations, resolution_m) {
             out.diverged = Some(Divergence {
                 iteration: i,
                 reason,

@@ -137,6 +137,10 @@ pub struct KnotOutcome {
     /// absent where the rope does not touch the knot's bar (nothing to measure: the knot is
     /// not formed).
     pub slip_m: Option<f64>,
+    /// Where the settled knot sits along its bar from its designed point (m, positive towards
+    /// the bar's `to` end): the mean position of the rope's points on the bar, as the paper's
+    /// lateral error Δy is measured. Absent where the rope does not touch the bar.
+    pub lateral_m: Option<f64>,
 }
 
 /// A link as the settled rope hangs.
@@ -493,6 +497,7 @@ fn outcome(
                     formed: true,
                     pdata: None,
                     slip_m: Some(0.0),
+                    lateral_m: None,
                 });
             }
             continue;
@@ -550,11 +555,15 @@ fn outcome(
         if let Some(g) = grip {
             grips.push((k, w.body, g));
         }
+        let lateral_m = grip
+            .zip(design.knots.get(k))
+            .map(|(g, knot)| g.along - knot.at_m);
         knots.push(KnotOutcome {
             id: kp.id.clone(),
             formed,
             pdata,
             slip_m,
+            lateral_m,
         });
     }
     let mut links = Vec::new();
