@@ -4,10 +4,11 @@
 // It checks what a person sees and does: the editor loads, the rope and the bars are drawn in
 // their colours (screenshot pixels), a link length typed into the inspector reaches the
 // server's saved design, and a second page sees the new sag. It also measures the figures the
-// issue asks for: wasm size gzipped, time to first frame, frame time of a 200-knot design.
+// issue asks for: wasm size gzipped, time to first frame, and the time to first frame and CPU
+// per frame (layout alone, and layout and painting) of a generated design while orbiting.
 //
-// Environment: FLYKNOT_BIN (the flyknot binary), GRID_DESIGN (a 200-knot design JSON file, to
-// measure), CHROMIUM (default /usr/bin/chromium).
+// Environment: FLYKNOT_BIN (the flyknot binary), GRID_DESIGN (a generated design JSON file, to
+// measure; scripts/test makes one of 1 000 knots), CHROMIUM (default /usr/bin/chromium).
 
 import { chromium } from "playwright-core";
 import { spawn } from "node:child_process";
@@ -104,7 +105,7 @@ fs.mkdirSync(designs);
 for (const f of fs.readdirSync(path.join(root, "designs"))) {
   if (f.endsWith(".json")) fs.copyFileSync(path.join(root, "designs", f), path.join(designs, f));
 }
-if (process.env.GRID_DESIGN) fs.copyFileSync(process.env.GRID_DESIGN, path.join(designs, "grid-200.json"));
+if (process.env.GRID_DESIGN) fs.copyFileSync(process.env.GRID_DESIGN, path.join(designs, "grid.json"));
 
 const { child, base } = await serve(designs);
 const context = await chromium.launchPersistentContext(path.join(dir, "profile"), {
@@ -170,29 +171,36 @@ try {
   check(p.viewers === 2, "presence shows two viewers");
   await second.close();
 
-  // Figures: wasm size, and the frame time of a 200-knot design while orbiting the camera.
+  // Figures: wasm size, and the frame time of the generated design while orbiting the camera.
   const gz = path.join(root, "web/dist/flyknot_web_bg.wasm.gz");
   figures.wasm_gzip_bytes = fs.statSync(gz).size;
   figures.wasm_bytes = fs.statSync(path.join(root, "web/dist/flyknot_web_bg.wasm")).size;
   if (process.env.GRID_DESIGN) {
     const big = await context.newPage();
-    await big.goto(`${base}/?design=grid-200`);
-    const g = await waitFor(big, "the 200-knot scene", (g) => g.scenes > 0 && g.knots > 0, 60000);
+    await big.goto(`${base}/?design=grid`);
+    const g = await waitFor(big, "the generated design's scene", (g) => g.scenes > 0 && g.knots > 0, 60000);
     figures.grid_knots = g.knots;
     figures.grid_first_frame_ms = Math.round(g.first_scene_frame_ms);
-    // Orbit the camera with the mouse for three seconds: every frame redraws the whole view.
+    // Orbit the camera with the mouse, from the empty sky above the structure, until the
+    // probe's figures (medians of the last 30 frames) are all of orbiting frames: every frame
+    // redraws the whole view.
     await big.waitForTimeout(500);
-    await big.mouse.move(600, 300);
+    await big.mouse.move(700, 120);
     await big.mouse.down();
     const t0 = Date.now();
-    for (let i = 0; Date.now() - t0 < 3000; i += 1) {
-      await big.mouse.move(600 + (i % 60), 300);
+    const f0 = (await probe(big)).frames;
+    for (let i = 0; Date.now() - t0 < 60000; i += 1) {
+      await big.mouse.move(700 + (i % 60), 120);
       await big.waitForTimeout(16);
+      if (i % 10 === 0 && (await probe(big)).frames - f0 > 35) break;
     }
-    await big.mouse.up();
     const m = await probe(big);
-    figures.grid_frame_interval_ms = Number(m.frame_interval_ms.toFixed(1));
-    figures.grid_frame_cpu_ms = m.frame_cpu_ms === null ? null : Number(m.frame_cpu_ms.toFixed(1));
+    await big.mouse.up();
+    check(m.selection === null, `orbiting selects nothing (${m.selection})`);
+    const fixed = (x) => (x === null || x === undefined ? null : Number(x.toFixed(1)));
+    figures.grid_frame_interval_ms = fixed(m.frame_interval_ms);
+    figures.grid_frame_cpu_ms = fixed(m.frame_cpu_ms);
+    figures.grid_frame_ui_ms = fixed(m.frame_ui_ms);
     await big.close();
   }
 } catch (e) {

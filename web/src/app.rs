@@ -14,6 +14,8 @@ pub struct App {
     pub editor: Editor,
     /// The 3D view's state.
     pub view: View,
+    /// The timeline's plot and its thinned series.
+    pub plot: review::Plot,
 }
 
 impl App {
@@ -22,6 +24,7 @@ impl App {
         App {
             editor: Editor::new(design),
             view: View::default(),
+            plot: review::Plot::default(),
         }
     }
 
@@ -50,7 +53,7 @@ impl App {
             });
         egui::Panel::bottom("timeline").show(ui, |ui| {
             review::timeline_bar(ui, ed);
-            review::plot(ui, ed);
+            self.plot.show(ui, ed);
         });
         egui::CentralPanel::default()
             .frame(egui::Frame::NONE)

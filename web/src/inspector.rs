@@ -85,43 +85,57 @@ fn overview(ui: &mut Ui, ed: &mut Editor, scene: &Scene) {
     ));
     ui.label("Click an element in the view, or pick it here.");
     egui::ScrollArea::vertical().show(ui, |ui| {
-        egui::CollapsingHeader::new("Links")
-            .default_open(true)
-            .show(ui, |ui| {
-                for l in &scene.links {
-                    if ui
-                        .selectable_label(false, format!("{}  {:.3} m", l.id, l.length_m))
-                        .clicked()
-                    {
-                        ed.selection = Some(Selection::Link(l.id.clone()));
-                    }
-                }
-            });
-        egui::CollapsingHeader::new("Knots").show(ui, |ui| {
-            for k in &scene.knots {
-                if ui
-                    .selectable_label(false, format!("{}  {}", k.id, k.kind))
-                    .clicked()
-                {
-                    ed.selection = Some(Selection::Knot(k.id.clone()));
-                }
-            }
+        pick_list(ui, ed, "Links", true, &scene.links, |l| {
+            (
+                format!("{}  {:.3} m", l.id, l.length_m),
+                Selection::Link(l.id.clone()),
+            )
         });
-        egui::CollapsingHeader::new("Bars").show(ui, |ui| {
-            for b in &scene.bars {
-                if ui.selectable_label(false, &b.id).clicked() {
-                    ed.selection = Some(Selection::Bar(b.id.clone()));
-                }
-            }
+        pick_list(ui, ed, "Knots", false, &scene.knots, |k| {
+            (
+                format!("{}  {}", k.id, k.kind),
+                Selection::Knot(k.id.clone()),
+            )
         });
-        egui::CollapsingHeader::new("Vehicles").show(ui, |ui| {
-            for v in &scene.vehicles {
-                if ui.selectable_label(false, &v.id).clicked() {
-                    ed.selection = Some(Selection::Vehicle(v.id.clone()));
-                }
-            }
+        pick_list(ui, ed, "Bars", false, &scene.bars, |b| {
+            (b.id.clone(), Selection::Bar(b.id.clone()))
+        });
+        pick_list(ui, ed, "Vehicles", false, &scene.vehicles, |v| {
+            (v.id.clone(), Selection::Vehicle(v.id.clone()))
         });
     });
+}
+
+/// Most height a list of the overview takes (points); a longer one scrolls.
+const LIST_HEIGHT: f32 = 260.0;
+
+/// A collapsible list of `items` under `title`, each a label that selects it: only the rows in
+/// view are laid out, so a list of a thousand knots costs what a screenful does.
+fn pick_list<T>(
+    ui: &mut Ui,
+    ed: &mut Editor,
+    title: &str,
+    open: bool,
+    items: &[T],
+    row: impl Fn(&T) -> (String, Selection),
+) {
+    egui::CollapsingHeader::new(title)
+        .default_open(open)
+        .show(ui, |ui| {
+            let height = ui.spacing().interact_size.y;
+            egui::ScrollArea::vertical()
+                .id_salt(title)
+                .max_height(LIST_HEIGHT)
+                .auto_shrink([false, true])
+                .show_rows(ui, height, items.len(), |ui, range| {
+                    for item in items.get(range).unwrap_or_default() {
+                        let (text, selection) = row(item);
+                        if ui.selectable_label(false, text).clicked() {
+                            ed.selection = Some(selection);
+                        }
+                    }
+                });
+        });
 }
 
 fn link(ui: &mut Ui, ed: &mut Editor, scene: &Scene, id: &str) {

@@ -214,54 +214,90 @@ pub fn timeline_bar(ui: &mut Ui, ed: &mut Editor) {
     });
 }
 
-/// The plot of rope force and speed over time for the selected vehicle (or the first).
-pub fn plot(ui: &mut Ui, ed: &Editor) {
-    let Some(scene) = &ed.scene else {
-        return;
-    };
-    let chosen = match &ed.selection {
-        Some(Selection::Vehicle(id)) => scene.vehicles.iter().find(|v| &v.id == id),
-        _ => None,
+/// The plot of rope force and speed over time for the selected vehicle (or the first), its
+/// series thinned to the plot's width once per scene, vehicle and width
+/// ([`timeline::envelope`]): a long flight has tens of thousands of samples.
+#[derive(Debug, Default)]
+pub struct Plot {
+    /// The revision, vehicle and width (points) the series were made for.
+    key: Option<(String, String, u32)>,
+    speed: Vec<(f32, f32)>,
+    force: Vec<(f32, f32)>,
+    max_speed: f32,
+    max_force: f32,
+}
+
+impl Plot {
+    /// Draws the plot.
+    pub fn show(&mut self, ui: &mut Ui, ed: &Editor) {
+        let Some(scene) = &ed.scene else {
+            return;
+        };
+        let chosen = match &ed.selection {
+            Some(Selection::Vehicle(id)) => scene.vehicles.iter().find(|v| &v.id == id),
+            _ => None,
+        }
+        .or(scene.vehicles.first());
+        let Some(v) = chosen else {
+            ui.label("No vehicles.");
+            return;
+        };
+        let (rect, _) =
+            ui.allocate_exact_size(Vec2::new(ui.available_width(), 110.0), Sense::hover());
+        let duration = v.duration_s.max(1e-3);
+        let key = (scene.revision.clone(), v.id.clone(), rect.width() as u32);
+        if self.key.as_ref() != Some(&key) {
+            let data = timeline::series(v);
+            let columns = rect.width().max(1.0) as usize;
+            let pick = |f: fn(&(f32, f32, f32)) -> f32| {
+                let values: Vec<(f32, f32)> = data.iter().map(|d| (d.0, f(d))).collect();
+                timeline::envelope(&values, duration, columns)
+            };
+            self.speed = pick(|d| d.1);
+            self.force = pick(|d| d.2);
+            self.max_speed = data.iter().map(|d| d.1).fold(0.1, f32::max);
+            self.max_force = data.iter().map(|d| d.2).fold(0.1, f32::max);
+            self.key = Some(key);
+        }
+        let (max_speed, max_force) = (self.max_speed, self.max_force);
+        let painter = ui.painter_at(rect);
+        painter.rect_filled(rect, 2.0, Color32::from_gray(20));
+        let to_pos = |t: f32, y: f32, max: f32| {
+            Pos2::new(
+                rect.left() + t / duration * rect.width(),
+                rect.bottom() - 4.0 - y / max * (rect.height() - 20.0),
+            )
+        };
+        let speed: Vec<Pos2> = self
+            .speed
+            .iter()
+            .map(|d| to_pos(d.0, d.1, max_speed))
+            .collect();
+        let force: Vec<Pos2> = self
+            .force
+            .iter()
+            .map(|d| to_pos(d.0, d.1, max_force))
+            .collect();
+        painter.add(egui::Shape::line(speed, Stroke::new(1.5, SPEED_COLOR)));
+        painter.add(egui::Shape::line(force, Stroke::new(1.5, FORCE_COLOR)));
+        if let Some(t) = ed.timeline.t {
+            let x = rect.left() + t / duration * rect.width();
+            painter.vline(x, rect.y_range(), Stroke::new(1.0, Color32::WHITE));
+        }
+        let font = FontId::proportional(11.0);
+        painter.text(
+            rect.left_top() + Vec2::new(4.0, 2.0),
+            Align2::LEFT_TOP,
+            format!("{}: speed (max {max_speed:.2} m/s)", v.id),
+            font.clone(),
+            SPEED_COLOR,
+        );
+        painter.text(
+            rect.right_top() + Vec2::new(-4.0, 2.0),
+            Align2::RIGHT_TOP,
+            format!("rope force (max {max_force:.2} N)"),
+            font,
+            FORCE_COLOR,
+        );
     }
-    .or(scene.vehicles.first());
-    let Some(v) = chosen else {
-        ui.label("No vehicles.");
-        return;
-    };
-    let data = timeline::series(v);
-    let (rect, _) = ui.allocate_exact_size(Vec2::new(ui.available_width(), 110.0), Sense::hover());
-    let painter = ui.painter_at(rect);
-    painter.rect_filled(rect, 2.0, Color32::from_gray(20));
-    let duration = v.duration_s.max(1e-3);
-    let max_speed = data.iter().map(|d| d.1).fold(0.1, f32::max);
-    let max_force = data.iter().map(|d| d.2).fold(0.1, f32::max);
-    let to_pos = |t: f32, y: f32, max: f32| {
-        Pos2::new(
-            rect.left() + t / duration * rect.width(),
-            rect.bottom() - 4.0 - y / max * (rect.height() - 20.0),
-        )
-    };
-    let speed: Vec<Pos2> = data.iter().map(|d| to_pos(d.0, d.1, max_speed)).collect();
-    let force: Vec<Pos2> = data.iter().map(|d| to_pos(d.0, d.2, max_force)).collect();
-    painter.add(egui::Shape::line(speed, Stroke::new(1.5, SPEED_COLOR)));
-    painter.add(egui::Shape::line(force, Stroke::new(1.5, FORCE_COLOR)));
-    if let Some(t) = ed.timeline.t {
-        let x = rect.left() + t / duration * rect.width();
-        painter.vline(x, rect.y_range(), Stroke::new(1.0, Color32::WHITE));
-    }
-    let font = FontId::proportional(11.0);
-    painter.text(
-        rect.left_top() + Vec2::new(4.0, 2.0),
-        Align2::LEFT_TOP,
-        format!("{}: speed (max {max_speed:.2} m/s)", v.id),
-        font.clone(),
-        SPEED_COLOR,
-    );
-    painter.text(
-        rect.right_top() + Vec2::new(-4.0, 2.0),
-        Align2::RIGHT_TOP,
-        format!("rope force (max {max_force:.2} N)"),
-        font,
-        FORCE_COLOR,
-    );
 }

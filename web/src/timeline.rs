@@ -108,20 +108,105 @@ pub fn sample(path: &ScenePath, t: f32) -> Option<Sample> {
     })
 }
 
-/// Speed (m/s) and rope force (N) at every sample time, for the plot: `(t, speed, force)`.
+/// Speed (m/s) and rope force (N) at every sample time, for the plot: `(t, speed, force)`,
+/// each as [`sample`] gives it at that time. Cost: O(n) (plus repeated times).
 pub fn series(path: &ScenePath) -> Vec<(f32, f32, f32)> {
     let n = path.times.len().min(path.points.len() / 3);
     (0..n)
-        .filter_map(|i| {
-            let t = *path.times.get(i)?;
-            Some((t, sample(path, t)?.speed, sample(path, t)?.rope_force))
+        .filter_map(|first| {
+            // As `sample` reads time `t`: from the last sample at that time.
+            let t = *path.times.get(first)?;
+            let i = (first..n)
+                .take_while(|&k| path.times.get(k).is_some_and(|&u| u <= t))
+                .last()
+                .unwrap_or(first);
+            let j = (i + 1).min(n - 1);
+            let (a, b) = (point(path, i)?, point(path, j)?);
+            let (ta, tb) = (*path.times.get(i)?, *path.times.get(j)?);
+            let dt = tb - ta;
+            let len =
+                ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt();
+            let speed = if dt > 1e-6 { len / dt } else { 0.0 };
+            let force = path.rope_force_n.get(i).copied().unwrap_or(0.0);
+            Some((t, speed, force))
         })
         .collect()
+}
+
+/// `values` (time-ordered `(t, y)`, t in `[0, t_end]` s) thinned for a plot `columns` wide:
+/// in each column of time the first, the lowest and the highest value, in time order, so
+/// that every peak and trough stays drawn. At most `3 · columns` points. Cost: O(n).
+pub fn envelope(values: &[(f32, f32)], t_end: f32, columns: usize) -> Vec<(f32, f32)> {
+    let columns = columns.max(1);
+    let width = (t_end / columns as f32).max(f32::MIN_POSITIVE);
+    let mut out = Vec::with_capacity(3 * columns.min(values.len()));
+    let mut i = 0;
+    while let Some(&(t, _)) = values.get(i) {
+        let column = (t / width).floor();
+        let end = values[i..]
+            .iter()
+            .position(|&(u, _)| (u / width).floor() != column)
+            .map_or(values.len(), |k| i + k);
+        let bucket = &values[i..end];
+        let lowest = bucket
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.1.total_cmp(&b.1.1));
+        let highest = bucket
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.1.total_cmp(&b.1.1));
+        let mut kept = [Some(0), lowest.map(|x| x.0), highest.map(|x| x.0)];
+        kept.sort();
+        let mut last = None;
+        for k in kept.into_iter().flatten() {
+            if last != Some(k) {
+                out.push(bucket[k]);
+                last = Some(k);
+            }
+        }
+        i = end;
+    }
+    out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_series_is_the_path_sampled_at_its_times() {
+        let mut p = path();
+        // A repeated time, as where two pieces meet.
+        p.times = vec![0.0, 1.0, 1.0, 2.0];
+        p.points = vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 3.0, 0.0, 0.0];
+        p.rope_force_n = vec![0.1, 0.2, 0.3, 0.4];
+        for (t, speed, force) in series(&p) {
+            let s = sample(&p, t).unwrap();
+            assert_eq!((speed, force), (s.speed, s.rope_force), "at {t}");
+        }
+    }
+
+    #[test]
+    fn the_envelope_keeps_every_peak_within_its_bound() {
+        let values: Vec<(f32, f32)> = (0..100_000)
+            .map(|i| {
+                let t = i as f32 * 0.01;
+                (t, (t * 7.0).sin() + if i == 54_321 { 5.0 } else { 0.0 })
+            })
+            .collect();
+        let thin = envelope(&values, 1000.0, 800);
+        assert!(thin.len() <= 3 * 800, "{}", thin.len());
+        assert!(thin.windows(2).all(|w| w[0].0 <= w[1].0), "in time order");
+        let max = thin.iter().map(|v| v.1).fold(f32::MIN, f32::max);
+        let min = thin.iter().map(|v| v.1).fold(f32::MAX, f32::min);
+        assert_eq!(max, values[54_321].1, "the spike is kept");
+        assert!(min < -0.999, "{min}");
+        // Few values: all kept.
+        let few = [(0.0, 1.0), (0.5, 2.0), (1.0, 0.0)];
+        assert_eq!(envelope(&few, 1.0, 800), few.to_vec());
+        assert!(envelope(&[], 1.0, 10).is_empty());
+    }
 
     fn path() -> ScenePath {
         ScenePath {

@@ -54,10 +54,10 @@ struct KnotDrag {
 /// Where some elements were drawn in the last frame (screen points).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Anchors {
-    /// The middle sample of each rope, by link id.
-    pub rope_mid: Vec<(String, Pos2)>,
-    /// The middle of each bar, by bar id.
-    pub bar_mid: Vec<(String, Pos2)>,
+    /// The middle sample of each rope's catenary, by the link's index in the scene.
+    pub rope_mid: Vec<(usize, Pos2)>,
+    /// The middle of each bar, by the bar's index in the scene.
+    pub bar_mid: Vec<(usize, Pos2)>,
 }
 
 /// An element under the pointer.
@@ -145,8 +145,12 @@ impl View {
             view_proj: ed.camera.view_proj(aspect),
             rect,
         };
+        // While the camera turns under a drag nothing is hovered: the picking (every knot,
+        // rope and bar projected) would cost a frame's worth at a thousand knots.
+        let orbiting = self.drag.is_none() && response.dragged() && !response.drag_started();
         let hover = response
             .hover_pos()
+            .filter(|_| !orbiting)
             .and_then(|p| hit(&scene, &proj, &ed.camera, aspect, p));
         self.edit_input(&response, ed, &scene, &proj, aspect, hover.as_ref());
 
@@ -333,12 +337,13 @@ impl View {
         }
         let few_links = scene.links.len() <= MAX_LABELS;
         self.anchors = Anchors::default();
-        for l in &scene.links {
-            if let Some(c) = &l.catenary {
-                let line = proj.polyline(&c.points);
-                if let Some(&mid) = line.get(line.len() / 2) {
-                    self.anchors.rope_mid.push((l.id.clone(), mid));
-                }
+        for (li, l) in scene.links.iter().enumerate() {
+            if let Some(mid) = l.catenary.as_ref().and_then(|c| {
+                let i = 3 * (c.points.len() / 6);
+                let p = c.points.get(i..i + 3)?;
+                proj.to_screen([p[0], p[1], p[2]])
+            }) {
+                self.anchors.rope_mid.push((li, mid));
             }
             let chosen = sel == Some(&Selection::Link(l.id.clone()));
             if !(few_links || chosen) {
@@ -356,10 +361,10 @@ impl View {
                 );
             }
         }
-        for b in &scene.bars {
+        for (bi, b) in scene.bars.iter().enumerate() {
             let mid = [0, 1, 2].map(|k| (b.from[k] + b.to[k]) * 0.5);
             if let Some(s) = proj.to_screen(mid) {
-                self.anchors.bar_mid.push((b.id.clone(), s));
+                self.anchors.bar_mid.push((bi, s));
             }
         }
         if let Some(t) = ed.timeline.t {

@@ -18,17 +18,73 @@ use crate::connection::Connection;
 use crate::editor::{Field, Selection, Simulation};
 use crate::{geometry, palette, render};
 
-/// Frame intervals kept for the probe's average.
-const FRAME_WINDOW: usize = 120;
+/// Frames the probe's figures are the median of.
+const FRAME_WINDOW: usize = 30;
+
+/// The last [`FRAME_WINDOW`] values of a per-frame figure (ms).
+#[derive(Default)]
+struct Recent(std::collections::VecDeque<f64>);
+
+impl Recent {
+    fn push(&mut self, v: f64) {
+        if self.0.len() == FRAME_WINDOW {
+            self.0.pop_front();
+        }
+        self.0.push_back(v);
+    }
+
+    /// The median, `None` before any value.
+    fn median(&self) -> Option<f64> {
+        let mut v: Vec<f64> = self.0.iter().copied().collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    }
+}
+
+/// What the probe shows, kept each frame cheaply (small fields, shared scene, anchors by
+/// index) and written out as JSON only when asked for.
+#[derive(Default)]
+struct Probe {
+    /// The small fields, as JSON.
+    fields: serde_json::Map<String, serde_json::Value>,
+    /// The scene shown, for the anchors' ids.
+    scene: Option<std::sync::Arc<flyknot::output::scene::Scene>>,
+    /// Where the ropes and bars were drawn.
+    anchors: crate::view::Anchors,
+    /// The links' part, worked out once per scene revision.
+    links: Option<(String, serde_json::Value)>,
+}
 
 thread_local! {
-    static PROBE: RefCell<String> = const { RefCell::new(String::new()) };
+    static PROBE: RefCell<Probe> = RefCell::default();
 }
 
 /// The editor's state for tests and measurements, as JSON.
 #[wasm_bindgen]
 pub fn probe() -> String {
-    PROBE.with(|p| p.borrow().clone())
+    PROBE.with(|p| {
+        let p = p.borrow();
+        let mut json = p.fields.clone();
+        let pos = |q: &egui::Pos2| serde_json::json!([q.x, q.y]);
+        let named = |ids: Vec<Option<&String>>, at: &[(usize, egui::Pos2)]| {
+            at.iter()
+                .filter_map(|(i, q)| Some((ids.get(*i).copied().flatten()?.clone(), pos(q))))
+                .collect::<serde_json::Map<_, _>>()
+        };
+        if let Some(scene) = &p.scene {
+            let links = scene.links.iter().map(|l| Some(&l.id)).collect();
+            let bars = scene.bars.iter().map(|b| Some(&b.id)).collect();
+            json.insert("rope_mid".into(), named(links, &p.anchors.rope_mid).into());
+            json.insert("bar_mid".into(), named(bars, &p.anchors.bar_mid).into());
+        }
+        json.insert(
+            "links".into(),
+            p.links
+                .as_ref()
+                .map_or(serde_json::Value::Null, |(_, l)| l.clone()),
+        );
+        serde_json::Value::Object(json).to_string()
+    })
 }
 
 async fn fetch_text(url: &str) -> Result<String, JsValue> {
@@ -86,6 +142,24 @@ fn fetch_simulation(id: &str, answer: SimAnswer, ctx: egui::Context) {
 /// Where a fetched simulation waits for the next frame.
 type SimAnswer = Rc<RefCell<Option<Result<SimulatedView, String>>>>;
 
+/// The probe's links: each one's id, length, sag and the colour of its middle.
+fn links_probe(s: &flyknot::output::scene::Scene) -> serde_json::Value {
+    let (lo, hi) = geometry::tension_range(s);
+    s.links
+        .iter()
+        .map(|l| {
+            let t = geometry::tensions_along(l);
+            serde_json::json!({
+                "id": l.id,
+                "length_m": l.length_m,
+                "sag_m": l.catenary.as_ref().map(|c| c.sag_m),
+                "mid_color": t.get(t.len() / 2).map(|&x| palette::tension(x, lo, hi)),
+            })
+        })
+        .collect::<Vec<_>>()
+        .into()
+}
+
 /// The design to open: `?design=<id>`, else the first listed by the server.
 async fn design_id() -> Result<String, JsValue> {
     let window = web_sys::window().ok_or("no window")?;
@@ -117,7 +191,13 @@ struct WebApp {
     simulation: SimAnswer,
     first_scene_frame_ms: Option<f64>,
     last_frame_ms: Option<f64>,
-    intervals: Vec<f64>,
+    intervals: Recent,
+    /// Time spent laying out the UI in recent frames (ms), apart from painting it.
+    ui_ms: Recent,
+    /// CPU time of recent frames as eframe measures it (ms): layout and painting.
+    cpu_ms: Recent,
+    /// Frames drawn.
+    frames: u64,
 }
 
 impl eframe::App for WebApp {
@@ -126,66 +206,52 @@ impl eframe::App for WebApp {
         if let Some(answer) = self.simulation.borrow_mut().take() {
             self.app.editor.simulated(answer);
         }
+        let ui_start = now_ms();
         self.app.ui(ui);
+        self.ui_ms.push(now_ms() - ui_start);
+        self.frames += 1;
+        if let Some(cpu_s) = frame.info().cpu_usage {
+            self.cpu_ms.push(f64::from(cpu_s) * 1000.0);
+        }
         if self.app.editor.take_simulation_request() {
             let ctx = ui.ctx().clone();
             fetch_simulation(&self.app.editor.design, self.simulation.clone(), ctx);
         }
         let now = now_ms();
         if let Some(last) = self.last_frame_ms {
-            if self.intervals.len() == FRAME_WINDOW {
-                self.intervals.remove(0);
-            }
             self.intervals.push(now - last);
         }
         self.last_frame_ms = Some(now);
         if self.first_scene_frame_ms.is_none() && self.app.editor.scene.is_some() {
             self.first_scene_frame_ms = Some(now);
         }
-        self.publish(frame.info().cpu_usage);
+        self.publish();
     }
 }
 
 impl WebApp {
-    fn publish(&self, cpu_s: Option<f32>) {
+    /// Publishes the probe: its small fields each frame, the links' part once per scene
+    /// revision; the JSON is written when [`probe`] is called.
+    fn publish(&self) {
         let ed = &self.app.editor;
-        let anchors = &self.app.view.anchors;
-        let pos = |p: &egui::Pos2| serde_json::json!([p.x, p.y]);
-        let mean = if self.intervals.is_empty() {
-            None
-        } else {
-            Some(self.intervals.iter().sum::<f64>() / self.intervals.len() as f64)
-        };
         let field = ed.selection.as_ref().and_then(|s| match s {
             Selection::Link(id) => ed.field_rects.get(&Field::LinkLength(id.clone())),
             _ => None,
         });
-        let json = serde_json::json!({
+        let fields = serde_json::json!({
             "design": ed.design,
             "revision": ed.revision,
             "connection": format!("{:?}", ed.connection),
             "scenes": ed.scenes_received,
             "knots": ed.scene.as_ref().map_or(0, |s| s.knots.len()),
             "first_scene_frame_ms": self.first_scene_frame_ms,
-            "frame_interval_ms": mean,
-            "frame_cpu_ms": cpu_s.map(|s| s * 1000.0),
+            "frames": self.frames,
+            "frame_interval_ms": self.intervals.median(),
+            "frame_cpu_ms": self.cpu_ms.median(),
+            "frame_ui_ms": self.ui_ms.median(),
             "selection": ed.selection.as_ref().map(|s| format!("{s:?}")),
             "viewers": ed.viewers.len(),
-            "rope_mid": anchors.rope_mid.iter().map(|(id, p)| (id.clone(), pos(p))).collect::<serde_json::Map<_, _>>(),
-            "bar_mid": anchors.bar_mid.iter().map(|(id, p)| (id.clone(), pos(p))).collect::<serde_json::Map<_, _>>(),
             "length_field": field.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
-            "links": ed.scene.as_ref().map(|s| {
-                let (lo, hi) = geometry::tension_range(s);
-                s.links.iter().map(|l| {
-                    let t = geometry::tensions_along(l);
-                    serde_json::json!({
-                        "id": l.id,
-                        "length_m": l.length_m,
-                        "sag_m": l.catenary.as_ref().map(|c| c.sag_m),
-                        "mid_color": t.get(t.len() / 2).map(|&x| palette::tension(x, lo, hi)),
-                    })
-                }).collect::<Vec<_>>()
-            }),
             "bar_color": palette::BAR,
             "refusals": ed.refusals.values().collect::<Vec<_>>(),
             "playing": ed.timeline.playing,
@@ -202,7 +268,21 @@ impl WebApp {
                 }),
             },
         });
-        PROBE.with(|p| *p.borrow_mut() = json.to_string());
+        PROBE.with(|p| {
+            let mut p = p.borrow_mut();
+            if let serde_json::Value::Object(map) = fields {
+                p.fields = map;
+            }
+            p.scene = ed.scene.clone();
+            p.anchors.clone_from(&self.app.view.anchors);
+            let revision = ed.scene.as_ref().map(|s| &s.revision);
+            if p.links.as_ref().map(|(r, _)| r) != revision {
+                p.links = ed
+                    .scene
+                    .as_ref()
+                    .map(|s| (s.revision.clone(), links_probe(s)));
+            }
+        });
     }
 }
 
@@ -240,7 +320,10 @@ pub async fn start(canvas_id: String) -> Result<(), JsValue> {
                     simulation: SimAnswer::default(),
                     first_scene_frame_ms: None,
                     last_frame_ms: None,
-                    intervals: Vec::new(),
+                    intervals: Recent::default(),
+                    ui_ms: Recent::default(),
+                    cpu_ms: Recent::default(),
+                    frames: 0,
                 }))
             }),
         )

@@ -115,7 +115,7 @@ fn ropes_and_bars_have_their_colours_where_they_are_drawn() {
     let (_, rope) = anchors
         .rope_mid
         .iter()
-        .find(|(id, _)| id == &link.id)
+        .find(|(i, _)| *i == 0)
         .expect("the rope is on screen");
     let mid = geometry::tensions_along(&link)[link.catenary.as_ref().unwrap().points.len() / 6];
     assert!(
@@ -123,10 +123,10 @@ fn ropes_and_bars_have_their_colours_where_they_are_drawn() {
         "the rope at {rope:?} is {:?}, not its tension colour",
         pixel(&img, *rope, ppp)
     );
-    for (id, bar) in &anchors.bar_mid {
+    for (i, bar) in &anchors.bar_mid {
         assert!(
             shaded(&img, *bar, ppp, palette::BAR),
-            "bar {id} at {bar:?} is {:?}",
+            "bar {i} at {bar:?} is {:?}",
             pixel(&img, *bar, ppp)
         );
     }
