@@ -1,5 +1,5 @@
 //! Edit → scene at every viewer, over real WebSockets on loopback, for a 200-knot design with
-//! 1 and 10 viewers: p50 and p99 latency, the size of the scene frame (binary) next to the
+//! 1 and 10 viewers and a 1 000-knot design with 50: p50 and p99 latency, the size of the scene frame (binary) next to the
 //! plan's JSON, and the size of the patch frames that carry the scenes after an edit. Run with
 //! `cargo bench -p flyknot-tests --bench live`.
 
@@ -15,15 +15,14 @@ use flyknot_server::serve::{Limits, Options, Server};
 use flyknot_tests::{Live, folder, grid_text, options};
 
 const EDITS: usize = 100;
-const KNOTS: usize = 200;
 
 fn percentile(sorted: &[Duration], p: f64) -> Duration {
     let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
     sorted.get(i).copied().unwrap_or_default()
 }
 
-async fn run(viewers: usize) -> anyhow::Result<()> {
-    let text = grid_text(KNOTS);
+async fn run(knots: usize, viewers: usize) -> anyhow::Result<()> {
+    let text = grid_text(knots);
     let design = Design::from_json(&text)?;
     let dir = folder(&[("grid", &text)])?;
     // The edits come back to back: lift the rate limit, which is not what is measured.
@@ -125,7 +124,7 @@ async fn run(viewers: usize) -> anyhow::Result<()> {
     frames.sort();
     let frame_p50 = frames.get(frames.len() / 2).copied().unwrap_or_default();
     println!(
-        "live/{KNOTS}-knots/{viewers}-viewers: edit -> scene at all viewers p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms over {EDITS} edits; scene frame {scene_bytes} bytes ({parts}; plan JSON {plan_json} bytes); after an edit {patches} of {} scenes came as patches, frame p50 {frame_p50} bytes ({:.1} % of the scene frame)",
+        "live/{knots}-knots/{viewers}-viewers: edit -> scene at all viewers p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms over {EDITS} edits; scene frame {scene_bytes} bytes ({parts}; plan JSON {plan_json} bytes); after an edit {patches} of {} scenes came as patches, frame p50 {frame_p50} bytes ({:.1} % of the scene frame)",
         percentile(&latencies, 0.5).as_secs_f64() * 1e3,
         percentile(&latencies, 0.99).as_secs_f64() * 1e3,
         latencies.last().copied().unwrap_or_default().as_secs_f64() * 1e3,
@@ -173,8 +172,8 @@ fn breakdown(text: &str) -> anyhow::Result<String> {
 
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
-    for viewers in [1, 10] {
-        run(viewers).await?;
+    for (knots, viewers) in [(200, 1), (200, 10), (1000, 50)] {
+        run(knots, viewers).await?;
     }
     Ok(())
 }

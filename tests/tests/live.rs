@@ -293,6 +293,65 @@ async fn undo_redo_and_hand_edits_reach_every_viewer() {
     server.stop().await.unwrap();
 }
 
+/// A drag sends the knot's position as it moves (each one an edit against the revision the
+/// last one made); the moves of one drag are one undo step, and a move of another knot is not
+/// part of it.
+#[tokio::test]
+async fn the_moves_of_a_drag_are_one_undo_step() {
+    let dir = folder(&[("m", MUNTER)]).unwrap();
+    let server = Server::start(options(dir.path())).await.unwrap();
+    let mut a = Live::connect(server.addr(), "m", "").await.unwrap();
+    let rev0 = a.first_scene().await.unwrap().revision;
+    let mut latest = None;
+    let mut base = rev0.clone();
+    for (seq, at_m) in [(1, 0.9), (2, 0.85), (3, 0.8)] {
+        let to = Edit::MoveKnot {
+            id: "k1".into(),
+            bar: "b1".into(),
+            at_m,
+        };
+        a.send(&edit(seq, &base, to)).await.unwrap();
+        let ServerMsg::Applied { revision, .. } = answer(&mut a, seq, &mut latest).await else {
+            panic!("move {seq} refused");
+        };
+        base = revision;
+    }
+    let dragged = base.clone();
+    a.send(&edit(4, &base, Edit::Undo)).await.unwrap();
+    let undone = answer(&mut a, 4, &mut latest).await;
+    assert!(
+        matches!(&undone, ServerMsg::Applied { revision, .. } if *revision == rev0),
+        "one undo puts the knot back where the drag started: {undone:?}"
+    );
+    a.send(&edit(5, &rev0, Edit::Redo)).await.unwrap();
+    let redone = answer(&mut a, 5, &mut latest).await;
+    assert!(
+        matches!(&redone, ServerMsg::Applied { revision, .. } if *revision == dragged),
+        "{redone:?}"
+    );
+    // Another knot moved next is an undo step of its own.
+    let other = Edit::MoveKnot {
+        id: "k0".into(),
+        bar: "b0".into(),
+        at_m: 0.9,
+    };
+    a.send(&edit(6, &dragged, other)).await.unwrap();
+    let ServerMsg::Applied {
+        revision: moved, ..
+    } = answer(&mut a, 6, &mut latest).await
+    else {
+        panic!("the other move was refused");
+    };
+    assert_ne!(moved, dragged);
+    a.send(&edit(7, &moved, Edit::Undo)).await.unwrap();
+    let undone = answer(&mut a, 7, &mut latest).await;
+    assert!(
+        matches!(&undone, ServerMsg::Applied { revision, .. } if *revision == dragged),
+        "{undone:?}"
+    );
+    server.stop().await.unwrap();
+}
+
 #[tokio::test]
 async fn bad_messages_are_answered_and_floods_dropped() {
     let dir = folder(&[("m", MUNTER)]).unwrap();

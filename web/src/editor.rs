@@ -154,6 +154,8 @@ pub struct Editor {
     pub field_rects: BTreeMap<Field, egui::Rect>,
     /// The rope simulation asked for, and its answer.
     pub simulation: Simulation,
+    /// The revision this viewer's last applied edit made.
+    last_applied: Option<String>,
     /// Set when the user asks for a simulation, until the platform sends the request
     /// ([`Editor::take_simulation_request`]).
     simulation_wanted: bool,
@@ -191,6 +193,7 @@ impl Editor {
             field_rects: BTreeMap::new(),
             simulation: Simulation::NotAsked,
             simulation_wanted: false,
+            last_applied: None,
             next_seq: 1,
         }
     }
@@ -214,7 +217,8 @@ impl Editor {
             }
             ServerMsg::UpToDate { revision } => self.revision = Some(revision),
             ServerMsg::Presence { viewers } => self.viewers = viewers,
-            ServerMsg::Applied { seq, .. } => {
+            ServerMsg::Applied { seq, revision, .. } => {
+                self.last_applied = Some(revision);
                 if let Some(field) = self.pending.remove(&seq) {
                     self.refusals.remove(&field);
                     self.drafts.remove(&field);
@@ -367,6 +371,14 @@ impl Editor {
             Simulation::Done(view) if Some(&view.revision) == self.revision.as_ref() => Some(view),
             _ => None,
         }
+    }
+
+    /// Whether the scene shown is that of this viewer's last applied edit (or it made none):
+    /// an edit sent now is made against what that edit did.
+    pub fn shows_last_applied(&self) -> bool {
+        self.last_applied
+            .as_ref()
+            .is_none_or(|r| self.revision.as_ref() == Some(r))
     }
 
     /// True while an edit from `field` awaits the server's answer.

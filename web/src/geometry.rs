@@ -128,15 +128,13 @@ fn knot_done_times(scene: &Scene) -> BTreeMap<String, (usize, f32)> {
     done
 }
 
-/// How the mesh looks: what is selected, the time shown, the knot being dragged.
+/// How the mesh looks: what is selected, the time shown, the simulated ropes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Look<'a> {
     /// The selection.
     pub selection: Option<&'a Selection>,
     /// The timeline's time; `None` shows the finished structure.
     pub t: Option<f32>,
-    /// A knot being dragged and where it would go (m).
-    pub ghost: Option<[f32; 3]>,
     /// The simulated ropes to draw: the simulation's frame at the time shown.
     pub simulated: Option<&'a ViewFrame>,
 }
@@ -247,9 +245,15 @@ pub fn mesh(scene: &Scene, look: &Look<'_>) -> Mesh {
             m.tube(rope, size.rope * 0.8, &[palette::SIMULATED]);
         }
     }
-    if let Some(g) = look.ghost {
-        m.marker(g, size.knot * 1.3, palette::SELECTED);
-    }
+    m
+}
+
+/// The marker of a knot being dragged, where it would go (`at`, m): drawn over the scene's
+/// mesh, so that dragging does not rebuild it.
+pub fn ghost(scene: &Scene, at: [f32; 3]) -> Mesh {
+    let size = sizes(&extent(scene));
+    let mut m = Mesh::default();
+    m.marker(at, size.knot * 1.3, palette::SELECTED);
     m
 }
 

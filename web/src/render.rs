@@ -68,13 +68,18 @@ struct Uniforms {
     light: [f32; 4],
 }
 
-/// A mesh with a version: the GPU buffers are rebuilt only when the version changes.
+/// The meshes of a frame with their versions: the GPU buffers of each are rebuilt only when
+/// its version changes.
 #[derive(Debug, Clone)]
 pub struct Frame3d {
-    /// The geometry.
+    /// The scene's geometry (large: rebuilt when the scene or the look changes).
     pub mesh: Arc<Mesh>,
     /// Changes whenever `mesh` does.
     pub version: u64,
+    /// Geometry that follows the pointer (small: a knot being dragged), drawn over `mesh`.
+    pub overlay: Arc<Mesh>,
+    /// Changes whenever `overlay` does.
+    pub overlay_version: u64,
     /// Column-major view-projection matrix.
     pub view_proj: [[f32; 4]; 4],
     /// Background colour (sRGB).
@@ -113,6 +118,7 @@ pub struct Renderer3d {
     sampler: wgpu::Sampler,
     targets: Option<Targets>,
     buffers: Option<Buffers>,
+    overlay: Option<Buffers>,
 }
 
 /// Creates the 3D renderer and stores it in `render_state`'s callback resources. Call once,
@@ -283,6 +289,7 @@ impl Renderer3d {
             sampler,
             targets: None,
             buffers: None,
+            overlay: None,
         }
     }
 
@@ -339,12 +346,37 @@ impl Renderer3d {
         }
     }
 
+    /// Uploads the frame's meshes whose versions changed.
     fn upload(&mut self, device: &wgpu::Device, frame: &Frame3d) {
-        if self
-            .buffers
-            .as_ref()
-            .is_some_and(|b| b.version == frame.version)
-        {
+        Buffers::refresh(&mut self.buffers, device, &frame.mesh, frame.version);
+        Buffers::refresh(
+            &mut self.overlay,
+            device,
+            &frame.overlay,
+            frame.overlay_version,
+        );
+    }
+
+    /// Draws uploaded buffers into `pass` (its bind group set).
+    fn draw(&self, pass: &mut wgpu::RenderPass<'_>, b: &Buffers) {
+        if let (Some(v), Some(i)) = (&b.tri_vertices, &b.tri_indices) {
+            pass.set_pipeline(&self.triangles);
+            pass.set_vertex_buffer(0, v.slice(..));
+            pass.set_index_buffer(i.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..b.tri_count, 0, 0..1);
+        }
+        if let Some(l) = &b.lines {
+            pass.set_pipeline(&self.lines);
+            pass.set_vertex_buffer(0, l.slice(..));
+            pass.draw(0..b.line_count, 0..1);
+        }
+    }
+}
+
+impl Buffers {
+    /// Replaces `slot` with the buffers of `mesh` unless they are of `version` already.
+    fn refresh(slot: &mut Option<Buffers>, device: &wgpu::Device, mesh: &Mesh, version: u64) {
+        if slot.as_ref().is_some_and(|b| b.version == version) {
             return;
         }
         let buffer = |label, contents: &[u8], usage| {
@@ -356,9 +388,8 @@ impl Renderer3d {
                 })
             })
         };
-        let mesh = &frame.mesh;
-        self.buffers = Some(Buffers {
-            version: frame.version,
+        *slot = Some(Buffers {
+            version,
             tri_vertices: buffer(
                 "flyknot triangle vertices",
                 bytemuck::cast_slice(&mesh.tri_vertices),
@@ -455,19 +486,9 @@ impl CallbackTrait for SceneCallback {
             }),
             ..Default::default()
         });
-        if let Some(b) = &r.buffers {
-            pass.set_bind_group(0, &r.uniform_group, &[]);
-            if let (Some(v), Some(i)) = (&b.tri_vertices, &b.tri_indices) {
-                pass.set_pipeline(&r.triangles);
-                pass.set_vertex_buffer(0, v.slice(..));
-                pass.set_index_buffer(i.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..b.tri_count, 0, 0..1);
-            }
-            if let Some(l) = &b.lines {
-                pass.set_pipeline(&r.lines);
-                pass.set_vertex_buffer(0, l.slice(..));
-                pass.draw(0..b.line_count, 0..1);
-            }
+        pass.set_bind_group(0, &r.uniform_group, &[]);
+        for b in [&r.buffers, &r.overlay].into_iter().flatten() {
+            r.draw(&mut pass, b);
         }
         Vec::new()
     }

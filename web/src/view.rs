@@ -27,7 +27,6 @@ struct MeshKey {
     revision: String,
     selection: Option<Selection>,
     t_bits: Option<u32>,
-    ghost: Option<[u32; 3]>,
     /// The simulated revision and the index of its frame drawn.
     simulated: Option<(String, usize)>,
 }
@@ -38,6 +37,10 @@ pub struct View {
     key: Option<MeshKey>,
     mesh: Arc<Mesh>,
     version: u64,
+    /// Where the dragged knot's marker was drawn (bits of its point), and its mesh.
+    ghost: Option<[u32; 3]>,
+    overlay: Arc<Mesh>,
+    overlay_version: u64,
     drag: Option<KnotDrag>,
     /// Screen positions (points) of the last frame's elements, for tests and probes.
     pub anchors: Anchors,
@@ -49,6 +52,10 @@ struct KnotDrag {
     knot: String,
     bar: String,
     at_m: f32,
+    /// The last position sent as an edit during the drag (m, rounded to the millimetre).
+    sent: Option<f64>,
+    /// The pointer was released: the last position waits to be sent.
+    released: bool,
 }
 
 /// Where some elements were drawn in the last frame (screen points).
@@ -165,23 +172,30 @@ impl View {
             revision: scene.revision.clone(),
             selection: ed.selection.clone(),
             t_bits: ed.timeline.t.map(f32::to_bits),
-            ghost: ghost.map(|g| g.map(f32::to_bits)),
             simulated: simulated.map(|(rev, (i, _))| (rev.to_owned(), i)),
         };
         if self.key.as_ref() != Some(&key) {
             let look = Look {
                 selection: ed.selection.as_ref(),
                 t: ed.timeline.t,
-                ghost,
                 simulated: simulated.map(|(_, (_, f))| f),
             };
             self.mesh = Arc::new(geometry::mesh(&scene, &look));
             self.version += 1;
             self.key = Some(key);
         }
+        let ghost_bits = ghost.map(|g| g.map(f32::to_bits));
+        if ghost_bits != self.ghost {
+            self.overlay =
+                Arc::new(ghost.map_or_else(Mesh::default, |g| geometry::ghost(&scene, g)));
+            self.overlay_version += 1;
+            self.ghost = ghost_bits;
+        }
         let frame = Frame3d {
             mesh: self.mesh.clone(),
             version: self.version,
+            overlay: self.overlay.clone(),
+            overlay_version: self.overlay_version,
             view_proj: proj.view_proj.into(),
             clear: palette::BACKGROUND,
         };
@@ -259,26 +273,37 @@ impl View {
                 knot: k.id.clone(),
                 bar: k.bar.clone(),
                 at_m: 0.0,
+                sent: None,
+                released: false,
             });
         }
         if let Some(drag) = &mut self.drag {
-            if let (Some(p), Some(bar)) = (
+            if let (false, Some(p), Some(bar)) = (
+                drag.released,
                 response.interact_pointer_pos(),
                 scene.bars.iter().find(|b| b.id == drag.bar),
             ) {
                 let ray = ed.camera.ray(aspect, proj.ndc(p));
                 drag.at_m = pick::along_bar(&ray, bar.from, bar.to);
             }
-            if response.drag_stopped() {
-                let field = Field::Knot(drag.knot.clone());
+            // Live preview: the knot's new place goes to the server while dragging, one edit
+            // at a time (the next once the scene of the last is shown), and the scene follows.
+            // After the release, the last position is sent the same way.
+            let field = Field::Knot(drag.knot.clone());
+            let at_m = round_mm(drag.at_m);
+            drag.released |= response.drag_stopped();
+            let ready = !ed.is_pending(&field) && ed.shows_last_applied();
+            if ready && drag.sent != Some(at_m) {
                 let edit = Edit::MoveKnot {
                     id: drag.knot.clone(),
                     bar: drag.bar.clone(),
-                    at_m: round_mm(drag.at_m),
+                    at_m,
                 };
+                drag.sent = Some(at_m);
+                ed.send(field, edit);
+            } else if ready && drag.released {
                 ed.selection = Some(Selection::Knot(drag.knot.clone()));
                 self.drag = None;
-                ed.send(field, edit);
             }
             return;
         }

@@ -439,3 +439,111 @@ fn simulate_draws_the_simulated_rope_and_lists_its_verdicts() {
     h.run_steps(3);
     h.get_by_label("The design changed since it was simulated: press Simulate again");
 }
+
+/// The edits in the outbox (taken), as MoveKnot positions of k1 with their bases.
+fn moves_sent(h: &mut Harness<'static, App>) -> Vec<(u64, String, f64)> {
+    h.state_mut()
+        .editor
+        .outbox
+        .drain(..)
+        .filter_map(|m| match m {
+            ClientMsg::Edit {
+                seq,
+                base,
+                edit: Edit::MoveKnot { id, at_m, .. },
+            } if id == "k1" => Some((seq, base, at_m)),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn dragging_a_knot_sends_its_place_one_edit_at_a_time() {
+    let design = Design::from_json(MUNTER).expect("example design parses");
+    let mut h = harness(app_with(scene_of_design(&design)));
+    h.run();
+    // k1 sits at the middle of bar b1.
+    let (_, start) = h.state().view.anchors.bar_mid[1];
+    let at = |dy: f32| egui::pos2(start.x, start.y + dy);
+    h.input_mut().events.push(egui::Event::PointerMoved(start));
+    h.input_mut().events.push(egui::Event::PointerButton {
+        pos: start,
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: egui::Modifiers::default(),
+    });
+    h.run_steps(2);
+    for dy in [6.0, 12.0] {
+        h.input_mut().events.push(egui::Event::PointerMoved(at(dy)));
+        h.run_steps(2);
+    }
+    let first = moves_sent(&mut h);
+    assert_eq!(
+        first.len(),
+        1,
+        "one edit in flight while dragging: {first:?}"
+    );
+    let (seq, base, at_m) = first[0].clone();
+    assert_eq!(base, "rev-test");
+    assert!(
+        (at_m - 1.0).abs() > 1e-3,
+        "the knot moved along its bar: {at_m}"
+    );
+    // More moves wait for the answer and the scene it made.
+    h.input_mut()
+        .events
+        .push(egui::Event::PointerMoved(at(18.0)));
+    h.run_steps(2);
+    assert!(moves_sent(&mut h).is_empty());
+    let mut moved = design.clone();
+    moved.knots[1].at_m = at_m;
+    h.state_mut().editor.receive(ServerMsg::Applied {
+        seq,
+        revision: "rev-2".into(),
+        rebased: false,
+    });
+    h.run_steps(2);
+    assert!(
+        moves_sent(&mut h).is_empty(),
+        "not before the new scene is shown"
+    );
+    let plan = flyknot::plan(&moved).expect("plans");
+    h.state_mut()
+        .editor
+        .receive(ServerMsg::Scene(Scene::build("rev-2", &moved, &plan)));
+    h.input_mut()
+        .events
+        .push(egui::Event::PointerMoved(at(24.0)));
+    h.run_steps(2);
+    let second = moves_sent(&mut h);
+    assert_eq!(second.len(), 1, "{second:?}");
+    assert_eq!(second[0].1, "rev-2", "made against the last move's scene");
+    assert!((second[0].2 - at_m).abs() > 1e-3);
+    // Released while that one is in flight: the last place goes once it is answered.
+    h.input_mut()
+        .events
+        .push(egui::Event::PointerMoved(at(30.0)));
+    h.input_mut().events.push(egui::Event::PointerButton {
+        pos: at(30.0),
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: egui::Modifiers::default(),
+    });
+    h.run_steps(2);
+    assert!(moves_sent(&mut h).is_empty());
+    h.state_mut().editor.receive(ServerMsg::Applied {
+        seq: second[0].0,
+        revision: "rev-3".into(),
+        rebased: false,
+    });
+    moved.knots[1].at_m = second[0].2;
+    let plan = flyknot::plan(&moved).expect("plans");
+    h.state_mut()
+        .editor
+        .receive(ServerMsg::Scene(Scene::build("rev-3", &moved, &plan)));
+    h.run_steps(3);
+    let last = moves_sent(&mut h);
+    assert_eq!(last.len(), 1, "{last:?}");
+    assert_eq!(last[0].1, "rev-3");
+    assert!(last[0].2 != second[0].2);
+}

@@ -26,6 +26,8 @@ use super::store::{Change, DesignId, IfMatch, Store, StoreError, revision_of};
 
 /// Applied edits remembered for rebasing.
 const LOG_SIZE: usize = 256;
+/// A knot moved again by the same viewer within this is the same drag (one undo step).
+const DRAG_PAUSE: std::time::Duration = std::time::Duration::from_secs(2);
 /// Undo steps kept.
 const UNDO_SIZE: usize = 100;
 
@@ -276,6 +278,8 @@ struct Room {
     log: VecDeque<Logged>,
     undo: Vec<String>,
     redo: Vec<String>,
+    /// The last edit if it moved a knot: who moved which, and when (a drag in progress).
+    drag: Option<((u64, String), std::time::Instant)>,
     scene: watch::Sender<Published>,
     /// The scene last published, to make the next one's patch from (none after an `Invalid`
     /// or `Deleted` frame).
@@ -300,6 +304,7 @@ impl Room {
             members: BTreeMap::new(),
             log: VecDeque::new(),
             undo: Vec::new(),
+            drag: None,
             redo: Vec::new(),
             scene: watch::channel(Published::default()).0,
             last_scene: None,
@@ -378,7 +383,7 @@ impl Room {
                 base,
                 edit,
             } => {
-                let reply = match self.apply(&base, &edit).await {
+                let reply = match self.apply(viewer, &base, &edit).await {
                     Ok((revision, rebased, learned)) => {
                         if let Some(report) = learned {
                             self.reply(viewer, &ServerMsg::Learned { seq, report });
@@ -453,6 +458,7 @@ impl Room {
     /// report of a learning step, or why it was refused (then nothing changed).
     async fn apply(
         &mut self,
+        viewer: u64,
         base: &str,
         edit: &Edit,
     ) -> Result<(String, bool, Option<LearnReport>), String> {
@@ -536,10 +542,25 @@ impl Room {
                 push_bounded(&mut self.undo, old_text);
             }
             _ => {
-                push_bounded(&mut self.undo, old_text);
+                // The moves of one drag (one viewer moving one knot, each within DRAG_PAUSE
+                // of the last) are one undo step: undo puts the knot back where it was.
+                let dragging = match edit {
+                    Edit::MoveKnot { id, .. } => Some((viewer, id.clone())),
+                    _ => None,
+                };
+                let continues = self.drag.as_ref().is_some_and(|(who, when)| {
+                    Some(who) == dragging.as_ref() && when.elapsed() < DRAG_PAUSE
+                });
+                if !continues {
+                    push_bounded(&mut self.undo, old_text);
+                }
                 self.redo.clear();
             }
         }
+        self.drag = match edit {
+            Edit::MoveKnot { id, .. } => Some(((viewer, id.clone()), std::time::Instant::now())),
+            _ => None,
+        };
         self.record(edit.touches());
         match planned {
             Ok(outcome) => self.present(saved.revision.clone(), text, outcome).await,
@@ -626,6 +647,7 @@ impl Room {
     /// rebased over it.
     fn replaced_outside(&mut self) {
         self.undo.clear();
+        self.drag = None;
         self.redo.clear();
         self.record(vec![Touch::All]);
     }
