@@ -121,6 +121,9 @@ try {
   await page.goto(`${base}/?design=${DESIGN}`);
   let p = await waitFor(page, "the scene drawn", (p) => p.scenes > 0 && Object.keys(p.rope_mid || {}).length > 0);
   figures.first_frame_ms = Math.round(p.first_scene_frame_ms);
+  figures.wasm_ready_ms = Math.round(p.wasm_ready_ms);
+  figures.app_created_ms = Math.round(p.app_created_ms);
+  figures.first_scene_ms = Math.round(p.first_scene_ms);
   check(p.connection === "Open", `connected (${p.connection})`);
   // Let the layout settle (panels take their sizes in the first frames), then read where
   // things are drawn.
@@ -181,6 +184,9 @@ try {
     const g = await waitFor(big, "the generated design's scene", (g) => g.scenes > 0 && g.knots > 0, 60000);
     figures.grid_knots = g.knots;
     figures.grid_first_frame_ms = Math.round(g.first_scene_frame_ms);
+    figures.grid_wasm_ready_ms = Math.round(g.wasm_ready_ms);
+    figures.grid_app_created_ms = Math.round(g.app_created_ms);
+    figures.grid_first_scene_ms = Math.round(g.first_scene_ms);
     // Orbit the camera with the mouse, from the empty sky above the structure, until the
     // probe's figures (medians of the last 30 frames) are all of orbiting frames: every frame
     // redraws the whole view.

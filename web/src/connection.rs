@@ -47,18 +47,20 @@ fn now_s() -> f64 {
 }
 
 impl Connection {
-    /// A connection to the live socket at `url` (`ws://host/api/designs/{id}/live`); it opens
-    /// on the first [`Connection::poll`].
+    /// A connection to the live socket at `url` (`ws://host/api/designs/{id}/live`), opened at
+    /// once: the server plans and sends the scene while the editor draws its first frame.
     pub fn new(url: String, ctx: egui::Context) -> Connection {
-        Connection {
+        let mut c = Connection {
             url,
             ctx,
             socket: None,
             handlers: None,
             events: Rc::default(),
             attempts: 0,
-            retry_at_s: Some(0.0),
-        }
+            retry_at_s: None,
+        };
+        c.open(None);
+        c
     }
 
     fn open(&mut self, since: Option<&str>) {

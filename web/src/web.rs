@@ -190,6 +190,10 @@ struct WebApp {
     connection: Connection,
     simulation: SimAnswer,
     first_scene_frame_ms: Option<f64>,
+    /// When the app was created (eframe's graphics ready) and when the first scene was taken in
+    /// (ms since the page's start), to split the time to the first frame.
+    created_ms: f64,
+    first_scene_ms: Option<f64>,
     last_frame_ms: Option<f64>,
     intervals: Recent,
     /// Time spent laying out the UI in recent frames (ms), apart from painting it.
@@ -203,6 +207,9 @@ struct WebApp {
 impl eframe::App for WebApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         self.connection.poll(&mut self.app.editor);
+        if self.first_scene_ms.is_none() && self.app.editor.scene.is_some() {
+            self.first_scene_ms = Some(now_ms());
+        }
         if let Some(answer) = self.simulation.borrow_mut().take() {
             self.app.editor.simulated(answer);
         }
@@ -210,6 +217,7 @@ impl eframe::App for WebApp {
         self.app.ui(ui);
         self.ui_ms.push(now_ms() - ui_start);
         self.frames += 1;
+
         if let Some(cpu_s) = frame.info().cpu_usage {
             self.cpu_ms.push(f64::from(cpu_s) * 1000.0);
         }
@@ -245,6 +253,8 @@ impl WebApp {
             "scenes": ed.scenes_received,
             "knots": ed.scene.as_ref().map_or(0, |s| s.knots.len()),
             "first_scene_frame_ms": self.first_scene_frame_ms,
+            "app_created_ms": self.created_ms,
+            "first_scene_ms": self.first_scene_ms,
             "frames": self.frames,
             "frame_interval_ms": self.intervals.median(),
             "frame_cpu_ms": self.cpu_ms.median(),
@@ -319,6 +329,8 @@ pub async fn start(canvas_id: String) -> Result<(), JsValue> {
                     connection: Connection::new(url, cc.egui_ctx.clone()),
                     simulation: SimAnswer::default(),
                     first_scene_frame_ms: None,
+                    created_ms: now_ms(),
+                    first_scene_ms: None,
                     last_frame_ms: None,
                     intervals: Recent::default(),
                     ui_ms: Recent::default(),
