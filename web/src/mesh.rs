@@ -36,6 +36,15 @@ fn v3(p: [f32; 3]) -> Vector3<f32> {
     Vector3::new(p[0], p[1], p[2])
 }
 
+/// The unit circle in `N` steps: `(cos, sin)` of `i/N` of a turn, worked out once per shape
+/// instead of once per vertex.
+fn circle<const N: usize>() -> [(f32, f32); N] {
+    std::array::from_fn(|i| {
+        let t = i as f32 / N as f32 * std::f32::consts::TAU;
+        (t.cos(), t.sin())
+    })
+}
+
 /// Two unit vectors orthogonal to `axis` (unit) and to each other.
 fn basis(axis: &Vector3<f32>) -> (Vector3<f32>, Vector3<f32>) {
     let helper = if axis.z.abs() < 0.9 {
@@ -75,9 +84,13 @@ impl Mesh {
 
     /// A polyline through `points` (packed `x y z`).
     pub fn polyline(&mut self, points: &[f32], color: [u8; 4]) {
-        let pts: Vec<[f32; 3]> = points.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-        for w in pts.windows(2) {
-            self.line(w[0], w[1], color);
+        let n = points.len() / 3;
+        self.lines.reserve(2 * n.saturating_sub(1));
+        let point = |i: usize| points.get(3 * i..3 * i + 3).map(|c| [c[0], c[1], c[2]]);
+        for i in 1..n {
+            if let (Some(a), Some(b)) = (point(i - 1), point(i)) {
+                self.line(a, b, color);
+            }
         }
     }
 
@@ -90,9 +103,9 @@ impl Mesh {
         };
         let (u, w) = basis(&dir);
         let base = self.base();
-        for i in 0..BAR_SIDES {
-            let t = i as f32 / BAR_SIDES as f32 * std::f32::consts::TAU;
-            let n = u * t.cos() + w * t.sin();
+        let ring = circle::<BAR_SIDES>();
+        for &(cos, sin) in &ring {
+            let n = u * cos + w * sin;
             self.push_tri_vertex(a + n * radius, n, color);
             self.push_tri_vertex(b + n * radius, n, color);
         }
@@ -110,9 +123,8 @@ impl Mesh {
         for (end, normal) in [(a, -dir), (b, dir)] {
             let center = self.base();
             self.push_tri_vertex(end, normal, color);
-            for i in 0..BAR_SIDES {
-                let t = i as f32 / BAR_SIDES as f32 * std::f32::consts::TAU;
-                self.push_tri_vertex(end + (u * t.cos() + w * t.sin()) * radius, normal, color);
+            for &(cos, sin) in &ring {
+                self.push_tri_vertex(end + (u * cos + w * sin) * radius, normal, color);
             }
             for i in 0..sides {
                 let j = (i + 1) % sides;
@@ -132,6 +144,10 @@ impl Mesh {
             return;
         }
         let sides = TUBE_SIDES as u32;
+        let ring = circle::<TUBE_SIDES>();
+        self.tri_vertices.reserve(pts.len() * TUBE_SIDES);
+        self.tri_indices
+            .reserve(pts.len().saturating_sub(1) * TUBE_SIDES * 6);
         let mut prev_u: Option<Vector3<f32>> = None;
         let mut rings = 0u32;
         let base = self.base();
@@ -151,9 +167,8 @@ impl Mesh {
             let w = tangent.cross(&u);
             prev_u = Some(u);
             let color = colors.get(i).or(colors.last()).copied().unwrap_or([255; 4]);
-            for s in 0..TUBE_SIDES {
-                let t = s as f32 / TUBE_SIDES as f32 * std::f32::consts::TAU;
-                let n = u * t.cos() + w * t.sin();
+            for &(cos, sin) in &ring {
+                let n = u * cos + w * sin;
                 self.push_tri_vertex(p + n * radius, n, color);
             }
             rings += 1;
@@ -209,9 +224,8 @@ impl Mesh {
         let (u, w) = basis(&dir);
         let first = self.base();
         self.push_tri_vertex(t, dir, color);
-        for i in 0..BAR_SIDES {
-            let a = i as f32 / BAR_SIDES as f32 * std::f32::consts::TAU;
-            let n = u * a.cos() + w * a.sin();
+        for (cos, sin) in circle::<BAR_SIDES>() {
+            let n = u * cos + w * sin;
             self.push_tri_vertex(b + n * radius, (n + dir * 0.5).normalize(), color);
         }
         let sides = BAR_SIDES as u32;
