@@ -31,14 +31,7 @@ pub fn feasibility(ui: &mut Ui, ed: &mut Editor) {
         .id_salt("violations")
         .show(ui, |ui| {
             for (i, v) in scene.violations.iter().enumerate() {
-                let text = format!("{}: {}", v.code, v.message);
-                if ui
-                    .add(egui::Button::selectable(false, text).wrap())
-                    .on_hover_text("frame it in the view")
-                    .clicked()
-                {
-                    frame_violation(ed, &scene, v);
-                }
+                violation_button(ui, ed, &scene, v);
                 if i + 1 < scene.violations.len() {
                     ui.separator();
                 }
@@ -114,14 +107,19 @@ pub fn simulation(ui: &mut Ui, ed: &mut Editor) {
         ui.label(RichText::new("the simulation adds no violations").color(OK_COLOR));
     }
     for v in added {
-        let text = format!("{}: {}", v.code, v.message);
-        if ui
-            .add(egui::Button::selectable(false, text).wrap())
-            .on_hover_text("frame it in the view")
-            .clicked()
-        {
-            frame_violation(ed, &scene, v);
-        }
+        violation_button(ui, ed, &scene, v);
+    }
+}
+
+/// A violation as a button: its code and message; a click frames it.
+fn violation_button(ui: &mut Ui, ed: &mut Editor, scene: &Scene, v: &SceneViolation) {
+    let text = format!("{}: {}", v.code, v.message);
+    if ui
+        .add(egui::Button::selectable(false, text).wrap())
+        .on_hover_text("frame it in the view")
+        .clicked()
+    {
+        frame_violation(ed, scene, v);
     }
 }
 

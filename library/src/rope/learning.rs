@@ -511,12 +511,7 @@ pub fn simulate(
     step_size: f64,
     plant: &Plant,
 ) -> Result<Simulation, LearningError> {
-    if iterations == 0 {
-        return Err(LearningError::NoIterations);
-    }
-    if !(step_size.is_finite() && step_size > 0.0 && step_size <= MAX_STEP) {
-        return Err(LearningError::Step(step_size));
-    }
+    check_run(iterations, step_size)?;
     let params = plant.params(&design.rope);
     let mut rng = ChaCha8Rng::seed_from_u64(plant.seed);
     let mut noise = || plant.noise_m * (2.0 * unit(rng.next_u64()) - 1.0);
@@ -562,12 +557,7 @@ pub fn simulate_on_rope(
     step_size: f64,
     params: &SimParams,
 ) -> Result<Simulation, LearningError> {
-    if iterations == 0 {
-        return Err(LearningError::NoIterations);
-    }
-    if !(step_size.is_finite() && step_size > 0.0 && step_size <= MAX_STEP) {
-        return Err(LearningError::Step(step_size));
-    }
+    check_run(iterations, step_size)?;
     // The knot must be one the model covers, before seconds of simulation are spent on it.
     Trial::plan(design, knot_id, None)?;
     let fly = |design: &Design| measure_on_rope(design, knot_id, params);
@@ -643,6 +633,17 @@ fn measure_on_rope(
             lateral_error_m: lateral,
         },
     ))
+}
+
+/// Refuses a learning run of no iterations or with a step size out of its bounds.
+fn check_run(iterations: usize, step_size: f64) -> Result<(), LearningError> {
+    if iterations == 0 {
+        return Err(LearningError::NoIterations);
+    }
+    if !(step_size.is_finite() && step_size > 0.0 && step_size <= MAX_STEP) {
+        return Err(LearningError::Step(step_size));
+    }
+    Ok(())
 }
 
 /// The learning loop: `iterations` trials flown by `fly` (the α flown and the measured
