@@ -12,10 +12,13 @@
 //! **Experimental.** Tested against closed forms (a hanging rope is the catenary within 1 %,
 //! Atwood's machine within 2 %, the capstan holds up to e^{μθ} within 5 %). Laid by a plan,
 //! the paper's munter hitch forms with its bar crossings and ranks, hangs its link within
-//! 5.1 % of the catenary's sag, and holds; but its rope-on-rope crossing settles with the
-//! wrong passage over (rope on rope has no friction yet). Of the library knots the round turn
-//! and the half hitch settle with their whole P-data, the others not yet, so knots' verdicts
-//! are not yet to be trusted and no command uses this module yet (issue 10).
+//! 3.1 % of the catenary's sag, and holds; but its rope-on-rope crossing settles with the
+//! wrong passage over (rope on rope has no friction yet), and whether it holds through the
+//! exit move changes with millimetres of α0 (so learning on it, `flyknot learn --plant rope`,
+//! stops at its first correction). Of the library knots the round turn and the half hitch
+//! settle with their whole P-data, the others not yet, so its knot verdicts are not yet to be
+//! trusted: `flyknot simulate`, the server's `…/simulation` and the editor's Simulate report
+//! them as this module finds them (issue 10).
 //!
 //! Pure and deterministic: no I/O, one thread, a fixed order of operations.
 
