@@ -64,7 +64,7 @@ pub fn simulation(ui: &mut Ui, ed: &mut Editor) {
         }
         Simulation::Done(view) => view.clone(),
     };
-    if ed.revision.as_deref() != Some(view.revision.as_str()) {
+    if ed.shown_simulation().is_none() {
         ui.label(
             RichText::new("The design changed since it was simulated: press Simulate again").weak(),
         );

@@ -81,9 +81,15 @@ pub fn sample(path: &ScenePath, t: f32) -> Option<Sample> {
     let i = path.times[..n]
         .partition_point(|&x| x <= t)
         .saturating_sub(1);
-    let j = (i + 1).min(n - 1);
+    state(path, n, i, t)
+}
+
+/// The state at time `t` (s) of the step from sample `i` of the path's first `n` samples to
+/// the next: what [`sample`] reads once it has found `i`.
+fn state(path: &ScenePath, n: usize, i: usize, t: f32) -> Option<Sample> {
+    let j = (i + 1).min(n.checked_sub(1)?);
     let (a, b) = (point(path, i)?, point(path, j)?);
-    let (ta, tb) = (path.times[i], path.times[j]);
+    let (ta, tb) = (*path.times.get(i)?, *path.times.get(j)?);
     let dt = tb - ta;
     let f = if dt > 1e-6 {
         ((t - ta) / dt).clamp(0.0, 1.0)
@@ -120,15 +126,8 @@ pub fn series(path: &ScenePath) -> Vec<(f32, f32, f32)> {
                 .take_while(|&k| path.times.get(k).is_some_and(|&u| u <= t))
                 .last()
                 .unwrap_or(first);
-            let j = (i + 1).min(n - 1);
-            let (a, b) = (point(path, i)?, point(path, j)?);
-            let (ta, tb) = (*path.times.get(i)?, *path.times.get(j)?);
-            let dt = tb - ta;
-            let len =
-                ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt();
-            let speed = if dt > 1e-6 { len / dt } else { 0.0 };
-            let force = path.rope_force_n.get(i).copied().unwrap_or(0.0);
-            Some((t, speed, force))
+            let s = state(path, n, i, t)?;
+            Some((t, s.speed, s.rope_force))
         })
         .collect()
 }

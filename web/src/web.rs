@@ -66,16 +66,17 @@ pub fn probe() -> String {
         let p = p.borrow();
         let mut json = p.fields.clone();
         let pos = |q: &egui::Pos2| serde_json::json!([q.x, q.y]);
-        let named = |ids: Vec<Option<&String>>, at: &[(usize, egui::Pos2)]| {
+        // Anchors are kept by index into the scene's lists; the probe names them.
+        let named = |at: &[(usize, egui::Pos2)], id: &dyn Fn(usize) -> Option<String>| {
             at.iter()
-                .filter_map(|(i, q)| Some((ids.get(*i).copied().flatten()?.clone(), pos(q))))
+                .filter_map(|(i, q)| Some((id(*i)?, pos(q))))
                 .collect::<serde_json::Map<_, _>>()
         };
         if let Some(scene) = &p.scene {
-            let links = scene.links.iter().map(|l| Some(&l.id)).collect();
-            let bars = scene.bars.iter().map(|b| Some(&b.id)).collect();
-            json.insert("rope_mid".into(), named(links, &p.anchors.rope_mid).into());
-            json.insert("bar_mid".into(), named(bars, &p.anchors.bar_mid).into());
+            let link = |i: usize| scene.links.get(i).map(|l| l.id.clone());
+            let bar = |i: usize| scene.bars.get(i).map(|b| b.id.clone());
+            json.insert("rope_mid".into(), named(&p.anchors.rope_mid, &link).into());
+            json.insert("bar_mid".into(), named(&p.anchors.bar_mid, &bar).into());
         }
         json.insert(
             "links".into(),
@@ -87,16 +88,10 @@ pub fn probe() -> String {
     })
 }
 
-async fn fetch_text(url: &str) -> Result<String, JsValue> {
-    let window = web_sys::window().ok_or("no window")?;
-    let resp: web_sys::Response = JsFuture::from(window.fetch_with_str(url))
-        .await?
-        .dyn_into()?;
-    if !resp.ok() {
-        return Err(format!("{url}: HTTP {}", resp.status()).into());
-    }
-    let text = JsFuture::from(resp.text()?).await?;
-    text.as_string().ok_or_else(|| "not text".into())
+/// The body of a GET of `url` as text (see [`fetch_bytes`]).
+async fn fetch_text(url: &str) -> Result<String, String> {
+    let bytes = fetch_bytes(url).await.map_err(|e| format!("{url}: {e}"))?;
+    String::from_utf8(bytes).map_err(|_| format!("{url}: not text"))
 }
 
 /// The body of a GET of `url`, or why there is none: the server's own message for an error
@@ -168,8 +163,8 @@ async fn design_id() -> Result<String, JsValue> {
     if let Some(id) = params.get("design") {
         return Ok(id);
     }
-    let list: serde_json::Value = serde_json::from_str(&fetch_text("/api/designs").await?)
-        .map_err(|e| JsValue::from_str(&e.to_string()))?;
+    let list: serde_json::Value =
+        serde_json::from_str(&fetch_text("/api/designs").await?).map_err(|e| e.to_string())?;
     list.as_array()
         .and_then(|a| a.first())
         .and_then(|d| d.get("id"))

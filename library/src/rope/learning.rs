@@ -596,13 +596,6 @@ fn measure_on_rope(
         .catenary
         .as_ref()
         .ok_or_else(|| fail(format!("link {} has no catenary", link.id)))?;
-    let designed = design
-        .ropes
-        .iter()
-        .flat_map(|r| &r.links)
-        .find(|l| l.to == knot_id)
-        .map(|l| l.length_m)
-        .ok_or_else(|| fail("no link ends at it".into()))?;
     let sim = crate::rope::sim::simulate(design, &plan, params).map_err(|e| fail(e.to_string()))?;
     let lateral = sim
         .knots
@@ -629,7 +622,7 @@ fn measure_on_rope(
     Ok((
         knot.alpha,
         Measurement {
-            length_error_m: length - designed,
+            length_error_m: length - link.length,
             lateral_error_m: lateral,
         },
     ))

@@ -532,6 +532,12 @@ impl Room {
             other => other.to_string(),
         })?;
         let old_text = self.current.text.clone();
+        // The moves of one drag (one viewer moving one knot, each within DRAG_PAUSE of the
+        // last) are one undo step: undo puts the knot back where it was.
+        let dragging = match edit {
+            Edit::MoveKnot { id, .. } => Some((viewer, id.clone())),
+            _ => None,
+        };
         match edit {
             Edit::Undo => {
                 self.undo.pop();
@@ -542,12 +548,6 @@ impl Room {
                 push_bounded(&mut self.undo, old_text);
             }
             _ => {
-                // The moves of one drag (one viewer moving one knot, each within DRAG_PAUSE
-                // of the last) are one undo step: undo puts the knot back where it was.
-                let dragging = match edit {
-                    Edit::MoveKnot { id, .. } => Some((viewer, id.clone())),
-                    _ => None,
-                };
                 let continues = self.drag.as_ref().is_some_and(|(who, when)| {
                     Some(who) == dragging.as_ref() && when.elapsed() < DRAG_PAUSE
                 });
@@ -557,10 +557,7 @@ impl Room {
                 self.redo.clear();
             }
         }
-        self.drag = match edit {
-            Edit::MoveKnot { id, .. } => Some(((viewer, id.clone()), std::time::Instant::now())),
-            _ => None,
-        };
+        self.drag = dragging.map(|who| (who, std::time::Instant::now()));
         self.record(edit.touches());
         match planned {
             Ok(outcome) => self.present(saved.revision.clone(), text, outcome).await,
