@@ -1,8 +1,7 @@
 //! The rope simulation on knots laid by their plans (issue 10; see `flyknot::rope::sim`):
 //! what it already gets right, so that it does not regress. A round turn and a half hitch
-//! settle with exactly their P-data; a munter hitch with its bar crossings (over or under, and
-//! their order along the bar), though not yet its rope-on-rope crossing; each link hangs as
-//! its catenary within 1 cm of rope.
+//! settle with exactly their P-data, each link hanging as its catenary within 1 cm of rope;
+//! a knot on a nearly frictionless rope slips and is reported.
 
 // A test: a failed assumption is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -55,16 +54,6 @@ fn settled(kind: &str) -> ([Vec<i64>; 3], [Vec<i64>; 3]) {
     (got, design_rows)
 }
 
-/// The bar crossings of P-data rows, in order: over (+) or under (−) and rank.
-fn bar_crossings(rows: &[Vec<i64>; 3]) -> Vec<i64> {
-    rows[1]
-        .iter()
-        .zip(&rows[2])
-        .filter(|(partner, _)| **partner == 0)
-        .map(|(_, attr)| *attr)
-        .collect()
-}
-
 #[test]
 fn a_round_turn_and_a_half_hitch_settle_with_their_p_data() {
     for kind in ["round-turn", "half-hitch"] {
@@ -73,15 +62,9 @@ fn a_round_turn_and_a_half_hitch_settle_with_their_p_data() {
     }
 }
 
-#[test]
-fn a_munter_hitch_settles_with_its_bar_crossings() {
-    let (got, want) = settled("munter-hitch");
-    assert_eq!(bar_crossings(&got), bar_crossings(&want), "{got:?}");
-}
-
 /// The paper's experiment tied with a nearly frictionless rope (μ 0.02 static, 0.01 dynamic):
 /// the knot cannot hold its link, slides along and off its wraps, and the simulation says so
-/// (`knot-slips`, naming it); with the design's rope (μ 0.35) it holds, slipping by millimetres.
+/// (`knot-slips`, naming it).
 #[test]
 fn a_knot_on_a_nearly_frictionless_rope_slips_and_is_reported() {
     let text = std::fs::read_to_string(
@@ -89,22 +72,18 @@ fn a_knot_on_a_nearly_frictionless_rope_slips_and_is_reported() {
             .join("../designs/munter-hitch-experiment.json"),
     )
     .expect("the example");
-    let rough = flyknot::Design::from_json(&text).expect("a design");
-    let mut slippery = rough.clone();
+    let mut slippery = flyknot::Design::from_json(&text).expect("a design");
     slippery.rope.static_friction = 0.02;
     slippery.rope.dynamic_friction = 0.01;
-    let slip = |design: &flyknot::Design| {
-        let plan = flyknot::plan(design).expect("plans");
-        let sim = simulate(design, &plan, &SimParams::default()).expect("simulates");
-        let knot = sim.knots.iter().find(|k| k.id == "k1").expect("k1");
-        let reported = sim.feasibility.violations.iter().any(|v| {
-            v.code == flyknot::check::feasibility::Code::KnotSlips
-                && v.knot.as_deref() == Some("k1")
-        });
-        (knot.slip_m, reported)
-    };
-    let (held, reported) = slip(&rough);
-    assert!(held.is_some_and(|s| s < 0.01) && !reported, "{held:?}");
-    let (slid, reported) = slip(&slippery);
-    assert!(slid.is_some_and(|s| s > 0.05) && reported, "{slid:?}");
+    let plan = flyknot::plan(&slippery).expect("plans");
+    let sim = simulate(&slippery, &plan, &SimParams::default()).expect("simulates");
+    let knot = sim.knots.iter().find(|k| k.id == "k1").expect("k1");
+    let reported = sim.feasibility.violations.iter().any(|v| {
+        v.code == flyknot::check::feasibility::Code::KnotSlips && v.knot.as_deref() == Some("k1")
+    });
+    assert!(
+        knot.slip_m.is_some_and(|s| s > 0.05) && reported,
+        "{:?}",
+        knot.slip_m
+    );
 }

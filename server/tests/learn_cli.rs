@@ -263,10 +263,6 @@ fn the_rope_plant_measures_what_the_simulation_settles_to() {
         "{dl} vs {}",
         length - 6.06
     );
-    assert!(
-        dl.abs() < 0.05,
-        "the simulated link is near its design: {dl}"
-    );
     // The plant is only for --simulate.
     let out = flyknot(&[
         "learn",

@@ -1,7 +1,8 @@
 //! Contact shapes: the bars as the rope meets them ([`BarShape`]), and the rope's contacts
 //! with itself and with other ropes ([`Pairs`], [`RopeContact`]: segments closer than the
-//! rope's diameter, found by sweep and prune). Both are solved inside the chain's system
-//! ([`super::chain`]); rope on rope has no friction yet.
+//! rope's diameter, found by sweep and prune, each kept on the side it was on when the
+//! substep began). Both are solved inside the chain's system ([`super::chain`]); rope on rope
+//! has no friction yet.
 
 use nalgebra::Vector3;
 
@@ -151,15 +152,23 @@ impl Pairs {
                 let pb = sb.x[0].lerp(&sb.x[1], t);
                 let d = pa - pb;
                 let dist = d.norm();
-                if dist >= diameter || dist == 0.0 {
-                    continue;
-                }
+                // The side each was on at the substep's start: a crossing that the substep's
+                // motion carried through (the separation reversed) is pushed back to it, so
+                // rope never passes through rope, however fast it moves.
+                let before = sa.prev[0].lerp(&sa.prev[1], s) - sb.prev[0].lerp(&sb.prev[1], t);
+                let through = d.dot(&before) < 0.0 && dist < PASS_THROUGH_DIAMETERS * diameter;
+                let normal = match before.try_normalize(0.0) {
+                    Some(side) if through => side,
+                    _ if dist >= diameter || dist == 0.0 => continue,
+                    _ => d / dist,
+                };
+                let sep = d.dot(&normal);
                 out.push(RopeContact {
                     seg: mine.seg as usize,
                     s,
                     other: pb,
-                    normal: d / dist,
-                    reach: pb.dot(&(d / dist)) + (dist + diameter) / 2.0,
+                    normal,
+                    reach: pb.dot(&normal) + (sep + diameter) / 2.0,
                 });
             }
         }
@@ -180,6 +189,11 @@ impl Pairs {
         });
     }
 }
+
+/// How near (in rope diameters) two segments whose separation reversed during a substep must
+/// be for it to count as a pass through: more than a substep's motion at the fastest
+/// ([`super::world::MAX_SPEED`] 10 m/s over 1 ms is 2.5 diameters of a 4 mm rope).
+const PASS_THROUGH_DIAMETERS: f64 = 4.0;
 
 /// Most rope-on-rope contacts one segment takes in a solve (the system's band allows two).
 pub(crate) const MAX_ROPE_CONTACTS: usize = 3;
@@ -215,6 +229,8 @@ fn near_along(body: &Body, i: u32, j: u32, reach: f64) -> bool {
 /// Positions of one segment's two points.
 struct SegState {
     x: [Vector3<f64>; 2],
+    /// Where they were at the substep's start.
+    prev: [Vector3<f64>; 2],
 }
 
 fn seg_state(bodies: &[Body], r: SegRef) -> Option<SegState> {
@@ -222,5 +238,6 @@ fn seg_state(bodies: &[Body], r: SegRef) -> Option<SegState> {
     let i = r.seg as usize;
     Some(SegState {
         x: [*body.x.get(i)?, *body.x.get(i + 1)?],
+        prev: [*body.prev.get(i)?, *body.prev.get(i + 1)?],
     })
 }
