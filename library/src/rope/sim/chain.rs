@@ -109,6 +109,8 @@ pub(crate) struct ChainWork {
     grads: Vec<[(usize, Vector3<f64>); 2]>,
     /// Band storage: `band[k][BAND − d]` is the entry of row `k`, column `k − d`.
     band: Vec<[f64; BAND + 1]>,
+    /// The profile: row `k`'s first column that may be nonzero.
+    lo: Vec<usize>,
     lambda: Vec<f64>,
     /// Rope contacts the active set dropped (they pulled).
     rope_dropped: Vec<bool>,
@@ -566,10 +568,21 @@ fn factor_and_solve(
             rhs.push(-(len - body.rest[i]) - tilde * body.lambda[i]);
         }
     }
+    // The system's profile: row `k` couples only the rows back to `lo[k]`, the first that
+    // shares a point with it (rows are in point order), one or two rows back for most.
+    work.lo.clear();
+    let mut first = 0;
+    for k in 0..rows.len() {
+        let low = grads[k][0].0;
+        while first < k && grads[first][rows[first].points() - 1].0 < low {
+            first += 1;
+        }
+        work.lo.push(first.max(k.saturating_sub(BAND)));
+    }
     work.band.clear();
     for k in 0..rows.len() {
         let mut entries = [0.0; BAND + 1];
-        for d in 0..=BAND.min(k) {
+        for d in 0..=k - work.lo[k] {
             let j = k - d;
             let mut sum = 0.0;
             for &(p, g) in grads[k].iter().take(rows[k].points()) {
@@ -586,7 +599,7 @@ fn factor_and_solve(
         }
         work.band.push(entries);
     }
-    ldlt_solve(&mut work.band, rhs);
+    ldlt_solve(&mut work.band, &work.lo, rhs);
     work.solved.clear();
     work.solved.extend_from_slice(&body.x);
     for (k, (row, g)) in rows.iter().zip(grads.iter()).enumerate() {
@@ -598,28 +611,28 @@ fn factor_and_solve(
 }
 
 /// Solves the symmetric banded system in `band` (see [`ChainWork::band`]) for `rhs` in place,
-/// by an LDLᵀ factorisation (overwriting `band`). A row with no positive pivot (nothing in it
-/// can move) gets a zero step. Cost: O(n · BAND²).
-fn ldlt_solve(band: &mut [[f64; BAND + 1]], rhs: &mut [f64]) {
-    let n = band.len().min(rhs.len());
+/// by an LDLᵀ factorisation (overwriting `band`), within its profile: row `k` has no entry
+/// left of column `lo[k]` (nondecreasing, at most [`BAND`] back), and no fill-in leaves the
+/// profile. A row with no positive pivot (nothing in it can move) gets a zero step. Cost:
+/// O(Σ (k − lo[k])²), O(n) for the chain's one or two rows of coupling, O(n · BAND²) at most.
+fn ldlt_solve(band: &mut [[f64; BAND + 1]], lo: &[usize], rhs: &mut [f64]) {
+    let n = band.len().min(rhs.len()).min(lo.len());
     // Factor: band[k][BAND] becomes D_k, band[k][BAND − d] becomes L_{k, k−d}.
     for k in 0..n {
-        for d in (1..=BAND.min(k)).rev() {
+        let width = k - lo[k];
+        for d in (1..=width).rev() {
             let j = k - d;
-            // L_kj = (A_kj − Σ_{i<j} L_ki L_ji D_i) / D_j over the band.
+            // L_kj = (A_kj − Σ_{i<j} L_ki L_ji D_i) / D_j over both rows' profiles.
             let mut sum = band[k][BAND - d];
-            for e in (d + 1)..=BAND.min(k) {
+            for e in (d + 1)..=(k - lo[k].max(lo[j])) {
                 let i = k - e;
-                let (lki, lji) = (band[k][BAND - e], band[j][BAND - (j - i)]);
-                if j - i <= BAND {
-                    sum -= lki * lji * band[i][BAND];
-                }
+                sum -= band[k][BAND - e] * band[j][BAND - (j - i)] * band[i][BAND];
             }
             let dj = band[j][BAND];
             band[k][BAND - d] = if dj > 0.0 { sum / dj } else { 0.0 };
         }
         let mut dk = band[k][BAND];
-        for d in 1..=BAND.min(k) {
+        for d in 1..=width {
             let l = band[k][BAND - d];
             dk -= l * l * band[k - d][BAND];
         }
@@ -631,7 +644,7 @@ fn ldlt_solve(band: &mut [[f64; BAND + 1]], rhs: &mut [f64]) {
         };
     }
     for k in 0..n {
-        for d in 1..=BAND.min(k) {
+        for d in 1..=k - lo[k] {
             rhs[k] -= band[k][BAND - d] * rhs[k - d];
         }
     }
@@ -641,7 +654,9 @@ fn ldlt_solve(band: &mut [[f64; BAND + 1]], rhs: &mut [f64]) {
     }
     for k in (0..n).rev() {
         for d in 1..=BAND.min(n - 1 - k) {
-            rhs[k] -= band[k + d][BAND - d] * rhs[k + d];
+            if lo[k + d] <= k {
+                rhs[k] -= band[k + d][BAND - d] * rhs[k + d];
+            }
         }
     }
 }
@@ -652,25 +667,30 @@ mod tests {
 
     #[test]
     fn the_banded_ldlt_solves_like_a_dense_solve() {
-        // A random-looking SPD band matrix: B Bᵀ + I with B banded.
+        // A random-looking SPD matrix of varying profile: B Bᵀ + I/2 with row k of B reaching
+        // back w_k ∈ {0, 1, 2} columns, so row k of B Bᵀ reaches back to lo[k] = k − w_k.
         let n = 23;
-        let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
+        let width = |k: usize| ((k * 7) % 3).min(k);
         let mut b = nalgebra::DMatrix::<f64>::zeros(n, n);
         for i in 0..n {
-            for j in i.saturating_sub(2)..=i {
-                b[(i, j)] = ((i * 7 + j * 13) % 11) as f64 / 5.0 - 1.0;
+            for j in i - width(i)..=i {
+                b[(i, j)] = ((i * 7 + j * 13) % 11) as f64 / 5.0 - 1.0 + 0.05;
             }
         }
-        dense += &b * b.transpose() + nalgebra::DMatrix::identity(n, n) * 0.5;
+        let dense = &b * b.transpose() + nalgebra::DMatrix::identity(n, n) * 0.5;
+        let lo: Vec<usize> = (0..n).map(|k| k - width(k)).collect();
         let mut band = vec![[0.0; BAND + 1]; n];
         for k in 0..n {
             for d in 0..=BAND.min(k) {
                 band[k][BAND - d] = dense[(k, k - d)];
+                if k - d < lo[k] {
+                    assert_eq!(dense[(k, k - d)], 0.0, "outside the profile");
+                }
             }
         }
         let rhs: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
         let mut x = rhs.clone();
-        ldlt_solve(&mut band, &mut x);
+        ldlt_solve(&mut band, &lo, &mut x);
         let want = dense
             .lu()
             .solve(&nalgebra::DVector::from_vec(rhs))
