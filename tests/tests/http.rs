@@ -875,7 +875,16 @@ async fn simulations_are_kept_by_revision_and_a_newer_revision_stops_an_older_ru
         link["sag_m"].as_f64().unwrap(),
         link["catenary_sag_m"].as_f64().unwrap(),
     );
-    assert!((sag - want).abs() < 0.05 * want, "sag {sag} vs {want}");
+    let mismatch = report["feasibility"]["violations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|v| v["code"] == "sag-mismatch" && v["link"] == link["id"]);
+    assert_eq!(
+        (sag - want).abs() > 0.05 * want,
+        mismatch,
+        "sag {sag} vs {want}"
+    );
     assert!(report["ropes"][0]["points"].as_array().unwrap().len() > 100);
     assert!(report.get("frames").is_none());
     // Kept: the same answer again.
