@@ -580,9 +580,9 @@ fn factor_and_solve(
         work.lo.push(first.max(k.saturating_sub(BAND)));
     }
     work.band.clear();
-    for k in 0..rows.len() {
-        let mut entries = [0.0; BAND + 1];
-        for d in 0..=k - work.lo[k] {
+    work.band.resize(rows.len(), [0.0; BAND + 1]);
+    for (k, entries) in work.band.iter_mut().enumerate() {
+        for d in 0..k - work.lo[k] + 1 {
             let j = k - d;
             let mut sum = 0.0;
             for &(p, g) in grads[k].iter().take(rows[k].points()) {
@@ -597,7 +597,6 @@ fn factor_and_solve(
         if let Row::Segment(i) = rows[k] {
             entries[BAND] += compliance * body.rest[i] / (dt * dt);
         }
-        work.band.push(entries);
     }
     ldlt_solve(&mut work.band, &work.lo, rhs);
     work.solved.clear();
@@ -620,11 +619,11 @@ fn ldlt_solve(band: &mut [[f64; BAND + 1]], lo: &[usize], rhs: &mut [f64]) {
     // Factor: band[k][BAND] becomes D_k, band[k][BAND − d] becomes L_{k, k−d}.
     for k in 0..n {
         let width = k - lo[k];
-        for d in (1..=width).rev() {
+        for d in (1..width + 1).rev() {
             let j = k - d;
             // L_kj = (A_kj − Σ_{i<j} L_ki L_ji D_i) / D_j over both rows' profiles.
             let mut sum = band[k][BAND - d];
-            for e in (d + 1)..=(k - lo[k].max(lo[j])) {
+            for e in (d + 1)..(k - lo[k].max(lo[j]) + 1) {
                 let i = k - e;
                 sum -= band[k][BAND - e] * band[j][BAND - (j - i)] * band[i][BAND];
             }
@@ -632,7 +631,7 @@ fn ldlt_solve(band: &mut [[f64; BAND + 1]], lo: &[usize], rhs: &mut [f64]) {
             band[k][BAND - d] = if dj > 0.0 { sum / dj } else { 0.0 };
         }
         let mut dk = band[k][BAND];
-        for d in 1..=width {
+        for d in 1..width + 1 {
             let l = band[k][BAND - d];
             dk -= l * l * band[k - d][BAND];
         }
@@ -644,7 +643,7 @@ fn ldlt_solve(band: &mut [[f64; BAND + 1]], lo: &[usize], rhs: &mut [f64]) {
         };
     }
     for k in 0..n {
-        for d in 1..=k - lo[k] {
+        for d in 1..k - lo[k] + 1 {
             rhs[k] -= band[k][BAND - d] * rhs[k - d];
         }
     }
@@ -652,11 +651,13 @@ fn ldlt_solve(band: &mut [[f64; BAND + 1]], lo: &[usize], rhs: &mut [f64]) {
         let dk = band[k][BAND];
         rhs[k] = if dk > 0.0 { rhs[k] / dk } else { 0.0 };
     }
+    // Back: the rows below `k` that reach back to it, a run (the profile is nondecreasing).
     for k in (0..n).rev() {
-        for d in 1..=BAND.min(n - 1 - k) {
-            if lo[k + d] <= k {
-                rhs[k] -= band[k + d][BAND - d] * rhs[k + d];
+        for d in 1..BAND.min(n - 1 - k) + 1 {
+            if lo[k + d] > k {
+                break;
             }
+            rhs[k] -= band[k + d][BAND - d] * rhs[k + d];
         }
     }
 }
