@@ -152,6 +152,13 @@ fn shared_designs_replan_like_from_scratch() {
                 ("shorten the first link", |d| {
                     d.ropes[0].links[0].length_m *= 0.999
                 }),
+                // Another vehicle's laid rope sags more (in the crossing pair, where q1 passes
+                // too near it): the vehicles flying near it are checked again.
+                ("lengthen the last rope's first link", |d| {
+                    if let Some(r) = d.ropes.last_mut() {
+                        r.links[0].length_m *= 1.01
+                    }
+                }),
                 ("raise the first bar back", |d| {
                     d.bars[0].from[2] -= 0.02;
                     d.bars[0].to[2] -= 0.02;

@@ -59,7 +59,7 @@ pub struct Obstacles {
     done: FxHashMap<usize, f64>,
     reach: f64,
     /// The cells queried since recording started, if recording.
-    footprint: Option<RefCell<Footprint>>,
+    footprint: RefCell<Option<Footprint>>,
 }
 
 /// The grid cells a vehicle's queries looked at: all its routes depend on is what lies there.
@@ -97,27 +97,24 @@ impl Obstacles {
             ropes: Grid::new(cell),
             done: FxHashMap::default(),
             reach,
-            footprint: None,
+            footprint: RefCell::new(None),
         }
     }
 
     /// Starts (again) recording the cells queried, from an empty footprint.
-    pub fn record(&mut self) {
-        self.footprint = Some(RefCell::new(Footprint::default()));
+    pub fn record(&self) {
+        self.footprint.replace(Some(Footprint::default()));
     }
 
     /// The cells queried since [`Self::record`] (empty if not recording); recording stops.
-    pub fn take_footprint(&mut self) -> Footprint {
-        self.footprint
-            .take()
-            .map(RefCell::into_inner)
-            .unwrap_or_default()
+    pub fn take_footprint(&self) -> Footprint {
+        self.footprint.take().unwrap_or_default()
     }
 
     /// Notes a query of the cells of the box `[lo, hi]`.
     fn note(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) {
-        let Some(cell) = &self.footprint else { return };
-        let mut f = cell.borrow_mut();
+        let mut recording = self.footprint.borrow_mut();
+        let Some(f) = recording.as_mut() else { return };
         match self.bars.cover(lo, hi) {
             Cover::Cells(range) => for_cells(range, |key| {
                 f.cells.insert(key);
@@ -305,32 +302,6 @@ pub(crate) fn knot_zone(plan: &KnotPlan) -> Option<Zone> {
     Some((origin, KNOT_ZONE * c))
 }
 
-/// The worst (closest) approach per vehicle and obstacle, reported once.
-#[derive(Default)]
-struct Worst {
-    found: HashMap<(usize, Code, usize), (f64, f64, f64)>,
-}
-
-impl Worst {
-    fn record(
-        &mut self,
-        vehicle: usize,
-        code: Code,
-        owner: usize,
-        distance: f64,
-        required: f64,
-        t: f64,
-    ) {
-        let e = self
-            .found
-            .entry((vehicle, code, owner))
-            .or_insert((distance, required, t));
-        if distance < e.0 {
-            *e = (distance, required, t);
-        }
-    }
-}
-
 /// Runs every sampled clearance check and returns the violations (one per vehicle and obstacle,
 /// at the closest approach). Cost: O(samples × nearby obstacles) with a hash grid.
 pub fn check(
@@ -359,9 +330,6 @@ pub fn check(
 /// [`check`] with the vehicles' tracks already sampled (by [`Track::sample`], in order) and
 /// the obstacles indexed: every bar, and every laid link's catenary from its `t_done`, indexed
 /// for a reach of at least the largest knot clearance d.
-///
-/// Each chunk of a track is tested as a whole first: only the bars and rope pieces whose boxes
-/// come within the largest required clearance of the chunk's box are measured sample by sample.
 pub(crate) fn check_tracks(
     design: &Design,
     knots: &[KnotPlan],
@@ -370,23 +338,84 @@ pub(crate) fn check_tracks(
     tracks: &[Track],
     obstacles: &Obstacles,
 ) -> Vec<Violation> {
-    let max_d = knots
+    let check = TrackCheck::new(knots, links, obstacles);
+    let found: Vec<Approaches> = tracks
         .iter()
-        .map(|k| k.clearance_m)
-        .fold(DEFAULT_CLEARANCE_M, f64::max);
-    let gap = max_d;
-    let knot_ids: HashMap<&str, usize> = knots
-        .iter()
-        .enumerate()
-        .map(|(i, k)| (k.id.as_str(), i))
+        .zip(vehicles)
+        .map(|(track, vehicle)| check.vehicle(track, vehicle, &mut Vec::new()))
         .collect();
-    let zone = |id: &str| knot_zone(knots.get(*knot_ids.get(id)?)?);
-    // The knot zones at both ends of each link, where its rope is the vehicle's own work.
-    let zones: Vec<[Option<Zone>; 2]> =
-        links.iter().map(|l| [zone(&l.from), zone(&l.to)]).collect();
-    let mut worst = Worst::default();
-    let (mut near, mut samples) = (Near::default(), Vec::new());
-    for (vi, (track, vehicle)) in tracks.iter().zip(vehicles).enumerate() {
+    violations(design, links, vehicles, tracks, &found)
+}
+
+/// One vehicle's closest approach to each obstacle it comes too near, by check and obstacle
+/// (the bar's or the link's index): the distance, the clearance required and when (m, m, s).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Approaches(FxHashMap<(Code, usize), [f64; 3]>);
+
+impl Approaches {
+    fn record(&mut self, code: Code, owner: usize, distance: f64, required: f64, t: f64) {
+        let e = self
+            .0
+            .entry((code, owner))
+            .or_insert([distance, required, t]);
+        if distance < e[0] {
+            *e = [distance, required, t];
+        }
+    }
+}
+
+/// The clearance checks of one plan's tracks, vehicle by vehicle: what they share (the knot
+/// zones, the largest clearance, the obstacles).
+pub(crate) struct TrackCheck<'a> {
+    knots: &'a [KnotPlan],
+    links: &'a [LinkPlan],
+    /// The knot zones at both ends of each link, where its rope is the vehicle's own work.
+    zones: Vec<[Option<Zone>; 2]>,
+    gap: f64,
+    obstacles: &'a Obstacles,
+}
+
+impl<'a> TrackCheck<'a> {
+    /// The checks of tracks among `obstacles`, for the plan's `knots` and `links`.
+    pub(crate) fn new(
+        knots: &'a [KnotPlan],
+        links: &'a [LinkPlan],
+        obstacles: &'a Obstacles,
+    ) -> TrackCheck<'a> {
+        let gap = knots
+            .iter()
+            .map(|k| k.clearance_m)
+            .fold(DEFAULT_CLEARANCE_M, f64::max);
+        let knot_ids: HashMap<&str, usize> = knots
+            .iter()
+            .enumerate()
+            .map(|(i, k)| (k.id.as_str(), i))
+            .collect();
+        let zone = |id: &str| knot_zone(knots.get(*knot_ids.get(id)?)?);
+        let zones = links.iter().map(|l| [zone(&l.from), zone(&l.to)]).collect();
+        TrackCheck {
+            knots,
+            links,
+            zones,
+            gap,
+            obstacles,
+        }
+    }
+
+    /// The closest approaches of `vehicle` flying `track` to the ground, the bars and the laid
+    /// rope (its own near the knots it works at excepted), and in `ropes` the links whose rope
+    /// it measured. Each chunk of the track is tested as a whole first: only the bars and rope
+    /// pieces whose boxes come within the largest required clearance of the chunk's box are
+    /// measured sample by sample. Cost: O(samples × nearby obstacles).
+    pub(crate) fn vehicle(
+        &self,
+        track: &Track,
+        vehicle: &VehiclePlan,
+        ropes: &mut Vec<usize>,
+    ) -> Approaches {
+        let (obstacles, links) = (self.obstacles, self.links);
+        let mut found = Approaches::default();
+        let (mut near, mut samples) = (Near::default(), Vec::new());
         for (k, chunk) in track.chunks.iter().enumerate() {
             let (lo, hi) = (&chunk.lo, &chunk.hi);
             let t_last = ((k + 1) * CHUNK) as f64 * SAMPLE_DT;
@@ -396,23 +425,23 @@ pub(crate) fn check_tracks(
                     .and_then(|l| l.t_done)
                     .is_some_and(|done| done <= t)
             };
-            obstacles.near_box(lo, hi, gap, |c| laid(c, t_last), &mut near);
+            obstacles.near_box(lo, hi, self.gap, |c| laid(c, t_last), &mut near);
             if near.bars.is_empty() && near.ropes.is_empty() && lo.z >= -1e-6 {
                 continue;
             }
             track.chunk(&vehicle.trajectory, k, &mut samples);
             for &(t, p, knot) in &samples {
                 let d = knot
-                    .and_then(|k| knots.get(k))
+                    .and_then(|k| self.knots.get(k))
                     .map_or(DEFAULT_CLEARANCE_M, |k| k.clearance_m);
                 let required = d - CLEARANCE_TOLERANCE_M;
                 if p.z < -1e-6 {
-                    worst.record(vi, Code::GroundClearance, 0, p.z, 0.0, t);
+                    found.record(Code::GroundClearance, 0, p.z, 0.0, t);
                 }
                 for c in near.bars.iter().filter_map(|&i| obstacles.bars.item(i)) {
                     let dist = c.distance(&p);
                     if dist < required {
-                        worst.record(vi, Code::BarClearance, c.owner, dist, required, t);
+                        found.record(Code::BarClearance, c.owner, dist, required, t);
                     }
                 }
                 for c in near.ropes.iter().filter_map(|&i| obstacles.ropes.item(i)) {
@@ -423,36 +452,72 @@ pub(crate) fn check_tracks(
                     if dist >= required {
                         continue;
                     }
-                    let own_work = zones.get(c.owner).is_some_and(|ends| {
+                    ropes.push(c.owner);
+                    let own_work = self.zones.get(c.owner).is_some_and(|ends| {
                         ends.iter()
                             .flatten()
                             .any(|(o, r)| (p - o).norm() < *r && c.distance(o) < *r)
                     });
                     if !own_work {
-                        worst.record(vi, Code::RopeClearance, c.owner, dist, required, t);
+                        found.record(Code::RopeClearance, c.owner, dist, required, t);
                     }
                 }
             }
         }
+        ropes.sort_unstable();
+        ropes.dedup();
+        found
     }
-    let mut out: Vec<Violation> = worst
-        .found
-        .into_iter()
-        .map(|((vi, code, owner), (dist, required, t))| {
-            let vid = vehicles.get(vi).map_or("", |v| v.id.as_str());
-            let v = match code {
-                Code::GroundClearance => Violation::new(code, format!("vehicle {vid} goes {:.3} m below the ground at t = {t:.2} s", -dist)),
-                Code::BarClearance => {
-                    let bar = design.bars.get(owner).map_or("", |b| b.id.as_str());
-                    Violation::new(code, format!("vehicle {vid} passes {dist:.3} m from bar {bar} at t = {t:.2} s; at least {required:.3} m is needed"))
-                }
-                _ => {
-                    let link = links.get(owner).map_or("", |l| l.id.as_str());
-                    Violation::new(code, format!("vehicle {vid} passes {dist:.3} m from the laid rope of link {link} at t = {t:.2} s; at least {required:.3} m is needed"))
-                        .with_link(link)
-                }
-            };
-            v.with_vehicle(vid).at(t)
+
+    /// What a vehicle's approaches depend on besides its track and the obstacles its checks
+    /// looked at (their [`Seen`]): the clearances of the knots it ties and the zones of the
+    /// links whose rope it measured (`ropes`, from [`Self::vehicle`]), as bits.
+    pub(crate) fn depends(&self, vehicle: &str, ropes: &[usize]) -> Vec<u64> {
+        let mut out: Vec<u64> = self
+            .knots
+            .iter()
+            .filter(|k| k.vehicle.as_deref() == Some(vehicle))
+            .map(|k| k.clearance_m.to_bits())
+            .collect();
+        for &l in ropes {
+            out.push(l as u64);
+            for (o, r) in self.zones.get(l).into_iter().flatten().flatten() {
+                out.extend([o.x, o.y, o.z, *r].map(f64::to_bits));
+            }
+        }
+        out
+    }
+}
+
+/// The violations of the vehicles' approaches (`found`, in vehicle order) and of every pair of
+/// vehicles too close, in a total order (by vehicle, time and message).
+pub(crate) fn violations(
+    design: &Design,
+    links: &[LinkPlan],
+    vehicles: &[VehiclePlan],
+    tracks: &[Track],
+    found: &[Approaches],
+) -> Vec<Violation> {
+    let mut out: Vec<Violation> = vehicles
+        .iter()
+        .zip(found)
+        .flat_map(|(vehicle, found)| {
+            let vid = vehicle.id.as_str();
+            found.0.iter().map(move |(&(code, owner), &[dist, required, t])| {
+                let v = match code {
+                    Code::GroundClearance => Violation::new(code, format!("vehicle {vid} goes {:.3} m below the ground at t = {t:.2} s", -dist)),
+                    Code::BarClearance => {
+                        let bar = design.bars.get(owner).map_or("", |b| b.id.as_str());
+                        Violation::new(code, format!("vehicle {vid} passes {dist:.3} m from bar {bar} at t = {t:.2} s; at least {required:.3} m is needed"))
+                    }
+                    _ => {
+                        let link = links.get(owner).map_or("", |l| l.id.as_str());
+                        Violation::new(code, format!("vehicle {vid} passes {dist:.3} m from the laid rope of link {link} at t = {t:.2} s; at least {required:.3} m is needed"))
+                            .with_link(link)
+                    }
+                };
+                v.with_vehicle(vid).at(t)
+            })
         })
         .collect();
     out.extend(separation(tracks, vehicles, design));

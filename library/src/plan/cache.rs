@@ -5,7 +5,7 @@ use std::collections::HashMap;
 
 use nalgebra::Vector3;
 
-use crate::check::clearance::{Footprint, Seen};
+use crate::check::clearance::{Approaches, Footprint, Seen};
 use crate::check::feasibility::Violation;
 use crate::check::track::Track;
 use crate::knot::plane::KnotPlane;
@@ -57,6 +57,20 @@ pub(super) struct Flight {
     pub(super) proven: Option<Vec<(usize, Violation)>>,
     /// Its sampled track, once sampled.
     pub(super) track: Option<Track>,
+    /// Its clearance checks, once checked.
+    pub(super) checked: Option<Checked>,
+}
+
+/// A vehicle's clearance checks (its closest approaches) and what they depended on besides
+/// its track: the obstacles they looked at, the clearances and knot zones they used.
+#[derive(Debug)]
+pub(super) struct Checked {
+    pub(super) footprint: Footprint,
+    pub(super) seen: Seen,
+    /// The links whose rope the checks measured.
+    pub(super) ropes: Vec<usize>,
+    pub(super) depends: Vec<u64>,
+    pub(super) found: Approaches,
 }
 
 /// The joins chosen for a knot: `(end trim, next trim, duration)` of each, and whether its

@@ -81,6 +81,7 @@ impl Planner<'_> {
                 reused: false,
                 proven: None,
                 track: None,
+                checked: None,
             };
             flights.insert(v.id.clone(), flight);
         }

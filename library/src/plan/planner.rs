@@ -4,7 +4,7 @@ use std::collections::HashMap;
 
 use nalgebra::{Point3, Vector3};
 
-use crate::check::clearance::{self, Obstacles};
+use crate::check::clearance::{self, Approaches, Obstacles, TrackCheck};
 use crate::check::feasibility::{Code, Feasibility, Violation};
 use crate::check::track::Track;
 use crate::design::{Bar, Design, Knot};
@@ -192,6 +192,14 @@ impl<'a> Planner<'a> {
                 }
             })
             .collect();
+        let found = self.check_clearances(&knots, &links, &vehicles, &tracks, &mut flights);
+        self.violations.extend(clearance::violations(
+            self.design,
+            &links,
+            &vehicles,
+            &tracks,
+            &found,
+        ));
         if let Some(cache) = self.cache.as_deref_mut() {
             cache.reused = flights.values().filter(|f| f.reused).count();
             cache.flown = self.design.vehicles.len() - cache.reused;
@@ -199,14 +207,6 @@ impl<'a> Planner<'a> {
             cache.joins = std::mem::take(&mut self.joins);
             cache.layouts = std::mem::take(&mut self.layouts);
         }
-        self.violations.extend(clearance::check_tracks(
-            self.design,
-            &knots,
-            &links,
-            &vehicles,
-            &tracks,
-            &self.obstacles,
-        ));
         Plan {
             name: self.design.name.clone(),
             knots,
@@ -215,6 +215,54 @@ impl<'a> Planner<'a> {
             feasibility: Feasibility::from_violations(self.violations),
             tracks,
         }
+    }
+
+    /// Each vehicle's closest approaches to the ground, the bars and the laid rope. A reused
+    /// flight keeps its previous checks if the obstacles they looked at, the clearances and
+    /// the knot zones they used are unchanged; others are checked and, planning with a cache,
+    /// kept with what they depended on.
+    fn check_clearances(
+        &self,
+        knots: &[KnotPlan],
+        links: &[LinkPlan],
+        vehicles: &[VehiclePlan],
+        tracks: &[Track],
+        flights: &mut HashMap<String, Flight>,
+    ) -> Vec<Approaches> {
+        let check = TrackCheck::new(knots, links, &self.obstacles);
+        let obstacles = &self.obstacles;
+        vehicles
+            .iter()
+            .zip(tracks)
+            .map(|(vehicle, track)| {
+                let flight = flights.get_mut(&vehicle.id);
+                if let Some(Flight {
+                    reused: true,
+                    checked: Some(c),
+                    ..
+                }) = flight.as_deref()
+                    && obstacles.seen(&c.footprint, &[]).as_ref() == Some(&c.seen)
+                    && check.depends(&vehicle.id, &c.ropes) == c.depends
+                {
+                    return c.found.clone();
+                }
+                let mut ropes = Vec::new();
+                let Some(flight) = flight else {
+                    return check.vehicle(track, vehicle, &mut ropes);
+                };
+                obstacles.record();
+                let found = check.vehicle(track, vehicle, &mut ropes);
+                let footprint = obstacles.take_footprint();
+                flight.checked = obstacles.seen(&footprint, &[]).map(|seen| Checked {
+                    footprint,
+                    seen,
+                    depends: check.depends(&vehicle.id, &ropes),
+                    ropes,
+                    found: found.clone(),
+                });
+                found
+            })
+            .collect()
     }
 
     pub(super) fn links(&mut self) -> Vec<LinkPlan> {
