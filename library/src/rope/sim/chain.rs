@@ -15,12 +15,16 @@
 //! point by point (the rope is inextensible), but a run holds exactly while its end tensions
 //! keep `T_high ≤ T_low · exp(μ_s θ)` (eq. 7), θ the angle the rope turns through along it.
 //! Each substep starts with every run *held*: its points fixed where they were, on the bar's
-//! surface. After a solve, a held run whose end tensions break eq. 7, or that the rope pulls
-//! off the bar, *slides*: its points get normal rows (`distance − reach = 0`) and dynamic
-//! friction, an impulse `μ_k λ_n` against each point's slide (at most the slide), applied
-//! before the next solve. Sliding points the bar would have to pull are freed, free points
-//! the solve would push into a bar join the sliding ones, and the system is solved again
-//! until nothing changes. Over a substep `Δt` a multiplier over `Δt²` is a force.
+//! surface, unless it was already sliding (kinetic friction lasts until the slide stops).
+//! After a solve, a held run whose end tensions break eq. 7, or that the rope pulls off the
+//! bar, *slides*: its points get normal rows (`distance − reach = 0`). Sliding points the bar
+//! would have to pull are freed, free points the solve would push into a bar join the sliding
+//! ones, and the system is solved again until nothing changes. Then kinetic friction enters
+//! the system itself: a normal row pushes its point along `n − μ_k ŝ` (ŝ its slide), so the
+//! friction force is `μ_k` times the normal force of the same solve (the system is then no
+//! longer symmetric, and is solved by a banded LU). A run the friction would move back
+//! against its slide sticks instead (Coulomb friction stops a slide, never reverses it).
+//! Over a substep `Δt` a multiplier over `Δt²` is a force.
 
 use nalgebra::Vector3;
 
@@ -43,6 +47,10 @@ const MAX_SOLVES: usize = 8;
 /// How near its bar's surface a point counts as touching it, in rope diameters: a point
 /// resting on a bar is held, not lost to rounding at each substep.
 const TOUCH_DIAMETERS: f64 = 0.25;
+
+/// Slowest slide over a bar that is still kinetic friction (m/s): a point slower starts its
+/// substep held.
+const STICK_SPEED: f64 = 1e-2;
 
 /// A point touching a bar during a substep.
 #[derive(Debug, Clone, Copy)]
@@ -98,8 +106,9 @@ pub(crate) struct ChainWork {
     runs: Vec<Run>,
     /// Positions predicted for the substep (before any constraint).
     predicted: Vec<Vector3<f64>>,
-    /// Dynamic friction displacement of each sliding point (m).
-    friction: Vec<Vector3<f64>>,
+    /// Each sliding point's friction tilt `μ_k ŝ` (ŝ its unit slide): its normal row pushes
+    /// it along `n − tilt`.
+    tilt: Vec<Vector3<f64>>,
     /// Inverse masses in the solve: 0 for the points of held runs.
     w: Vec<f64>,
     /// Positions after the last solve.
@@ -109,6 +118,9 @@ pub(crate) struct ChainWork {
     grads: Vec<[(usize, Vector3<f64>); 2]>,
     /// Band storage: `band[k][BAND − d]` is the entry of row `k`, column `k − d`.
     band: Vec<[f64; BAND + 1]>,
+    /// With kinetic friction the system is not symmetric: `upper[k][BAND − d]` is the entry
+    /// of row `k − d`, column `k`.
+    upper: Vec<[f64; BAND + 1]>,
     /// The profile: row `k`'s first column that may be nonzero.
     lo: Vec<usize>,
     lambda: Vec<f64>,
@@ -146,13 +158,15 @@ pub(crate) fn solve(
         work.contacts.clear();
         work.contacts.resize(n, None);
     }
-    work.friction.clear();
-    work.friction.resize(n, Vector3::zeros());
+    if fresh || work.tilt.len() != n {
+        work.tilt.clear();
+        work.tilt.resize(n, Vector3::zeros());
+    }
     work.slack.clear();
     work.slack.resize(n, false);
     work.rope_dropped.clear();
     work.rope_dropped.resize(ropes.len(), false);
-    touch(body, bars, TOUCH_DIAMETERS * diameter, work);
+    touch(body, bars, (TOUCH_DIAMETERS * diameter, dt), work);
     group_runs(work);
     for _ in 0..MAX_SOLVES {
         place(body, bars, work);
@@ -166,12 +180,19 @@ pub(crate) fn solve(
         }
         group_runs(work);
     }
-    // Dynamic friction, once per substep (its first pass), from the normal multipliers of the
-    // settled active set without it: the whole substep's normal impulse. Later passes start
-    // from positions that already carry it.
-    if fresh && update_friction(body, friction, work) {
-        place(body, bars, work);
-        factor_and_solve(body, bars, ropes, (compliance, dt), work);
+    // Kinetic friction against the slides of the first pass's settled active set, in the
+    // system (later passes keep these tilts); a run it would turn back sticks, and the rest
+    // are solved again.
+    let mut again = fresh && update_tilt(body, friction, work);
+    for _ in 0..MAX_SOLVES {
+        if again {
+            place(body, bars, work);
+            factor_and_solve(body, bars, ropes, (compliance, dt), work);
+        }
+        again = stick_reversed(body, work);
+        if !again {
+            break;
+        }
     }
     body.x.copy_from_slice(&work.solved);
     for (k, row) in work.rows.iter().enumerate() {
@@ -184,8 +205,10 @@ pub(crate) fn solve(
 }
 
 /// New contacts: each moving point within `touch` (m) of a bar's surface (the deepest bar)
-/// that has none yet. A new contact slides if a neighbour does.
-fn touch(body: &Body, bars: &[BarShape], touch: f64, work: &mut ChainWork) {
+/// that has none yet, over a substep of `dt` (s). A new contact slides if a neighbour does, or
+/// if the point was already sliding over the bar faster than [`STICK_SPEED`].
+fn touch(body: &Body, bars: &[BarShape], (touch, dt): (f64, f64), work: &mut ChainWork) {
+    let gravity = Vector3::new(0.0, 0.0, -GRAVITY * dt);
     for i in 0..body.len() {
         if body.w[i] == 0.0 || work.contacts[i].is_some() {
             continue;
@@ -194,10 +217,13 @@ fn touch(body: &Body, bars: &[BarShape], touch: f64, work: &mut ChainWork) {
             let neighbour_slides = [i.wrapping_sub(1), i + 1].iter().any(
                 |&j| matches!(work.contacts.get(j), Some(Some(c)) if c.bar == bar && c.sliding),
             );
+            // Its velocity at the end of the last substep (before this one's gravity).
+            let v = body.v[i] - gravity;
+            let moving = (v - normal * v.dot(&normal)).norm() > STICK_SPEED;
             work.contacts[i] = Some(Contact {
                 bar,
                 normal,
-                sliding: neighbour_slides,
+                sliding: neighbour_slides || moving,
                 axial: true,
                 pressed: false,
             });
@@ -256,8 +282,7 @@ fn group_runs(work: &mut ChainWork) {
 }
 
 /// Where the solve starts from: a held run's points where they were at the start of the
-/// substep, on the bar's surface, and fixed; every other point at its prediction, a sliding
-/// one moved by its friction.
+/// substep, on the bar's surface, and fixed; every other point at its prediction.
 fn place(body: &mut Body, bars: &[BarShape], work: &mut ChainWork) {
     body.x.copy_from_slice(&work.predicted);
     work.w.clear();
@@ -265,14 +290,7 @@ fn place(body: &mut Body, bars: &[BarShape], work: &mut ChainWork) {
     for (i, c) in work.contacts.iter().enumerate() {
         let Some(c) = c else { continue };
         let Some(bar) = bars.get(c.bar) else { continue };
-        if c.sliding {
-            // Friction moves the point around the bar, not along a tangent line off it: it
-            // keeps the predicted distance from the axis.
-            let moved = body.x[i] + work.friction[i];
-            let (d, normal) = bar.radial(&moved);
-            let (d0, _) = bar.radial(&body.x[i]);
-            body.x[i] = moved + normal * (d0 - d);
-        } else {
+        if !c.sliding {
             // Where it was, pushed out of the bar if it was inside (a point resting just
             // off the surface stays where it is).
             let prev = body.prev[i];
@@ -402,7 +420,7 @@ fn free_pulled(work: &mut ChainWork) -> bool {
             && work.lambda.get(*k).is_some_and(|l| *l < 0.0)
         {
             work.contacts[i] = None;
-            work.friction[i] = Vector3::zeros();
+            work.tilt[i] = Vector3::zeros();
             freed = true;
         }
     }
@@ -463,28 +481,54 @@ fn update_slack(body: &Body, work: &mut ChainWork) -> bool {
     changed
 }
 
-/// Sets each sliding point's dynamic friction: `μ_k` times its normal impulse, against its
-/// slide in the last solve. The normal impulse is read from the rope's tensions over the
-/// last substep: what the two segments at the point pull it towards the bar with. Returns
-/// whether any point has some.
-fn update_friction(body: &Body, friction: Friction, work: &mut ChainWork) -> bool {
+/// Sets each sliding point's friction tilt, `μ_k` along its slide over the bar in the last
+/// solve (its motion since the substep began, off the normal). Returns whether any point has
+/// one.
+fn update_tilt(body: &Body, friction: Friction, work: &mut ChainWork) -> bool {
     let mut any = false;
     for i in 0..body.len() {
+        work.tilt[i] = Vector3::zeros();
         let Some(Some(c)) = work.contacts.get(i) else {
             continue;
         };
         if !c.sliding || body.w[i] == 0.0 {
             continue;
         }
-        let pull = i.checked_sub(1).map_or(Vector3::zeros(), |j| {
-            -direction(body, j) * body.tension.get(j).copied().unwrap_or(0.0)
-        }) + direction(body, i) * body.tension.get(i).copied().unwrap_or(0.0);
-        let normal = (-pull.dot(&c.normal)).max(0.0);
         let moved = work.solved[i] - body.prev[i];
-        let slide = moved - c.normal * moved.dot(&c.normal);
-        let size = slide.norm();
-        if size > 0.0 && normal > 0.0 {
-            work.friction[i] = -slide * (body.w[i] * friction.dynamic * normal / size);
+        if let Some(slide) = (moved - c.normal * moved.dot(&c.normal)).try_normalize(1e-12) {
+            work.tilt[i] = slide * friction.dynamic;
+            any = true;
+        }
+    }
+    any
+}
+
+/// Coulomb friction stops a slide but never reverses it: each sliding run that the last solve
+/// moved back against its slide (on the whole, along the tilts) is held instead. Returns
+/// whether any was.
+fn stick_reversed(body: &Body, work: &mut ChainWork) -> bool {
+    let mut any = false;
+    for r in 0..work.runs.len() {
+        let Run {
+            first,
+            last,
+            sliding,
+        } = work.runs[r];
+        if !sliding {
+            continue;
+        }
+        let along: f64 = (first..=last)
+            .map(|i| (work.solved[i] - body.prev[i]).dot(&work.tilt[i]))
+            .sum();
+        let tilted = (first..=last).any(|i| work.tilt[i] != Vector3::zeros());
+        if tilted && along < 0.0 {
+            for i in first..=last {
+                if let Some(c) = &mut work.contacts[i] {
+                    c.sliding = false;
+                }
+                work.tilt[i] = Vector3::zeros();
+            }
+            work.runs[r].sliding = false;
             any = true;
         }
     }
@@ -579,33 +623,120 @@ fn factor_and_solve(
         }
         work.lo.push(first.max(k.saturating_sub(BAND)));
     }
+    // A normal row pushes its point along `n − tilt` (kinetic friction), every other row
+    // along its gradient.
+    let tilt = &work.tilt;
+    let force = |k: usize, e: usize| -> Vector3<f64> {
+        let (p, g) = grads[k][e];
+        match rows[k] {
+            Row::Normal => g - tilt[p],
+            _ => g,
+        }
+    };
+    let tilted = work
+        .normal_row
+        .iter()
+        .zip(tilt)
+        .any(|(row, t)| row.is_some() && *t != zero);
     work.band.clear();
     work.band.resize(rows.len(), [0.0; BAND + 1]);
-    for (k, entries) in work.band.iter_mut().enumerate() {
-        for d in 0..k - work.lo[k] + 1 {
-            let j = k - d;
-            let mut sum = 0.0;
-            for &(p, g) in grads[k].iter().take(rows[k].points()) {
-                for &(q, h) in grads[j].iter().take(rows[j].points()) {
-                    if p == q {
-                        sum += work.w[p] * g.dot(&h);
-                    }
+    work.upper.clear();
+    if tilted {
+        work.upper.resize(rows.len(), [0.0; BAND + 1]);
+    }
+    // Entry (k, j): Σ over their shared points of w_p (row k's gradient) · (row j's push).
+    let entry = |k: usize, j: usize| -> f64 {
+        let mut sum = 0.0;
+        for &(p, g) in grads[k].iter().take(rows[k].points()) {
+            for (b, &(q, _)) in grads[j].iter().enumerate().take(rows[j].points()) {
+                if p == q {
+                    sum += work.w[p] * g.dot(&force(j, b));
                 }
             }
-            entries[BAND - d] = sum;
         }
-        if let Row::Segment(i) = rows[k] {
-            entries[BAND] += compliance * body.rest[i] / (dt * dt);
+        sum
+    };
+    for (k, row) in rows.iter().enumerate() {
+        for d in 0..k - work.lo[k] + 1 {
+            let j = k - d;
+            let lower = entry(k, j);
+            work.band[k][BAND - d] = lower;
+            if tilted && d > 0 {
+                // Only a normal row's push differs from its gradient.
+                let normal = matches!(row, Row::Normal) || matches!(rows[j], Row::Normal);
+                work.upper[k][BAND - d] = if normal { entry(j, k) } else { lower };
+            }
+        }
+        if let Row::Segment(i) = *row {
+            work.band[k][BAND] += compliance * body.rest[i] / (dt * dt);
         }
     }
-    ldlt_solve(&mut work.band, &work.lo, rhs);
+    if tilted {
+        lu_solve(&mut work.band, &mut work.upper, &work.lo, rhs);
+    } else {
+        ldlt_solve(&mut work.band, &work.lo, rhs);
+    }
     work.solved.clear();
     work.solved.extend_from_slice(&body.x);
-    for (k, (row, g)) in rows.iter().zip(grads.iter()).enumerate() {
+    for k in 0..rows.len() {
         let step = rhs[k];
-        for &(p, v) in g.iter().take(row.points()) {
-            work.solved[p] += v * (work.w[p] * step);
+        for (e, &(p, _)) in grads[k].iter().enumerate().take(rows[k].points()) {
+            work.solved[p] += force(k, e) * (work.w[p] * step);
         }
+    }
+}
+
+/// Solves the banded system of lower part `lower` (as [`ChainWork::band`], its diagonal
+/// too) and upper part `upper` (see [`ChainWork::upper`]) for `rhs` in place, by an LU
+/// factorisation without pivoting (Doolittle) within its profile `lo` (as [`ldlt_solve`]'s):
+/// `lower` becomes L (unit diagonal, not stored) and U's diagonal, `upper` the rest of U. A
+/// row with no positive pivot gets a zero step. Cost: O(Σ (k − lo[k])²).
+fn lu_solve(
+    lower: &mut [[f64; BAND + 1]],
+    upper: &mut [[f64; BAND + 1]],
+    lo: &[usize],
+    rhs: &mut [f64],
+) {
+    let n = lower.len().min(upper.len()).min(rhs.len()).min(lo.len());
+    for k in 0..n {
+        let width = k - lo[k];
+        for d in (1..width + 1).rev() {
+            let j = k - d;
+            let first = lo[k].max(lo[j]);
+            // L_kj = (A_kj − Σ_i L_ki U_ij) / U_jj and U_jk = A_jk − Σ_i L_ji U_ik, i < j.
+            let (mut l, mut u) = (lower[k][BAND - d], upper[k][BAND - d]);
+            for i in first..j {
+                l -= lower[k][BAND - (k - i)] * upper[j][BAND - (j - i)];
+                u -= lower[j][BAND - (j - i)] * upper[k][BAND - (k - i)];
+            }
+            let ujj = lower[j][BAND];
+            lower[k][BAND - d] = if ujj != 0.0 { l / ujj } else { 0.0 };
+            upper[k][BAND - d] = if ujj != 0.0 { u } else { 0.0 };
+        }
+        let mut ukk = lower[k][BAND];
+        for i in lo[k]..k {
+            ukk -= lower[k][BAND - (k - i)] * upper[k][BAND - (k - i)];
+        }
+        lower[k][BAND] = if ukk.abs() > PIVOT * lower[k][BAND].abs() && ukk > 0.0 {
+            ukk
+        } else {
+            0.0
+        };
+    }
+    for k in 0..n {
+        for d in 1..k - lo[k] + 1 {
+            rhs[k] -= lower[k][BAND - d] * rhs[k - d];
+        }
+    }
+    for k in (0..n).rev() {
+        for d in 1..BAND.min(n - 1 - k) + 1 {
+            if lo[k + d] > k {
+                break;
+            }
+            rhs[k] -= upper[k + d][BAND - d] * rhs[k + d];
+        }
+        let ukk = lower[k][BAND];
+        rhs[k] = if ukk != 0.0 { rhs[k] / ukk } else { 0.0 };
     }
 }
 
@@ -665,6 +796,50 @@ fn ldlt_solve(band: &mut [[f64; BAND + 1]], lo: &[usize], rhs: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_banded_lu_solves_like_a_dense_solve() {
+        // A random-looking nonsymmetric matrix of the same varying profile: B Cᵀ + 2 I, with
+        // C like B but tilted.
+        let n = 23;
+        let width = |k: usize| ((k * 7) % 3).min(k);
+        let (mut b, mut c) = (
+            nalgebra::DMatrix::<f64>::zeros(n, n),
+            nalgebra::DMatrix::<f64>::zeros(n, n),
+        );
+        for i in 0..n {
+            for j in i - width(i)..=i {
+                b[(i, j)] = ((i * 7 + j * 13) % 11) as f64 / 5.0 - 1.0 + 0.05;
+                c[(i, j)] = b[(i, j)] + ((i * 3 + j) % 5) as f64 / 20.0;
+            }
+        }
+        let dense = &b * c.transpose() + nalgebra::DMatrix::identity(n, n) * 2.0;
+        let lo: Vec<usize> = (0..n).map(|k| k - width(k)).collect();
+        let (mut lower, mut upper) = (vec![[0.0; BAND + 1]; n], vec![[0.0; BAND + 1]; n]);
+        for k in 0..n {
+            for d in 0..=BAND.min(k) {
+                lower[k][BAND - d] = dense[(k, k - d)];
+                if d > 0 {
+                    upper[k][BAND - d] = dense[(k - d, k)];
+                }
+            }
+        }
+        let rhs: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+        let mut x = rhs.clone();
+        lu_solve(&mut lower, &mut upper, &lo, &mut x);
+        let want = dense
+            .lu()
+            .solve(&nalgebra::DVector::from_vec(rhs))
+            .expect("regular");
+        for i in 0..n {
+            assert!(
+                (x[i] - want[i]).abs() < 1e-9,
+                "{i}: {} vs {}",
+                x[i],
+                want[i]
+            );
+        }
+    }
 
     #[test]
     fn the_banded_ldlt_solves_like_a_dense_solve() {

@@ -66,8 +66,8 @@ fn a_rope_hanging_from_two_points_settles_on_the_catenary() {
 }
 
 /// A rope over a horizontal bar with weights `m1` and `m2` (kg) on its ends: how far the
-/// heavier end has moved after 1 s (m).
-fn capstan_slide(mu: f64, m1: f64, m2: f64) -> f64 {
+/// heavier end has moved after `seconds` (s, at most 1; m).
+fn capstan_slide(mu: f64, m1: f64, m2: f64, seconds: f64) -> f64 {
     let r = 0.02;
     let bar = BarShape::new(
         Vector3::new(0.0, -1.0, 2.0),
@@ -100,7 +100,7 @@ fn capstan_slide(mu: f64, m1: f64, m2: f64) -> f64 {
     let mut world = World::new(vec![bar], physics(0.004, mu, 0.0));
     world.bodies.push(body);
     let start = world.bodies[0].x.last().map_or(0.0, |p| p.z);
-    for k in 0..1000 {
+    for k in 0..(seconds * 1000.0).round() as usize {
         world.substep(k as f64 * 1e-3);
     }
     start - world.bodies[0].x.last().map_or(0.0, |p| p.z)
@@ -109,7 +109,7 @@ fn capstan_slide(mu: f64, m1: f64, m2: f64) -> f64 {
 #[test]
 fn a_rope_over_a_frictionless_bar_slides_as_atwoods_machine() {
     let (m1, m2) = (0.010, 0.012);
-    let slide = capstan_slide(0.0, m1, m2);
+    let slide = capstan_slide(0.0, m1, m2, 1.0);
     // Atwood's machine with a heavy rope: x'' = k0 + k1 x, the rope's weight moving to the
     // heavier side as it slides; x(t) = k0/k1 (cosh(√k1 t) − 1).
     let rope_mass = 0.012 / GRAVITY * (1.0 + std::f64::consts::PI * 0.022);
@@ -122,15 +122,53 @@ fn a_rope_over_a_frictionless_bar_slides_as_atwoods_machine() {
     );
 }
 
+/// Each end hangs its load and 0.5 m of rope: loads for which the heavier side weighs `ratio`
+/// times the lighter side's e^{μπ}, the lighter load `m1` (kg).
+fn loads_at(mu: f64, m1: f64, ratio: f64) -> f64 {
+    let side = 0.012 / GRAVITY * 0.5;
+    ratio * (mu * std::f64::consts::PI).exp() * (m1 + side) - side
+}
+
 #[test]
 fn a_rope_over_a_rough_bar_holds_up_to_the_capstan_ratio() {
-    let mu = 0.3;
-    let ratio = (mu * std::f64::consts::PI).exp();
-    let m1 = 0.010;
-    let holds = capstan_slide(mu, m1, 0.95 * ratio * m1);
-    let slides = capstan_slide(mu, m1, 1.05 * ratio * m1);
+    let (mu, m1) = (0.3, 0.010);
+    let holds = capstan_slide(mu, m1, loads_at(mu, m1, 0.95), 1.0);
+    let slides = capstan_slide(mu, m1, loads_at(mu, m1, 1.05), 1.0);
     assert!(holds.abs() < 0.005, "below the ratio it slid {holds} m");
     assert!(slides > 0.02, "above the ratio it slid only {slides} m");
+}
+
+/// How far the heavier end of [`capstan_slide`]'s rope moves in `seconds` by the capstan law
+/// for a sliding rope (m): `T_heavy = T_light e^{μπ}` across the bar, each side carrying its
+/// load and its hanging rope (0.5 m at the start, the rope moving to the heavier side).
+fn capstan_slide_closed_form(mu: f64, m1: f64, m2: f64, seconds: f64) -> f64 {
+    let (e, lam, dt) = ((mu * std::f64::consts::PI).exp(), 0.012 / GRAVITY, 1e-5);
+    let (mut x, mut v) = (0.0f64, 0.0f64);
+    for _ in 0..(seconds / dt).round() as usize {
+        let (heavy, light) = (m2 + lam * (0.5 + x), m1 + lam * (0.5 - x));
+        v += GRAVITY * (heavy - e * light) / (heavy + e * light) * dt;
+        x += v * dt;
+    }
+    x
+}
+
+/// Kinetic friction: a rope sliding over a rough bar keeps `T_heavy = T_light e^{μπ}` across
+/// it, so it slides as that law says. The acceleration is the difference of the two sides'
+/// weights, small near the ratio: at 1.2 e^{μπ} a friction 0.5 % too strong slows it by a
+/// tenth, so there the slide is asked within 20 %, elsewhere within 10 %.
+#[test]
+fn a_rope_sliding_over_a_rough_bar_slides_as_the_capstan_law_says() {
+    let (mu, m1) = (0.3, 0.010);
+    let ratio = (mu * std::f64::consts::PI).exp();
+    for (excess, seconds, within) in [(1.2, 1.0, 0.2), (1.5, 0.5, 0.1), (2.0, 0.4, 0.1)] {
+        let m2 = excess * ratio * m1;
+        let slide = capstan_slide(mu, m1, m2, seconds);
+        let want = capstan_slide_closed_form(mu, m1, m2, seconds);
+        assert!(
+            (slide - want).abs() < within * want,
+            "at {excess} e^(mu pi) it slid {slide} m in {seconds} s, the capstan law {want} m"
+        );
+    }
 }
 
 #[test]
