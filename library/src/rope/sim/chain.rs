@@ -797,22 +797,49 @@ fn ldlt_solve(band: &mut [[f64; BAND + 1]], lo: &[usize], rhs: &mut [f64]) {
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_banded_lu_solves_like_a_dense_solve() {
-        // A random-looking nonsymmetric matrix of the same varying profile: B Cᵀ + 2 I, with
-        // C like B but tilted.
-        let n = 23;
-        let width = |k: usize| ((k * 7) % 3).min(k);
-        let (mut b, mut c) = (
-            nalgebra::DMatrix::<f64>::zeros(n, n),
-            nalgebra::DMatrix::<f64>::zeros(n, n),
-        );
+    /// How many columns back row `k` of the test matrices reaches: 0, 1 or 2.
+    fn width(k: usize) -> usize {
+        ((k * 7) % 3).min(k)
+    }
+
+    /// An n × n matrix whose row k reaches back [`width`]`(k)` columns, entries
+    /// random-looking, shifted by `tilt(i, j)`.
+    fn banded(n: usize, tilt: impl Fn(usize, usize) -> f64) -> nalgebra::DMatrix<f64> {
+        let mut b = nalgebra::DMatrix::<f64>::zeros(n, n);
         for i in 0..n {
             for j in i - width(i)..=i {
-                b[(i, j)] = ((i * 7 + j * 13) % 11) as f64 / 5.0 - 1.0 + 0.05;
-                c[(i, j)] = b[(i, j)] + ((i * 3 + j) % 5) as f64 / 20.0;
+                b[(i, j)] = ((i * 7 + j * 13) % 11) as f64 / 5.0 - 1.0 + 0.05 + tilt(i, j);
             }
         }
+        b
+    }
+
+    /// What `solve` makes of a fixed right-hand side is the dense solve of `dense`, to 1e-9.
+    fn assert_solves_like(dense: &nalgebra::DMatrix<f64>, solve: impl FnOnce(&mut [f64])) {
+        let rhs: Vec<f64> = (0..dense.nrows())
+            .map(|i| (i as f64 * 0.37).sin())
+            .collect();
+        let mut x = rhs.clone();
+        solve(&mut x);
+        let want = dense
+            .clone()
+            .lu()
+            .solve(&nalgebra::DVector::from_vec(rhs))
+            .expect("regular");
+        for (i, (got, want)) in x.iter().zip(want.iter()).enumerate() {
+            assert!((got - want).abs() < 1e-9, "{i}: {got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn the_banded_lu_solves_like_a_dense_solve() {
+        // Nonsymmetric, of varying profile: B Cᵀ + 2 I, with C like B but tilted; row k
+        // reaches back to lo[k] = k − w_k, and column k up to row lo[k].
+        let n = 23;
+        let (b, c) = (
+            banded(n, |_, _| 0.0),
+            banded(n, |i, j| ((i * 3 + j) % 5) as f64 / 20.0),
+        );
         let dense = &b * c.transpose() + nalgebra::DMatrix::identity(n, n) * 2.0;
         let lo: Vec<usize> = (0..n).map(|k| k - width(k)).collect();
         let (mut lower, mut upper) = (vec![[0.0; BAND + 1]; n], vec![[0.0; BAND + 1]; n]);
@@ -824,35 +851,15 @@ mod tests {
                 }
             }
         }
-        let rhs: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
-        let mut x = rhs.clone();
-        lu_solve(&mut lower, &mut upper, &lo, &mut x);
-        let want = dense
-            .lu()
-            .solve(&nalgebra::DVector::from_vec(rhs))
-            .expect("regular");
-        for i in 0..n {
-            assert!(
-                (x[i] - want[i]).abs() < 1e-9,
-                "{i}: {} vs {}",
-                x[i],
-                want[i]
-            );
-        }
+        assert_solves_like(&dense, |x| lu_solve(&mut lower, &mut upper, &lo, x));
     }
 
     #[test]
     fn the_banded_ldlt_solves_like_a_dense_solve() {
-        // A random-looking SPD matrix of varying profile: B Bᵀ + I/2 with row k of B reaching
-        // back w_k ∈ {0, 1, 2} columns, so row k of B Bᵀ reaches back to lo[k] = k − w_k.
+        // Symmetric positive definite, of varying profile: B Bᵀ + I/2, row k reaching back to
+        // lo[k] = k − w_k.
         let n = 23;
-        let width = |k: usize| ((k * 7) % 3).min(k);
-        let mut b = nalgebra::DMatrix::<f64>::zeros(n, n);
-        for i in 0..n {
-            for j in i - width(i)..=i {
-                b[(i, j)] = ((i * 7 + j * 13) % 11) as f64 / 5.0 - 1.0 + 0.05;
-            }
-        }
+        let b = banded(n, |_, _| 0.0);
         let dense = &b * b.transpose() + nalgebra::DMatrix::identity(n, n) * 0.5;
         let lo: Vec<usize> = (0..n).map(|k| k - width(k)).collect();
         let mut band = vec![[0.0; BAND + 1]; n];
@@ -864,20 +871,6 @@ mod tests {
                 }
             }
         }
-        let rhs: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
-        let mut x = rhs.clone();
-        ldlt_solve(&mut band, &lo, &mut x);
-        let want = dense
-            .lu()
-            .solve(&nalgebra::DVector::from_vec(rhs))
-            .expect("regular");
-        for i in 0..n {
-            assert!(
-                (x[i] - want[i]).abs() < 1e-9,
-                "{i}: {} vs {}",
-                x[i],
-                want[i]
-            );
-        }
+        assert_solves_like(&dense, |x| ldlt_solve(&mut band, &lo, x));
     }
 }
