@@ -648,9 +648,11 @@ fn factor_and_solve(
     let entry = |k: usize, j: usize| -> f64 {
         let mut sum = 0.0;
         for &(p, g) in grads[k].iter().take(rows[k].points()) {
-            for (b, &(q, _)) in grads[j].iter().enumerate().take(rows[j].points()) {
+            for (b, &(q, h)) in grads[j].iter().enumerate().take(rows[j].points()) {
                 if p == q {
-                    sum += work.w[p] * g.dot(&force(j, b));
+                    // Untilted, a row pushes along its gradient.
+                    let push = if tilted { force(j, b) } else { h };
+                    sum += work.w[p] * g.dot(&push);
                 }
             }
         }
