@@ -76,6 +76,15 @@ pub struct Footprint {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Seen(Vec<[u64; 8]>);
 
+/// What recorded queries looked at (their [`Footprint`]) and what they saw there ([`Seen`]),
+/// from [`Obstacles::take_looked`]: what a result computed from those queries depends on of
+/// the obstacles.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Looked {
+    footprint: Footprint,
+    seen: Seen,
+}
+
 impl Obstacles {
     /// Indexes the bars of `design` for queries up to `reach` metres from their surfaces.
     pub fn new(design: &Design, reach: f64) -> Obstacles {
@@ -106,9 +115,20 @@ impl Obstacles {
         self.footprint.replace(Some(Footprint::default()));
     }
 
-    /// The cells queried since [`Self::record`] (empty if not recording); recording stops.
-    pub fn take_footprint(&self) -> Footprint {
-        self.footprint.take().unwrap_or_default()
+    /// What the queries since [`Self::record`] looked at, and what lies there now, leaving
+    /// out the rope of the links `own`; recording stops. `None` when they saw everything (or
+    /// nothing was recording). Cost: O(cells × capsules per cell).
+    pub fn take_looked(&self, own: &[usize]) -> Option<Looked> {
+        let footprint = self.footprint.take()?;
+        let seen = self.seen(&footprint, own)?;
+        Some(Looked { footprint, seen })
+    }
+
+    /// Whether the cells `looked` covers still hold what it saw there (the rope of the links
+    /// `own` left out): queries there give the same results as then. Cost: as
+    /// [`Self::take_looked`].
+    pub fn unchanged(&self, looked: &Looked, own: &[usize]) -> bool {
+        self.seen(&looked.footprint, own).as_ref() == Some(&looked.seen)
     }
 
     /// Notes a query of the cells of the box `[lo, hi]`.
@@ -126,7 +146,7 @@ impl Obstacles {
 
     /// What `footprint` sees of these obstacles, leaving out the rope of the links `own`.
     /// `None` when the footprint saw everything. Cost: O(cells × capsules per cell).
-    pub fn seen(&self, footprint: &Footprint, own: &[usize]) -> Option<Seen> {
+    fn seen(&self, footprint: &Footprint, own: &[usize]) -> Option<Seen> {
         if footprint.everything {
             return None;
         }

@@ -5,7 +5,7 @@ use std::collections::HashMap;
 
 use nalgebra::Vector3;
 
-use crate::check::clearance::{Approaches, Footprint, Seen};
+use crate::check::clearance::{Approaches, Looked};
 use crate::check::feasibility::Violation;
 use crate::check::track::Track;
 use crate::knot::plane::KnotPlane;
@@ -42,8 +42,7 @@ pub(super) struct Flight {
     /// Everything the flight read, but the obstacles (postcard bytes).
     pub(super) signature: Vec<u8>,
     /// The grid cells its routes looked at, and what was there.
-    pub(super) footprint: Footprint,
-    pub(super) seen: Seen,
+    pub(super) looked: Looked,
     pub(super) plan: VehiclePlan,
     /// The violations found while flying it.
     pub(super) violations: Vec<Violation>,
@@ -65,8 +64,8 @@ pub(super) struct Flight {
 /// its track: the obstacles they looked at, the clearances and knot zones they used.
 #[derive(Debug)]
 pub(super) struct Checked {
-    pub(super) footprint: Footprint,
-    pub(super) seen: Seen,
+    /// The grid cells the checks looked at, and what was there.
+    pub(super) looked: Looked,
     /// The links whose rope the checks measured.
     pub(super) ropes: Vec<usize>,
     pub(super) depends: Vec<u64>,

@@ -35,7 +35,7 @@ impl Planner<'_> {
         let signature = self.signature(v, knots, links, &own);
         if let Some(old) = self.previous.remove(&v.id)
             && signature.as_ref() == Some(&old.signature)
-            && self.obstacles.seen(&old.footprint, &own).as_ref() == Some(&old.seen)
+            && self.obstacles.unchanged(&old.looked, &own)
         {
             for &(l, t) in &old.done {
                 self.complete_link(l, t, links, link_done);
@@ -59,8 +59,7 @@ impl Planner<'_> {
         self.obstacles.record();
         let before = self.violations.len();
         let plan = self.fly_vehicle(v, knots, links, link_done);
-        let footprint = self.obstacles.take_footprint();
-        if let (Some(signature), Some(seen)) = (signature, self.obstacles.seen(&footprint, &own)) {
+        if let (Some(signature), Some(looked)) = (signature, self.obstacles.take_looked(&own)) {
             let windows = knots
                 .iter()
                 .enumerate()
@@ -69,8 +68,7 @@ impl Planner<'_> {
                 .collect();
             let flight = Flight {
                 signature,
-                footprint,
-                seen,
+                looked,
                 plan: plan.clone(),
                 violations: self.violations.get(before..).unwrap_or_default().to_vec(),
                 done: own

@@ -241,7 +241,7 @@ impl<'a> Planner<'a> {
                     checked: Some(c),
                     ..
                 }) = flight.as_deref()
-                    && obstacles.seen(&c.footprint, &[]).as_ref() == Some(&c.seen)
+                    && obstacles.unchanged(&c.looked, &[])
                     && check.depends(&vehicle.id, &c.ropes) == c.depends
                 {
                     return c.found.clone();
@@ -252,10 +252,8 @@ impl<'a> Planner<'a> {
                 };
                 obstacles.record();
                 let found = check.vehicle(track, vehicle, &mut ropes);
-                let footprint = obstacles.take_footprint();
-                flight.checked = obstacles.seen(&footprint, &[]).map(|seen| Checked {
-                    footprint,
-                    seen,
+                flight.checked = obstacles.take_looked(&[]).map(|looked| Checked {
+                    looked,
                     depends: check.depends(&vehicle.id, &ropes),
                     ropes,
                     found: found.clone(),

@@ -719,7 +719,7 @@ fn lu_solve(
         for i in lo[k]..k {
             ukk -= lower[k][BAND - (k - i)] * upper[k][BAND - (k - i)];
         }
-        lower[k][BAND] = if ukk.abs() > PIVOT * lower[k][BAND].abs() && ukk > 0.0 {
+        lower[k][BAND] = if ukk > PIVOT * lower[k][BAND].abs() {
             ukk
         } else {
             0.0
