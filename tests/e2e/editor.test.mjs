@@ -33,6 +33,66 @@ function check(ok, what) {
   if (!ok) failures += 1;
 }
 
+/** The 95th percentile of `xs` (nearest rank), null when empty. */
+function p95(xs) {
+  if (xs.length === 0) return null;
+  const v = [...xs].sort((a, b) => a - b);
+  return v[Math.min(v.length - 1, Math.ceil(0.95 * v.length) - 1)];
+}
+
+/**
+ * Drags a knot of design `id` open in `page` along its bar and returns the drag-to-frame
+ * latencies the editor measured (ms): from each move an edit carries to the frame after the
+ * one that drew the server's answer. Checks that the drag moved the knot in the server's
+ * design.
+ */
+async function dragFigures(page, id) {
+  const before = await (await fetch(`${base}/api/designs/${id}`)).json();
+  const p = await probe(page);
+  const w = page.viewportSize();
+  // A knot well inside the view, dragged towards the end of its bar on the screen (most of
+  // the way: egui starts the drag once the button is held or the pointer moved enough).
+  const onBar = Object.fromEntries(before.knots.map((k) => [k.id, k.bar]));
+  const inView = (q) => q && q[0] > 100 && q[0] < w.width - 100 && q[1] > 100 && q[1] < w.height - 100;
+  const pick = Object.entries(p.knot_at).find(([k, at]) => {
+    const end = p.bar_end[onBar[k]];
+    return inView(at) && inView(end) && Math.hypot(end[0] - at[0], end[1] - at[1]) > 1;
+  });
+  if (!pick) {
+    const n = Object.keys(p.knot_at || {}).length;
+    throw new Error(`no knot of ${id} to drag in view (${n} knots drawn, view ${w.width}x${w.height})`);
+  }
+  const [knot, at] = pick;
+  const end = p.bar_end[onBar[knot]];
+  const len = Math.hypot(end[0] - at[0], end[1] - at[1]);
+  const dir = [(end[0] - at[0]) / len, (end[1] - at[1]) / len];
+  await page.mouse.move(at[0], at[1]);
+  await page.waitForTimeout(1000);
+  await page.mouse.down();
+  const steps = 60;
+  const reach = Math.min(40, 0.9 * len);
+  for (let i = 1; i <= steps; i += 1) {
+    const d = (i * reach) / steps;
+    await page.mouse.move(at[0] + dir[0] * d, at[1] + dir[1] * d);
+    await page.waitForTimeout(30);
+  }
+  await page.mouse.up();
+  // The last place goes once the edit in flight is answered; wait for its frame.
+  let last = -1;
+  let q = await probe(page);
+  for (let i = 0; i < 100 && q.drag_latency_ms.length !== last; i += 1) {
+    last = q.drag_latency_ms.length;
+    await page.waitForTimeout(1500);
+    q = await probe(page);
+  }
+  const after = await (await fetch(`${base}/api/designs/${id}`)).json();
+  const was = before.knots.find((k) => k.id === knot).at_m;
+  const now = after.knots.find((k) => k.id === knot).at_m;
+  check(now !== was, `dragging knot ${knot} of ${id} moved it on the server: ${was} -> ${now} m`);
+  check(q.drag_latency_ms.length > 1, `the drag of ${id} was measured (${q.drag_latency_ms.length} edits)`);
+  return q.drag_latency_ms;
+}
+
 /** Starts the server over a fresh copy of the designs; resolves with its base URL. */
 function serve(dir) {
   const child = spawn(bin, ["serve", dir, "--addr", "127.0.0.1:0"], {
@@ -106,6 +166,9 @@ for (const f of fs.readdirSync(path.join(root, "designs"))) {
   if (f.endsWith(".json")) fs.copyFileSync(path.join(root, "designs", f), path.join(designs, f));
 }
 if (process.env.GRID_DESIGN) fs.copyFileSync(process.env.GRID_DESIGN, path.join(designs, "grid.json"));
+if (process.env.SMALL_GRID_DESIGN) {
+  fs.copyFileSync(process.env.SMALL_GRID_DESIGN, path.join(designs, "grid-small.json"));
+}
 
 const { child, base } = await serve(designs);
 const context = await chromium.launchPersistentContext(path.join(dir, "profile"), {
@@ -124,6 +187,8 @@ try {
   figures.wasm_ready_ms = Math.round(p.wasm_ready_ms);
   figures.app_created_ms = Math.round(p.app_created_ms);
   figures.first_scene_ms = Math.round(p.first_scene_ms);
+  figures.first_frames_ms = p.first_frames_ms.map(Math.round);
+  figures.socket_times_ms = p.socket_times_ms.map(Math.round);
   check(p.connection === "Open", `connected (${p.connection})`);
   // Let the layout settle (panels take their sizes in the first frames), then read where
   // things are drawn.
@@ -207,7 +272,21 @@ try {
     figures.grid_frame_interval_ms = fixed(m.frame_interval_ms);
     figures.grid_frame_cpu_ms = fixed(m.frame_cpu_ms);
     figures.grid_frame_ui_ms = fixed(m.frame_ui_ms);
+    const lat = await dragFigures(big, "grid");
+    figures.grid_drag_edits = lat.length;
+    figures.grid_drag_p95_ms = Math.round(p95(lat));
     await big.close();
+  }
+  if (process.env.SMALL_GRID_DESIGN) {
+    const small = await context.newPage();
+    await small.goto(`${base}/?design=grid-small`);
+    const g = await waitFor(small, "the small generated design's scene", (g) => g.scenes > 0 && g.knots > 0, 60000);
+    figures.small_grid_knots = g.knots;
+    await small.waitForTimeout(500);
+    const lat = await dragFigures(small, "grid-small");
+    figures.small_grid_drag_edits = lat.length;
+    figures.small_grid_drag_p95_ms = Math.round(p95(lat));
+    await small.close();
   }
 } catch (e) {
   console.error(e);

@@ -38,6 +38,8 @@ pub struct Connection {
     events: Rc<RefCell<Vec<Event>>>,
     attempts: u32,
     retry_at_s: Option<f64>,
+    /// When the first socket opened and its first frame arrived (ms since the page's start).
+    pub first_times_ms: Rc<RefCell<[Option<f64>; 2]>>,
 }
 
 fn now_s() -> f64 {
@@ -58,6 +60,7 @@ impl Connection {
             events: Rc::default(),
             attempts: 0,
             retry_at_s: None,
+            first_times_ms: Rc::default(),
         };
         c.open(None);
         c
@@ -78,13 +81,15 @@ impl Connection {
             }
         };
         socket.set_binary_type(BinaryType::Arraybuffer);
-        let (events, ctx) = (self.events.clone(), self.ctx.clone());
+        let (events, ctx, times) = (self.events.clone(), self.ctx.clone(), self.first_times_ms.clone());
         let open = Closure::<dyn FnMut()>::new(move || {
+            times.borrow_mut()[0].get_or_insert(now_s() * 1000.0);
             events.borrow_mut().push(Event::Open);
             ctx.request_repaint();
         });
-        let (events, ctx) = (self.events.clone(), self.ctx.clone());
+        let (events, ctx, times) = (self.events.clone(), self.ctx.clone(), self.first_times_ms.clone());
         let message = Closure::<dyn FnMut(MessageEvent)>::new(move |e: MessageEvent| {
+            times.borrow_mut()[1].get_or_insert(now_s() * 1000.0);
             if let Ok(buf) = e.data().dyn_into::<js_sys::ArrayBuffer>() {
                 events
                     .borrow_mut()

@@ -15,6 +15,7 @@ use flyknot::output::simulated::SimulatedView;
 use flyknot::output::wire::{ClientMsg, ServerMsg, Viewer};
 
 use crate::camera::Camera;
+use crate::latency::DragLatency;
 use crate::timeline::Timeline;
 
 /// The state of the connection to the server.
@@ -154,6 +155,8 @@ pub struct Editor {
     pub field_rects: BTreeMap<Field, egui::Rect>,
     /// The rope simulation asked for, and its answer.
     pub simulation: Simulation,
+    /// The drag-to-frame latencies of live editing.
+    pub drag_latency: DragLatency,
     /// The revision this viewer's last applied edit made.
     last_applied: Option<String>,
     /// Set when the user asks for a simulation, until the platform sends the request
@@ -192,6 +195,7 @@ impl Editor {
             learned: BTreeMap::new(),
             field_rects: BTreeMap::new(),
             simulation: Simulation::NotAsked,
+            drag_latency: DragLatency::default(),
             simulation_wanted: false,
             last_applied: None,
             next_seq: 1,
@@ -218,6 +222,7 @@ impl Editor {
             ServerMsg::UpToDate { revision } => self.revision = Some(revision),
             ServerMsg::Presence { viewers } => self.viewers = viewers,
             ServerMsg::Applied { seq, revision, .. } => {
+                self.drag_latency.applied(seq, &revision);
                 self.last_applied = Some(revision);
                 if let Some(field) = self.pending.remove(&seq) {
                     self.refusals.remove(&field);
@@ -225,6 +230,7 @@ impl Editor {
                 }
             }
             ServerMsg::Refused { seq, reason } => {
+                self.drag_latency.refused(seq);
                 if let Some(field) = self.pending.remove(&seq) {
                     self.refusals.insert(field, reason);
                 } else {
@@ -296,15 +302,16 @@ impl Editor {
 
     /// Queues `edit` against the revision shown, remembering the field it came from. The
     /// same edit queued twice in one frame (egui may run a frame's UI twice) is sent once.
-    pub fn send(&mut self, field: Field, edit: Edit) {
+    /// Returns the edit's sequence number when it was queued now.
+    pub fn send(&mut self, field: Field, edit: Edit) -> Option<u64> {
         let queued = self
             .outbox
             .iter()
             .any(|m| matches!(m, ClientMsg::Edit { edit: e, .. } if e == &edit));
-        if !queued {
+        (!queued).then(|| {
             let base = self.revision.clone().unwrap_or_default();
-            self.queue(field, |seq| ClientMsg::Edit { seq, base, edit });
-        }
+            self.queue(field, |seq| ClientMsg::Edit { seq, base, edit })
+        })
     }
 
     /// Queues a learning step to be worked out without saving it (sent once per frame, like
@@ -320,13 +327,14 @@ impl Editor {
     }
 
     /// Queues the message `make` gives for the next sequence number, remembering `field` to
-    /// show the answer at.
-    fn queue(&mut self, field: Field, make: impl FnOnce(u64) -> ClientMsg) {
+    /// show the answer at; returns the sequence number.
+    fn queue(&mut self, field: Field, make: impl FnOnce(u64) -> ClientMsg) -> u64 {
         let seq = self.next_seq;
         self.next_seq += 1;
         self.refusals.remove(&field);
         self.pending.insert(seq, field);
         self.outbox.push(make(seq));
+        seq
     }
 
     /// Called when the connection drops: edits in flight will get no answer.

@@ -84,7 +84,9 @@ pub fn panel(ui: &mut Ui, ed: &mut Editor, k: &SceneKnot) {
         .inner;
     if preview || save {
         match trial(ed, &k.id) {
-            Ok(t) if save => ed.send(field.clone(), Edit::Learn(t)),
+            Ok(t) if save => {
+                ed.send(field.clone(), Edit::Learn(t));
+            }
             Ok(t) => ed.preview(field.clone(), t),
             Err(reason) => {
                 ed.refusals.insert(field.clone(), reason);

@@ -14,6 +14,7 @@ pub mod editor;
 pub mod forms;
 pub mod geometry;
 pub mod inspector;
+pub mod latency;
 pub mod learn;
 pub mod mesh;
 pub mod palette;

@@ -65,6 +65,10 @@ pub struct Anchors {
     pub rope_mid: Vec<(usize, Pos2)>,
     /// The middle of each bar, by the bar's index in the scene.
     pub bar_mid: Vec<(usize, Pos2)>,
+    /// The end (`to`) of each bar, by the bar's index in the scene.
+    pub bar_end: Vec<(usize, Pos2)>,
+    /// Each knot with a plane, at its origin (where it is picked), by its index in the scene.
+    pub knot: Vec<(usize, Pos2)>,
 }
 
 /// An element under the pointer.
@@ -82,6 +86,11 @@ struct Projector {
 }
 
 impl Projector {
+    /// The view's aspect ratio (width over height).
+    fn aspect(rect: Rect) -> f32 {
+        rect.width() / rect.height().max(1.0)
+    }
+
     fn to_screen(&self, p: [f32; 3]) -> Option<Pos2> {
         let ndc = camera::project(&self.view_proj, p)?;
         (ndc[2] >= 0.0 && ndc[2] <= 1.0).then(|| {
@@ -146,8 +155,12 @@ impl View {
             ed.camera = framing(&scene);
             ed.framed = true;
         }
+        let now_ms = ui.input(|i| i.time) * 1000.0;
+        if ed.drag_latency.frame(now_ms, Some(&scene.revision)) {
+            ui.ctx().request_repaint();
+        }
         self.camera_input(ui, &response, ed);
-        let aspect = rect.width() / rect.height().max(1.0);
+        let aspect = Projector::aspect(rect);
         let proj = Projector {
             view_proj: ed.camera.view_proj(aspect),
             rect,
@@ -159,7 +172,7 @@ impl View {
             .hover_pos()
             .filter(|_| !orbiting)
             .and_then(|p| hit(&scene, &proj, &ed.camera, aspect, p));
-        self.edit_input(&response, ed, &scene, &proj, aspect, hover.as_ref());
+        self.edit_input(&response, ed, &scene, &proj, hover.as_ref(), now_ms);
 
         let ghost = self.drag.as_ref().and_then(|d| {
             let bar = scene.bars.iter().find(|b| b.id == d.bar)?;
@@ -261,8 +274,8 @@ impl View {
         ed: &mut Editor,
         scene: &Scene,
         proj: &Projector,
-        aspect: f32,
         hover: Option<&Hit>,
+        now_ms: f64,
     ) {
         if response.drag_started()
             && let Some(Hit::Knot(id)) = hover
@@ -283,8 +296,12 @@ impl View {
                 response.interact_pointer_pos(),
                 scene.bars.iter().find(|b| b.id == drag.bar),
             ) {
-                let ray = ed.camera.ray(aspect, proj.ndc(p));
-                drag.at_m = pick::along_bar(&ray, bar.from, bar.to);
+                let ray = ed.camera.ray(Projector::aspect(proj.rect), proj.ndc(p));
+                let at_m = pick::along_bar(&ray, bar.from, bar.to);
+                if round_mm(at_m) != round_mm(drag.at_m) {
+                    ed.drag_latency.moved(now_ms);
+                }
+                drag.at_m = at_m;
             }
             // Live preview: the knot's new place goes to the server while dragging, one edit
             // at a time (the next once the scene of the last is shown), and the scene follows.
@@ -300,7 +317,9 @@ impl View {
                     at_m,
                 };
                 drag.sent = Some(at_m);
-                ed.send(field, edit);
+                if let Some(seq) = ed.send(field, edit) {
+                    ed.drag_latency.sent(seq, now_ms);
+                }
             } else if ready && drag.released {
                 ed.selection = Some(Selection::Knot(drag.knot.clone()));
                 self.drag = None;
@@ -390,6 +409,14 @@ impl View {
             let mid = [0, 1, 2].map(|k| (b.from[k] + b.to[k]) * 0.5);
             if let Some(s) = proj.to_screen(mid) {
                 self.anchors.bar_mid.push((bi, s));
+            }
+            if let Some(s) = proj.to_screen(b.to) {
+                self.anchors.bar_end.push((bi, s));
+            }
+        }
+        for (ki, k) in scene.knots.iter().enumerate() {
+            if let Some(s) = k.plane.and_then(|pl| proj.to_screen(pl.origin)) {
+                self.anchors.knot.push((ki, s));
             }
         }
         if let Some(t) = ed.timeline.t {

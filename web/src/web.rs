@@ -75,8 +75,11 @@ pub fn probe() -> String {
         if let Some(scene) = &p.scene {
             let link = |i: usize| scene.links.get(i).map(|l| l.id.clone());
             let bar = |i: usize| scene.bars.get(i).map(|b| b.id.clone());
+            let knot = |i: usize| scene.knots.get(i).map(|k| k.id.clone());
             json.insert("rope_mid".into(), named(&p.anchors.rope_mid, &link).into());
             json.insert("bar_mid".into(), named(&p.anchors.bar_mid, &bar).into());
+            json.insert("bar_end".into(), named(&p.anchors.bar_end, &bar).into());
+            json.insert("knot_at".into(), named(&p.anchors.knot, &knot).into());
         }
         json.insert(
             "links".into(),
@@ -197,10 +200,19 @@ struct WebApp {
     cpu_ms: Recent,
     /// Frames drawn.
     frames: u64,
+    /// When the first frames started (ms since the page's start), to see where the time to
+    /// the first scene frame goes.
+    first_frames_ms: Vec<f64>,
 }
+
+/// Frames whose start is kept in [`WebApp::first_frames_ms`].
+const FIRST_FRAMES: usize = 8;
 
 impl eframe::App for WebApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        if self.first_frames_ms.len() < FIRST_FRAMES {
+            self.first_frames_ms.push(now_ms());
+        }
         self.connection.poll(&mut self.app.editor);
         if self.first_scene_ms.is_none() && self.app.editor.scene.is_some() {
             self.first_scene_ms = Some(now_ms());
@@ -250,10 +262,13 @@ impl WebApp {
             "first_scene_frame_ms": self.first_scene_frame_ms,
             "app_created_ms": self.created_ms,
             "first_scene_ms": self.first_scene_ms,
+            "first_frames_ms": self.first_frames_ms,
+            "socket_times_ms": *self.connection.first_times_ms.borrow(),
             "frames": self.frames,
             "frame_interval_ms": self.intervals.median(),
             "frame_cpu_ms": self.cpu_ms.median(),
             "frame_ui_ms": self.ui_ms.median(),
+            "drag_latency_ms": ed.drag_latency.measured().collect::<Vec<_>>(),
             "selection": ed.selection.as_ref().map(|s| format!("{s:?}")),
             "viewers": ed.viewers.len(),
             "length_field": field.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
@@ -331,6 +346,7 @@ pub async fn start(canvas_id: String) -> Result<(), JsValue> {
                     ui_ms: Recent::default(),
                     cpu_ms: Recent::default(),
                     frames: 0,
+                    first_frames_ms: Vec::new(),
                 }))
             }),
         )
