@@ -3,12 +3,15 @@
 //
 // It checks what a person sees and does: the editor loads, the rope and the bars are drawn in
 // their colours (screenshot pixels), a link length typed into the inspector reaches the
-// server's saved design, and a second page sees the new sag. It also measures the figures the
-// issue asks for: wasm size gzipped, time to first frame, and the time to first frame and CPU
-// per frame (layout alone, and layout and painting) of a generated design while orbiting.
+// server's saved design, a second page sees the new sag, and dragging a knot moves it in the
+// server's design. It also measures the figures the issue asks for: wasm size gzipped, time to
+// first frame, the time to first frame and CPU per frame (layout alone, and layout and
+// painting) of a generated design while orbiting, and the drag-to-frame latency of generated
+// designs (p95, with its parts and the frame interval while dragging).
 //
-// Environment: FLYKNOT_BIN (the flyknot binary), GRID_DESIGN (a generated design JSON file, to
-// measure; scripts/test makes one of 1 000 knots), CHROMIUM (default /usr/bin/chromium).
+// Environment: FLYKNOT_BIN (the flyknot binary), GRID_DESIGN and SMALL_GRID_DESIGN (generated
+// design JSON files, to measure; scripts/test makes them of 1 000 and 200 knots), CHROMIUM
+// (default /usr/bin/chromium).
 
 import { chromium } from "playwright-core";
 import { spawn } from "node:child_process";
@@ -33,17 +36,30 @@ function check(ok, what) {
   if (!ok) failures += 1;
 }
 
-/** The 95th percentile of `xs` (nearest rank), null when empty. */
-function p95(xs) {
+/** The `q` quantile of `xs` (nearest rank), rounded to the millisecond; null when empty. */
+function quantile(xs, q) {
   if (xs.length === 0) return null;
   const v = [...xs].sort((a, b) => a - b);
-  return v[Math.min(v.length - 1, Math.ceil(0.95 * v.length) - 1)];
+  return Math.round(v[Math.min(v.length - 1, Math.max(0, Math.ceil(q * v.length) - 1))]);
+}
+
+/** The figures of a drag's latencies (the editor's samples): p95 of the whole way, medians
+ * of its parts. */
+function dragSummary({ samples, interval }) {
+  return {
+    frame_interval_ms: Math.round(interval),
+    edits: samples.length,
+    p95_ms: quantile(samples.map((s) => s.total_ms), 0.95),
+    median_ms: quantile(samples.map((s) => s.total_ms), 0.5),
+    median_waited_ms: quantile(samples.map((s) => s.waited_ms), 0.5),
+    median_answered_ms: quantile(samples.map((s) => s.answered_ms), 0.5),
+  };
 }
 
 /**
  * Drags a knot of design `id` open in `page` along its bar and returns the drag-to-frame
  * latencies the editor measured (ms): from each move an edit carries to the frame after the
- * one that drew the server's answer. Checks that the drag moved the knot in the server's
+ * one that drew the server's answer, and the frame interval while dragging. Checks that the drag moved the knot in the server's
  * design.
  */
 async function dragFigures(page, id) {
@@ -76,12 +92,13 @@ async function dragFigures(page, id) {
     await page.mouse.move(at[0] + dir[0] * d, at[1] + dir[1] * d);
     await page.waitForTimeout(30);
   }
+  const interval = (await probe(page)).frame_interval_ms;
   await page.mouse.up();
   // The last place goes once the edit in flight is answered; wait for its frame.
   let last = -1;
   let q = await probe(page);
-  for (let i = 0; i < 100 && q.drag_latency_ms.length !== last; i += 1) {
-    last = q.drag_latency_ms.length;
+  for (let i = 0; i < 100 && q.drag_latency.length !== last; i += 1) {
+    last = q.drag_latency.length;
     await page.waitForTimeout(1500);
     q = await probe(page);
   }
@@ -89,8 +106,8 @@ async function dragFigures(page, id) {
   const was = before.knots.find((k) => k.id === knot).at_m;
   const now = after.knots.find((k) => k.id === knot).at_m;
   check(now !== was, `dragging knot ${knot} of ${id} moved it on the server: ${was} -> ${now} m`);
-  check(q.drag_latency_ms.length > 1, `the drag of ${id} was measured (${q.drag_latency_ms.length} edits)`);
-  return q.drag_latency_ms;
+  check(q.drag_latency.length > 1, `the drag of ${id} was measured (${q.drag_latency.length} edits)`);
+  return { samples: q.drag_latency, interval };
 }
 
 /** Starts the server over a fresh copy of the designs; resolves with its base URL. */
@@ -188,7 +205,6 @@ try {
   figures.app_created_ms = Math.round(p.app_created_ms);
   figures.first_scene_ms = Math.round(p.first_scene_ms);
   figures.first_frames_ms = p.first_frames_ms.map(Math.round);
-  figures.socket_times_ms = p.socket_times_ms.map(Math.round);
   check(p.connection === "Open", `connected (${p.connection})`);
   // Let the layout settle (panels take their sizes in the first frames), then read where
   // things are drawn.
@@ -272,9 +288,7 @@ try {
     figures.grid_frame_interval_ms = fixed(m.frame_interval_ms);
     figures.grid_frame_cpu_ms = fixed(m.frame_cpu_ms);
     figures.grid_frame_ui_ms = fixed(m.frame_ui_ms);
-    const lat = await dragFigures(big, "grid");
-    figures.grid_drag_edits = lat.length;
-    figures.grid_drag_p95_ms = Math.round(p95(lat));
+    figures.grid_drag = dragSummary(await dragFigures(big, "grid"));
     await big.close();
   }
   if (process.env.SMALL_GRID_DESIGN) {
@@ -283,9 +297,7 @@ try {
     const g = await waitFor(small, "the small generated design's scene", (g) => g.scenes > 0 && g.knots > 0, 60000);
     figures.small_grid_knots = g.knots;
     await small.waitForTimeout(500);
-    const lat = await dragFigures(small, "grid-small");
-    figures.small_grid_drag_edits = lat.length;
-    figures.small_grid_drag_p95_ms = Math.round(p95(lat));
+    figures.small_grid_drag = dragSummary(await dragFigures(small, "grid-small"));
     await small.close();
   }
 } catch (e) {

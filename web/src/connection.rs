@@ -38,8 +38,6 @@ pub struct Connection {
     events: Rc<RefCell<Vec<Event>>>,
     attempts: u32,
     retry_at_s: Option<f64>,
-    /// When the first socket opened and its first frame arrived (ms since the page's start).
-    pub first_times_ms: Rc<RefCell<[Option<f64>; 2]>>,
 }
 
 fn now_s() -> f64 {
@@ -49,9 +47,16 @@ fn now_s() -> f64 {
 }
 
 impl Connection {
-    /// A connection to the live socket at `url` (`ws://host/api/designs/{id}/live`), opened at
-    /// once: the server plans and sends the scene while the editor draws its first frame.
-    pub fn new(url: String, ctx: egui::Context) -> Connection {
+    /// The connection to the live socket at `url` (`ws://host/api/designs/{id}/live`) that the
+    /// page opened before the editor loaded (`socket`), with the frames that arrived since
+    /// (`early`, array buffers): the server plans and sends the scene while the wasm compiles.
+    /// Reconnections open `url` again.
+    pub fn adopt(
+        url: String,
+        ctx: egui::Context,
+        socket: WebSocket,
+        early: &js_sys::Array,
+    ) -> Connection {
         let mut c = Connection {
             url,
             ctx,
@@ -60,9 +65,25 @@ impl Connection {
             events: Rc::default(),
             attempts: 0,
             retry_at_s: None,
-            first_times_ms: Rc::default(),
         };
-        c.open(None);
+        socket.set_binary_type(BinaryType::Arraybuffer);
+        {
+            let mut events = c.events.borrow_mut();
+            let state = socket.ready_state();
+            if state != WebSocket::CONNECTING {
+                events.push(Event::Open);
+            }
+            for frame in early.iter() {
+                if let Ok(buf) = frame.dyn_into::<js_sys::ArrayBuffer>() {
+                    events.push(Event::Frame(js_sys::Uint8Array::new(&buf).to_vec()));
+                }
+            }
+            if state == WebSocket::CLOSING || state == WebSocket::CLOSED {
+                events.push(Event::Closed("closed before the editor started".to_owned()));
+            }
+        }
+        c.listen(socket);
+        c.ctx.request_repaint();
         c
     }
 
@@ -81,15 +102,18 @@ impl Connection {
             }
         };
         socket.set_binary_type(BinaryType::Arraybuffer);
-        let (events, ctx, times) = (self.events.clone(), self.ctx.clone(), self.first_times_ms.clone());
+        self.listen(socket);
+    }
+
+    /// Handles `socket`'s events from now on.
+    fn listen(&mut self, socket: WebSocket) {
+        let (events, ctx) = (self.events.clone(), self.ctx.clone());
         let open = Closure::<dyn FnMut()>::new(move || {
-            times.borrow_mut()[0].get_or_insert(now_s() * 1000.0);
             events.borrow_mut().push(Event::Open);
             ctx.request_repaint();
         });
-        let (events, ctx, times) = (self.events.clone(), self.ctx.clone(), self.first_times_ms.clone());
+        let (events, ctx) = (self.events.clone(), self.ctx.clone());
         let message = Closure::<dyn FnMut(MessageEvent)>::new(move |e: MessageEvent| {
-            times.borrow_mut()[1].get_or_insert(now_s() * 1000.0);
             if let Ok(buf) = e.data().dyn_into::<js_sys::ArrayBuffer>() {
                 events
                     .borrow_mut()
@@ -160,6 +184,27 @@ impl Connection {
             self.retry_at_s = Some(0.0);
             ed.disconnected(reason, 0.0);
         }
+        self.flush(ed);
+        if let Some(at) = self.retry_at_s {
+            let now = now_s();
+            if now >= at {
+                self.retry_at_s = None;
+                ed.connection = crate::editor::Connection::Connecting;
+                let since = ed.resume_from();
+                ed.resync = None;
+                self.open(since.as_deref());
+            } else if let crate::editor::Connection::Closed { retry_in_s, .. } = &mut ed.connection
+            {
+                *retry_in_s = (at - now) as f32;
+                self.ctx
+                    .request_repaint_after(std::time::Duration::from_millis(250));
+            }
+        }
+    }
+
+    /// Sends the editor's queued messages now (called after each frame's UI too, so that an
+    /// edit made in a frame leaves before the frame is drawn, not a frame later).
+    pub fn flush(&mut self, ed: &mut Editor) {
         let open = self
             .socket
             .as_ref()
@@ -180,21 +225,6 @@ impl Connection {
         } else if !ed.outbox.is_empty() && self.socket.is_none() {
             ed.outbox.clear();
             ed.disconnected("offline".to_owned(), 0.0);
-        }
-        if let Some(at) = self.retry_at_s {
-            let now = now_s();
-            if now >= at {
-                self.retry_at_s = None;
-                ed.connection = crate::editor::Connection::Connecting;
-                let since = ed.resume_from();
-                ed.resync = None;
-                self.open(since.as_deref());
-            } else if let crate::editor::Connection::Closed { retry_in_s, .. } = &mut ed.connection
-            {
-                *retry_in_s = (at - now) as f32;
-                self.ctx
-                    .request_repaint_after(std::time::Duration::from_millis(250));
-            }
         }
     }
 }

@@ -18,10 +18,27 @@ const KEPT: usize = 256;
 enum Stage {
     /// Nothing in flight.
     Idle,
-    /// Sent as edit `seq`; `since` is the time of the first move it carries.
-    Sent { seq: u64, since: f64 },
+    /// Sent as edit `seq`; `since` is the time of the first move it carries, `sent` the
+    /// time it was sent.
+    Sent { seq: u64, since: f64, sent: f64 },
     /// Applied by the server as `revision`, not yet drawn.
-    Applied { revision: String, since: f64 },
+    Applied {
+        revision: String,
+        since: f64,
+        sent: f64,
+    },
+}
+
+/// One drag edit's way from the pointer to the screen (ms).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Sample {
+    /// From its first move to the start of the frame after the one that drew its answer.
+    pub total_ms: f64,
+    /// From its first move to its sending (waiting for the edit before it).
+    pub waited_ms: f64,
+    /// From its sending to the start of the frame that drew its answer (the server's work,
+    /// the network, and the frames drawn meanwhile).
+    pub answered_ms: f64,
 }
 
 /// Measures drag-to-frame latencies (ms); see the module's documentation.
@@ -30,10 +47,10 @@ pub struct DragLatency {
     /// The first move since the last edit was sent (ms), if any.
     unsent: Option<f64>,
     stage: Stage,
-    /// An answer first drawn in the last frame: the time of its first move, measured at the
-    /// start of this frame.
-    drawn: Option<f64>,
-    measured: VecDeque<f64>,
+    /// An answer first drawn in the last frame, measured at the start of this one: the times
+    /// of its first move, its sending and that frame.
+    drawn: Option<[f64; 3]>,
+    measured: VecDeque<Sample>,
 }
 
 impl Default for DragLatency {
@@ -57,17 +74,26 @@ impl DragLatency {
     /// carries the moves since the last one sent (or, if none was seen, the present one).
     pub fn sent(&mut self, seq: u64, now_ms: f64) {
         let since = self.unsent.take().unwrap_or(now_ms);
-        self.stage = Stage::Sent { seq, since };
+        self.stage = Stage::Sent {
+            seq,
+            since,
+            sent: now_ms,
+        };
     }
 
     /// The server applied edit `seq` as `revision`.
     pub fn applied(&mut self, seq: u64, revision: &str) {
-        if let Stage::Sent { seq: s, since } = self.stage
+        if let Stage::Sent {
+            seq: s,
+            since,
+            sent,
+        } = self.stage
             && s == seq
         {
             self.stage = Stage::Applied {
                 revision: revision.to_owned(),
                 since,
+                sent,
             };
         }
     }
@@ -83,23 +109,31 @@ impl DragLatency {
     /// drew the answer waited for (measured now), or this one does (measured next frame).
     /// Returns whether a measurement waits for the next frame (ask for one).
     pub fn frame(&mut self, now_ms: f64, revision: Option<&str>) -> bool {
-        if let Some(since) = self.drawn.take() {
+        if let Some([since, sent, drawn]) = self.drawn.take() {
             if self.measured.len() == KEPT {
                 self.measured.pop_front();
             }
-            self.measured.push_back(now_ms - since);
+            self.measured.push_back(Sample {
+                total_ms: now_ms - since,
+                waited_ms: sent - since,
+                answered_ms: drawn - sent,
+            });
         }
-        if let Stage::Applied { revision: r, since } = &self.stage
+        if let Stage::Applied {
+            revision: r,
+            since,
+            sent,
+        } = &self.stage
             && Some(r.as_str()) == revision
         {
-            self.drawn = Some(*since);
+            self.drawn = Some([*since, *sent, now_ms]);
             self.stage = Stage::Idle;
         }
         self.drawn.is_some()
     }
 
-    /// The latencies measured (ms), oldest first, the latest [`KEPT`] of them.
-    pub fn measured(&self) -> impl ExactSizeIterator<Item = f64> + '_ {
+    /// The latencies measured, oldest first, the latest [`KEPT`] of them.
+    pub fn measured(&self) -> impl ExactSizeIterator<Item = Sample> + '_ {
         self.measured.iter().copied()
     }
 }
@@ -121,14 +155,20 @@ mod tests {
         assert!(!d.frame(150.0, Some("r0")), "another edit's answer");
         d.applied(7, "r1");
         assert!(!d.frame(160.0, Some("r0")), "answered but not yet shown");
-        assert!(d.frame(170.0, Some("r1")), "drawn: measured at the next frame");
+        assert!(
+            d.frame(170.0, Some("r1")),
+            "drawn: measured at the next frame"
+        );
         d.sent(8, 180.0);
         assert!(!d.frame(186.0, Some("r1")));
-        assert_eq!(d.measured().collect::<Vec<_>>(), [86.0]);
+        let total = |d: &DragLatency| d.measured().map(|s| s.total_ms).collect::<Vec<_>>();
+        assert_eq!(total(&d), [86.0]);
         d.applied(8, "r2");
         d.frame(200.0, Some("r2"));
         d.frame(216.0, Some("r2"));
-        assert_eq!(d.measured().collect::<Vec<_>>(), [86.0, 100.0]);
+        assert_eq!(total(&d), [86.0, 100.0]);
+        let last = d.measured().last().unwrap();
+        assert_eq!((last.waited_ms, last.answered_ms), (64.0, 20.0));
     }
 
     #[test]
@@ -148,6 +188,9 @@ mod tests {
             d.frame(t + 2.0, Some("r"));
         }
         assert_eq!(d.measured().len(), KEPT);
-        assert!(d.measured().all(|ms| ms == 2.0));
+        assert!(
+            d.measured()
+                .all(|s| s.total_ms == 2.0 && s.answered_ms == 1.0)
+        );
     }
 }

@@ -1,5 +1,6 @@
-//! The browser entry point: picks the design (`?design=<id>`, else the first the server lists),
-//! reads the knot library for the palette, starts eframe's web runner on the page's canvas,
+//! The browser entry point: takes the design and the live socket the page opened for it
+//! (`web/static/index.html` picks the design: `?design=<id>`, else the first the server lists),
+//! starts eframe's web runner on the page's canvas,
 //! and publishes a small probe (`probe()`: revision, timings, where ropes and fields are drawn)
 //! that the end-to-end test and the measurements read.
 
@@ -91,12 +92,6 @@ pub fn probe() -> String {
     })
 }
 
-/// The body of a GET of `url` as text (see [`fetch_bytes`]).
-async fn fetch_text(url: &str) -> Result<String, String> {
-    let bytes = fetch_bytes(url).await.map_err(|e| format!("{url}: {e}"))?;
-    String::from_utf8(bytes).map_err(|_| format!("{url}: not text"))
-}
-
 /// The body of a GET of `url`, or why there is none: the server's own message for an error
 /// answer (`{"code", "message"}`), else the HTTP status.
 async fn fetch_bytes(url: &str) -> Result<Vec<u8>, String> {
@@ -158,24 +153,6 @@ fn links_probe(s: &flyknot::output::scene::Scene) -> serde_json::Value {
         .into()
 }
 
-/// The design to open: `?design=<id>`, else the first listed by the server.
-async fn design_id() -> Result<String, JsValue> {
-    let window = web_sys::window().ok_or("no window")?;
-    let search = window.location().search()?;
-    let params = web_sys::UrlSearchParams::new_with_str(&search)?;
-    if let Some(id) = params.get("design") {
-        return Ok(id);
-    }
-    let list: serde_json::Value =
-        serde_json::from_str(&fetch_text("/api/designs").await?).map_err(|e| e.to_string())?;
-    list.as_array()
-        .and_then(|a| a.first())
-        .and_then(|d| d.get("id"))
-        .and_then(|id| id.as_str())
-        .map(str::to_owned)
-        .ok_or_else(|| "the server lists no designs".into())
-}
-
 fn now_ms() -> f64 {
     web_sys::window()
         .and_then(|w| w.performance())
@@ -223,6 +200,11 @@ impl eframe::App for WebApp {
         let ui_start = now_ms();
         self.app.ui(ui);
         self.ui_ms.push(now_ms() - ui_start);
+        // An edit made in this frame leaves now, before the frame is drawn, unless egui runs
+        // the UI again (the next pass queues the same edits, sent once).
+        if !ui.ctx().will_discard() {
+            self.connection.flush(&mut self.app.editor);
+        }
         self.frames += 1;
 
         if let Some(cpu_s) = frame.info().cpu_usage {
@@ -263,12 +245,11 @@ impl WebApp {
             "app_created_ms": self.created_ms,
             "first_scene_ms": self.first_scene_ms,
             "first_frames_ms": self.first_frames_ms,
-            "socket_times_ms": *self.connection.first_times_ms.borrow(),
             "frames": self.frames,
             "frame_interval_ms": self.intervals.median(),
             "frame_cpu_ms": self.cpu_ms.median(),
             "frame_ui_ms": self.ui_ms.median(),
-            "drag_latency_ms": ed.drag_latency.measured().collect::<Vec<_>>(),
+            "drag_latency": ed.drag_latency.measured().collect::<Vec<_>>(),
             "selection": ed.selection.as_ref().map(|s| format!("{s:?}")),
             "viewers": ed.viewers.len(),
             "length_field": field.map(|r| [r.min.x, r.min.y, r.max.x, r.max.y]),
@@ -306,9 +287,17 @@ impl WebApp {
     }
 }
 
-/// Starts the editor on the canvas with id `canvas_id`.
+/// Starts the editor of design `design` on the canvas with id `canvas_id`, over the live
+/// socket the page opened for it (`socket`, to `/api/designs/{design}/live`) and the frames
+/// that arrived on it before (`early`, array buffers): the page opens it first, so that the
+/// server plans and sends the scene while the wasm downloads and compiles.
 #[wasm_bindgen]
-pub async fn start(canvas_id: String) -> Result<(), JsValue> {
+pub async fn start(
+    canvas_id: String,
+    design: String,
+    socket: web_sys::WebSocket,
+    early: js_sys::Array,
+) -> Result<(), JsValue> {
     let window = web_sys::window().ok_or("no window")?;
     let canvas: web_sys::HtmlCanvasElement = window
         .document()
@@ -316,14 +305,9 @@ pub async fn start(canvas_id: String) -> Result<(), JsValue> {
         .get_element_by_id(&canvas_id)
         .ok_or("no canvas")?
         .dyn_into()?;
-    let id = design_id().await?;
-    let location = window.location();
-    let scheme = if location.protocol()? == "https:" {
-        "wss"
-    } else {
-        "ws"
-    };
-    let url = format!("{scheme}://{}/api/designs/{id}/live", location.host()?);
+    // Reconnections open the socket's URL again (with `?since=`).
+    let url = socket.url();
+    let id = design;
     let options = eframe::WebOptions::default();
     eframe::WebRunner::new()
         .start(
@@ -336,7 +320,7 @@ pub async fn start(canvas_id: String) -> Result<(), JsValue> {
                 let app = App::new(&id);
                 Ok(Box::new(WebApp {
                     app,
-                    connection: Connection::new(url, cc.egui_ctx.clone()),
+                    connection: Connection::adopt(url, cc.egui_ctx.clone(), socket, &early),
                     simulation: SimAnswer::default(),
                     first_scene_frame_ms: None,
                     created_ms: now_ms(),

@@ -548,7 +548,13 @@ fn dragging_a_knot_sends_its_place_one_edit_at_a_time() {
     assert!(last[0].2 != second[0].2);
     // Both answered moves were drawn, and each was timed from its first move to the frame
     // after the one that drew its answer: at least the frames in between.
-    let latencies: Vec<f64> = h.state().editor.drag_latency.measured().collect();
+    let latencies: Vec<f64> = h
+        .state()
+        .editor
+        .drag_latency
+        .measured()
+        .map(|s| s.total_ms)
+        .collect();
     assert_eq!(latencies.len(), 2, "{latencies:?}");
     assert!(latencies.iter().all(|&ms| ms > 0.0), "{latencies:?}");
 }
