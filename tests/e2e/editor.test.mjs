@@ -200,6 +200,7 @@ try {
   page.on("pageerror", (e) => console.error("page error:", e.message));
   await page.goto(`${base}/?design=${DESIGN}`);
   let p = await waitFor(page, "the scene drawn", (p) => p.scenes > 0 && Object.keys(p.rope_mid || {}).length > 0);
+  figures.adapter = p.adapter;
   figures.first_frame_ms = Math.round(p.first_scene_frame_ms);
   figures.wasm_ready_ms = Math.round(p.wasm_ready_ms);
   figures.app_created_ms = Math.round(p.app_created_ms);

@@ -177,6 +177,8 @@ struct WebApp {
     cpu_ms: Recent,
     /// Frames drawn.
     frames: u64,
+    /// The graphics adapter drawing (its type and name, as wgpu reports them).
+    adapter: String,
     /// When the first frames started (ms since the page's start), to see where the time to
     /// the first scene frame goes.
     first_frames_ms: Vec<f64>,
@@ -246,6 +248,7 @@ impl WebApp {
             "first_scene_ms": self.first_scene_ms,
             "first_frames_ms": self.first_frames_ms,
             "frames": self.frames,
+            "adapter": self.adapter,
             "frame_interval_ms": self.intervals.median(),
             "frame_cpu_ms": self.cpu_ms.median(),
             "frame_ui_ms": self.ui_ms.median(),
@@ -314,9 +317,11 @@ pub async fn start(
             canvas,
             options,
             Box::new(move |cc| {
-                if let Some(rs) = &cc.wgpu_render_state {
+                let adapter = cc.wgpu_render_state.as_ref().map_or_else(String::new, |rs| {
                     render::install(rs);
-                }
+                    let info = rs.adapter.get_info();
+                    format!("{:?} {} ({})", info.device_type, info.name, info.driver)
+                });
                 let app = App::new(&id);
                 Ok(Box::new(WebApp {
                     app,
@@ -330,6 +335,7 @@ pub async fn start(
                     ui_ms: Recent::default(),
                     cpu_ms: Recent::default(),
                     frames: 0,
+                    adapter,
                     first_frames_ms: Vec::new(),
                 }))
             }),
