@@ -317,11 +317,14 @@ pub async fn start(
             canvas,
             options,
             Box::new(move |cc| {
-                let adapter = cc.wgpu_render_state.as_ref().map_or_else(String::new, |rs| {
-                    render::install(rs);
-                    let info = rs.adapter.get_info();
-                    format!("{:?} {} ({})", info.device_type, info.name, info.driver)
-                });
+                let adapter = cc
+                    .wgpu_render_state
+                    .as_ref()
+                    .map_or_else(String::new, |rs| {
+                        render::install(rs);
+                        let info = rs.adapter.get_info();
+                        format!("{:?} {} ({})", info.device_type, info.name, info.driver)
+                    });
                 let app = App::new(&id);
                 Ok(Box::new(WebApp {
                     app,
