@@ -132,7 +132,7 @@ impl DragLatency {
         self.drawn.is_some()
     }
 
-    /// The latencies measured, oldest first, the latest [`KEPT`] of them.
+    /// The latencies measured, oldest first: the latest 256 of them.
     pub fn measured(&self) -> impl ExactSizeIterator<Item = Sample> + '_ {
         self.measured.iter().copied()
     }
