@@ -202,6 +202,7 @@ try {
   let p = await waitFor(page, "the scene drawn", (p) => p.scenes > 0 && Object.keys(p.rope_mid || {}).length > 0);
   figures.adapter = p.adapter;
   figures.first_frame_ms = Math.round(p.first_scene_frame_ms);
+  figures.mesh_detail = p.mesh_detail;
   figures.wasm_ready_ms = Math.round(p.wasm_ready_ms);
   figures.app_created_ms = Math.round(p.app_created_ms);
   figures.first_scene_ms = Math.round(p.first_scene_ms);
@@ -289,6 +290,8 @@ try {
     figures.grid_frame_interval_ms = fixed(m.frame_interval_ms);
     figures.grid_frame_cpu_ms = fixed(m.frame_cpu_ms);
     figures.grid_frame_ui_ms = fixed(m.frame_ui_ms);
+    figures.grid_mesh_vertices = m.mesh_vertices;
+    figures.grid_mesh_detail = m.mesh_detail;
     figures.grid_drag = dragSummary(await dragFigures(big, "grid"));
     await big.close();
   }

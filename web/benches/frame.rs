@@ -16,6 +16,7 @@ use flyknot::output::scene::Scene;
 use flyknot::output::wire::ServerMsg;
 use flyknot_web::app::App;
 use flyknot_web::geometry::{self, Look};
+use flyknot_web::mesh::Detail;
 
 const KNOTS: usize = 1000;
 
@@ -49,6 +50,7 @@ fn frames(c: &mut Criterion) {
         selection: None,
         t: None,
         simulated: None,
+        detail: Detail::Full,
     };
     group.bench_function(format!("scene-mesh/{KNOTS}"), |b| {
         b.iter(|| geometry::mesh(&scene, &look));

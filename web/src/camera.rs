@@ -81,6 +81,11 @@ impl Camera {
         }
     }
 
+    /// Screen pixels per metre at the target's distance, in a viewport `height_px` tall.
+    pub fn pixels_per_metre(&self, height_px: f32) -> f32 {
+        height_px / (2.0 * self.distance * (FOV_Y * 0.5).tan())
+    }
+
     /// The view-projection matrix for a viewport of aspect `width / height`, with clip depth
     /// in 0..1 (wgpu's convention).
     pub fn view_proj(&self, aspect: f32) -> Matrix4<f32> {

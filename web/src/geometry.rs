@@ -9,7 +9,7 @@ use flyknot::output::scene::{Scene, SceneLink, ScenePath};
 use flyknot::output::simulated::ViewFrame;
 
 use crate::editor::Selection;
-use crate::mesh::Mesh;
+use crate::mesh::{Detail, Mesh};
 use crate::palette;
 use crate::timeline;
 
@@ -137,6 +137,8 @@ pub struct Look<'a> {
     pub t: Option<f32>,
     /// The simulated ropes to draw: the simulation's frame at the time shown.
     pub simulated: Option<&'a ViewFrame>,
+    /// How finely ropes are drawn.
+    pub detail: Detail,
 }
 
 /// Display sizes derived from the scene's extent (m), so thin bars and ropes stay visible.
@@ -145,6 +147,11 @@ struct Sizes {
     rope: f32,
     knot: f32,
     vehicle: f32,
+}
+
+/// The radius ropes of a scene of extent `ext` are drawn with (m).
+pub fn rope_radius(ext: &Extent) -> f32 {
+    sizes(ext).rope
 }
 
 fn sizes(ext: &Extent) -> Sizes {
@@ -199,14 +206,14 @@ pub fn mesh(scene: &Scene, look: &Look<'_>) -> Mesh {
                     .iter()
                     .map(|&t| palette::tension(t, lo, hi))
                     .collect();
-                m.tube(&c.points, radius, &colors);
+                m.tube(&c.points, radius, &colors, look.detail);
             }
             Some(_) => {}
             None if finished => {
                 // No catenary: the rope cannot span its chord; draw the chord in red.
                 if let (Some(a), Some(b)) = (knot_pos(scene, &l.from), knot_pos(scene, &l.to)) {
                     let pts = [a, b].concat();
-                    m.tube(&pts, radius, &[palette::ROPE_SLACKLESS]);
+                    m.tube(&pts, radius, &[palette::ROPE_SLACKLESS], look.detail);
                 }
             }
             None => {}
@@ -242,7 +249,7 @@ pub fn mesh(scene: &Scene, look: &Look<'_>) -> Mesh {
     }
     if let Some(frame) = look.simulated {
         for rope in &frame.ropes {
-            m.tube(rope, size.rope * 0.8, &[palette::SIMULATED]);
+            m.tube(rope, size.rope * 0.8, &[palette::SIMULATED], look.detail);
         }
     }
     m
@@ -365,7 +372,7 @@ fn vehicle_at(m: &mut Mesh, ctx: &Ctx<'_>, vi: usize, v: &ScenePath, t: f32) {
     }
     pts.extend_from_slice(&s.pos);
     let color = palette::tension(s.rope_force, range.0, range.1);
-    m.tube(&pts, size.rope, &[color]);
+    m.tube(&pts, size.rope, &[color], Detail::Full);
 }
 
 #[cfg(test)]

@@ -8,6 +8,36 @@ use nalgebra::Vector3;
 const BAR_SIDES: usize = 16;
 /// Sides of a rope tube.
 const TUBE_SIDES: usize = 8;
+/// Sides of a rope tube drawn a few pixels across ([`Detail::Coarse`]): the same look at that
+/// size, for half the vertices.
+const COARSE_TUBE_SIDES: usize = 4;
+
+/// How finely ropes are drawn: coarsely when they are a few pixels across on the screen (a
+/// whole design of a thousand knots framed), where the vertices of fine tubes cost a software
+/// rasterizer most of its frame and show nothing more.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Detail {
+    /// Round tubes.
+    #[default]
+    Full,
+    /// Tubes of four sides.
+    Coarse,
+}
+
+impl Detail {
+    /// The detail for ropes `radius_px` pixels thick on the screen, coming from `self`: coarse
+    /// under 2 pixels, full over 2.5 (between them it stays, so that zooming across the
+    /// threshold does not rebuild the mesh back and forth).
+    pub fn for_radius_px(self, radius_px: f32) -> Detail {
+        if radius_px < 2.0 {
+            Detail::Coarse
+        } else if radius_px > 2.5 {
+            Detail::Full
+        } else {
+            self
+        }
+    }
+}
 
 /// One vertex: position (m), normal (zero for unlit lines) and sRGB colour.
 #[repr(C)]
@@ -135,7 +165,15 @@ impl Mesh {
     }
 
     /// A tube of `radius` along `points` (packed `x y z`), one colour per point.
-    pub fn tube(&mut self, points: &[f32], radius: f32, colors: &[[u8; 4]]) {
+    pub fn tube(&mut self, points: &[f32], radius: f32, colors: &[[u8; 4]], detail: Detail) {
+        match detail {
+            Detail::Full => self.tube_of::<TUBE_SIDES>(points, radius, colors),
+            Detail::Coarse => self.tube_of::<COARSE_TUBE_SIDES>(points, radius, colors),
+        }
+    }
+
+    /// [`Mesh::tube`] with `N` sides.
+    fn tube_of<const N: usize>(&mut self, points: &[f32], radius: f32, colors: &[[u8; 4]]) {
         let pts: Vec<Vector3<f32>> = points
             .chunks_exact(3)
             .map(|c| Vector3::new(c[0], c[1], c[2]))
@@ -143,11 +181,11 @@ impl Mesh {
         if pts.len() < 2 {
             return;
         }
-        let sides = TUBE_SIDES as u32;
-        let ring = circle::<TUBE_SIDES>();
-        self.tri_vertices.reserve(pts.len() * TUBE_SIDES);
+        let sides = N as u32;
+        let ring = circle::<N>();
+        self.tri_vertices.reserve(pts.len() * N);
         self.tri_indices
-            .reserve(pts.len().saturating_sub(1) * TUBE_SIDES * 6);
+            .reserve(pts.len().saturating_sub(1) * N * 6);
         let mut prev_u: Option<Vector3<f32>> = None;
         let mut rings = 0u32;
         let base = self.base();
@@ -267,11 +305,14 @@ mod tests {
     fn indices_stay_in_range() {
         let mut m = Mesh::default();
         m.cylinder([0.0; 3], [0.0, 0.0, 1.0], 0.1, [255; 4]);
-        m.tube(
-            &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, -0.5],
-            0.01,
-            &[[1; 4]],
-        );
+        for detail in [Detail::Full, Detail::Coarse] {
+            m.tube(
+                &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, -0.5],
+                0.01,
+                &[[1; 4]],
+                detail,
+            );
+        }
         m.marker([1.0; 3], 0.1, [2; 4]);
         m.cone([0.0; 3], [1.0, 0.0, 0.0], 0.1, [3; 4]);
         let n = m.tri_vertices.len() as u32;
@@ -283,7 +324,26 @@ mod tests {
     fn degenerate_input_draws_nothing() {
         let mut m = Mesh::default();
         m.cylinder([1.0; 3], [1.0; 3], 0.1, [255; 4]);
-        m.tube(&[1.0, 2.0], 0.1, &[]);
+        m.tube(&[1.0, 2.0], 0.1, &[], Detail::Full);
         assert!(m.tri_vertices.is_empty() && m.tri_indices.is_empty());
+    }
+
+    #[test]
+    fn coarse_tubes_have_half_the_vertices_and_the_detail_changes_with_hysteresis() {
+        let points = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, -0.5];
+        let count = |detail| {
+            let mut m = Mesh::default();
+            m.tube(&points, 0.01, &[[1; 4]], detail);
+            (m.tri_vertices.len(), m.tri_indices.len())
+        };
+        assert_eq!(count(Detail::Full), (3 * TUBE_SIDES, 2 * TUBE_SIDES * 6));
+        assert_eq!(
+            count(Detail::Coarse),
+            (3 * COARSE_TUBE_SIDES, 2 * COARSE_TUBE_SIDES * 6)
+        );
+        assert_eq!(Detail::Full.for_radius_px(1.9), Detail::Coarse);
+        assert_eq!(Detail::Coarse.for_radius_px(2.2), Detail::Coarse);
+        assert_eq!(Detail::Full.for_radius_px(2.2), Detail::Full);
+        assert_eq!(Detail::Coarse.for_radius_px(2.6), Detail::Full);
     }
 }

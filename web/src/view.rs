@@ -11,7 +11,7 @@ use nalgebra::{Matrix4, Vector3};
 use crate::camera::{self, Camera};
 use crate::editor::{Editor, Field, Selection, Tool};
 use crate::geometry::{self, Look};
-use crate::mesh::Mesh;
+use crate::mesh::{Detail, Mesh};
 use crate::palette;
 use crate::pick;
 use crate::render::{Frame3d, SceneCallback};
@@ -29,6 +29,7 @@ struct MeshKey {
     t_bits: Option<u32>,
     /// The simulated revision and the index of its frame drawn.
     simulated: Option<(String, usize)>,
+    detail: Detail,
 }
 
 /// State of the 3D view kept across frames.
@@ -42,6 +43,10 @@ pub struct View {
     overlay: Arc<Mesh>,
     overlay_version: u64,
     drag: Option<KnotDrag>,
+    /// The radius ropes are drawn with (m), by the revision it was worked out for.
+    rope_radius: Option<(String, f32)>,
+    /// How finely the mesh draws ropes.
+    detail: Detail,
     /// Screen positions (points) of the last frame's elements, for tests and probes.
     pub anchors: Anchors,
 }
@@ -125,6 +130,16 @@ pub fn framing(scene: &Scene) -> Camera {
 }
 
 impl View {
+    /// The vertices of the scene's mesh drawn last (triangles and lines), for measurements.
+    pub fn mesh_vertices(&self) -> usize {
+        self.mesh.tri_vertices.len() + self.mesh.lines.len()
+    }
+
+    /// How finely the mesh drawn last draws ropes.
+    pub fn detail(&self) -> Detail {
+        self.detail
+    }
+
     /// Draws the 3D view of the editor's scene filling `ui`, and handles its input.
     pub fn show(&mut self, ui: &mut Ui, ed: &mut Editor) {
         let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
@@ -181,17 +196,31 @@ impl View {
         let simulated = ed
             .shown_simulation()
             .and_then(|s| Some((s.revision.as_str(), s.frame_at(ed.timeline.t)?)));
+        let rope_m = match &self.rope_radius {
+            Some((revision, r)) if revision == &scene.revision => *r,
+            _ => {
+                let r = geometry::rope_radius(&geometry::extent(&scene));
+                self.rope_radius = Some((scene.revision.clone(), r));
+                r
+            }
+        };
+        let height_px = rect.height() * ui.ctx().pixels_per_point();
+        self.detail = self
+            .detail
+            .for_radius_px(rope_m * ed.camera.pixels_per_metre(height_px));
         let key = MeshKey {
             revision: scene.revision.clone(),
             selection: ed.selection.clone(),
             t_bits: ed.timeline.t.map(f32::to_bits),
             simulated: simulated.map(|(rev, (i, _))| (rev.to_owned(), i)),
+            detail: self.detail,
         };
         if self.key.as_ref() != Some(&key) {
             let look = Look {
                 selection: ed.selection.as_ref(),
                 t: ed.timeline.t,
                 simulated: simulated.map(|(_, (_, f))| f),
+                detail: self.detail,
             };
             self.mesh = Arc::new(geometry::mesh(&scene, &look));
             self.version += 1;

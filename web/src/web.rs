@@ -249,6 +249,8 @@ impl WebApp {
             "first_frames_ms": self.first_frames_ms,
             "frames": self.frames,
             "adapter": self.adapter,
+            "mesh_vertices": self.app.view.mesh_vertices(),
+            "mesh_detail": format!("{:?}", self.app.view.detail()),
             "frame_interval_ms": self.intervals.median(),
             "frame_cpu_ms": self.cpu_ms.median(),
             "frame_ui_ms": self.ui_ms.median(),
