@@ -66,7 +66,6 @@ impl Connection {
             attempts: 0,
             retry_at_s: None,
         };
-        socket.set_binary_type(BinaryType::Arraybuffer);
         {
             let mut events = c.events.borrow_mut();
             let state = socket.ready_state();
@@ -101,12 +100,12 @@ impl Connection {
                 return;
             }
         };
-        socket.set_binary_type(BinaryType::Arraybuffer);
         self.listen(socket);
     }
 
-    /// Handles `socket`'s events from now on.
+    /// Handles `socket`'s events from now on (its frames as array buffers).
     fn listen(&mut self, socket: WebSocket) {
+        socket.set_binary_type(BinaryType::Arraybuffer);
         let (events, ctx) = (self.events.clone(), self.ctx.clone());
         let open = Closure::<dyn FnMut()>::new(move || {
             events.borrow_mut().push(Event::Open);

@@ -88,14 +88,11 @@ enum Hit {
 struct Projector {
     view_proj: Matrix4<f32>,
     rect: Rect,
+    /// The view's aspect ratio (width over height).
+    aspect: f32,
 }
 
 impl Projector {
-    /// The view's aspect ratio (width over height).
-    fn aspect(rect: Rect) -> f32 {
-        rect.width() / rect.height().max(1.0)
-    }
-
     fn to_screen(&self, p: [f32; 3]) -> Option<Pos2> {
         let ndc = camera::project(&self.view_proj, p)?;
         (ndc[2] >= 0.0 && ndc[2] <= 1.0).then(|| {
@@ -175,10 +172,11 @@ impl View {
             ui.ctx().request_repaint();
         }
         self.camera_input(ui, &response, ed);
-        let aspect = Projector::aspect(rect);
+        let aspect = rect.width() / rect.height().max(1.0);
         let proj = Projector {
             view_proj: ed.camera.view_proj(aspect),
             rect,
+            aspect,
         };
         // While the camera turns under a drag nothing is hovered: the picking (every knot,
         // rope and bar projected) would cost a frame's worth at a thousand knots.
@@ -186,7 +184,7 @@ impl View {
         let hover = response
             .hover_pos()
             .filter(|_| !orbiting)
-            .and_then(|p| hit(&scene, &proj, &ed.camera, aspect, p));
+            .and_then(|p| hit(&scene, &proj, &ed.camera, p));
         self.edit_input(&response, ed, &scene, &proj, hover.as_ref(), now_ms);
 
         let ghost = self.drag.as_ref().and_then(|d| {
@@ -325,7 +323,7 @@ impl View {
                 response.interact_pointer_pos(),
                 scene.bars.iter().find(|b| b.id == drag.bar),
             ) {
-                let ray = ed.camera.ray(Projector::aspect(proj.rect), proj.ndc(p));
+                let ray = ed.camera.ray(proj.aspect, proj.ndc(p));
                 let at_m = pick::along_bar(&ray, bar.from, bar.to);
                 if round_mm(at_m) != round_mm(drag.at_m) {
                     ed.drag_latency.moved(now_ms);
@@ -478,7 +476,7 @@ fn fresh_knot_id(scene: &Scene) -> String {
 }
 
 /// The element nearest the pointer within [`PICK_PX`]: knots first, then ropes and bars.
-fn hit(scene: &Scene, proj: &Projector, cam: &Camera, aspect: f32, p: Pos2) -> Option<Hit> {
+fn hit(scene: &Scene, proj: &Projector, cam: &Camera, p: Pos2) -> Option<Hit> {
     let knot = scene
         .knots
         .iter()
@@ -505,9 +503,9 @@ fn hit(scene: &Scene, proj: &Projector, cam: &Camera, aspect: f32, p: Pos2) -> O
             );
         }
     }
+    let ray = cam.ray(proj.aspect, proj.ndc(p));
     for b in &scene.bars {
         if let (Some(a), Some(z)) = (proj.to_screen(b.from), proj.to_screen(b.to)) {
-            let ray = cam.ray(aspect, proj.ndc(p));
             consider(
                 pick::segment_distance(p, a, z),
                 Hit::Bar {
