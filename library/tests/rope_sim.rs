@@ -82,7 +82,9 @@ fn a_knot_on_a_nearly_frictionless_rope_slips_and_is_reported() {
         v.code == flyknot::check::feasibility::Code::KnotSlips && v.knot.as_deref() == Some("k1")
     });
     assert!(
-        knot.slip_m.is_some_and(|s| s > 0.05) && reported,
+        knot.slip_m
+            .is_some_and(|s| s > flyknot::rope::sim::SLIP_LIMIT_M)
+            && reported,
         "{:?}",
         knot.slip_m
     );

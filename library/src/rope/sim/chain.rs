@@ -29,7 +29,7 @@
 use nalgebra::Vector3;
 
 use super::body::Body;
-use super::contact::{BarShape, Friction, MAX_ROPE_CONTACTS, RopeContact};
+use super::contact::{BarShape, Friction, MAX_ROPE_CONTACTS, RopeContact, deepest_bar};
 use super::world::GRAVITY;
 
 /// Half-bandwidth of the system: between segment `i − 1` and segment `i` lie at most the
@@ -166,6 +166,17 @@ pub(crate) fn solve(
     work.slack.resize(n, false);
     work.rope_dropped.clear();
     work.rope_dropped.resize(ropes.len(), false);
+    // Contacts kept from the last pass face the axis where their points are now: a point
+    // the last pass carried round the bar, pushed along its old normal, would be left inside.
+    for (c, x) in work.contacts.iter_mut().zip(&body.x) {
+        if let Some(c) = c
+            && let Some(bar) = bars.get(c.bar)
+            && let (d, normal) = bar.radial(x)
+            && d > 0.0
+        {
+            c.normal = normal;
+        }
+    }
     touch(body, bars, (TOUCH_DIAMETERS * diameter, dt), work);
     group_runs(work);
     for _ in 0..MAX_SOLVES {
@@ -229,23 +240,6 @@ fn touch(body: &Body, bars: &[BarShape], (touch, dt): (f64, f64), work: &mut Cha
             });
         }
     }
-}
-
-/// The bar `x` (m) is deepest in, or within `margin` (m) of the surface of, with the unit
-/// normal from its axis to `x`; `None` if it is near none. Cost: O(bars), a box test for most.
-fn deepest_bar(bars: &[BarShape], x: &Vector3<f64>, margin: f64) -> Option<(usize, Vector3<f64>)> {
-    let mut best: Option<(f64, usize, Vector3<f64>)> = None;
-    for (b, bar) in bars.iter().enumerate() {
-        if !bar.near(x) {
-            continue;
-        }
-        let (d, normal) = bar.radial(x);
-        let depth = bar.reach - d;
-        if depth > -margin && d > 0.0 && best.is_none_or(|(bd, _, _)| depth > bd) {
-            best = Some((depth, b, normal));
-        }
-    }
-    best.map(|(_, b, normal)| (b, normal))
 }
 
 /// The runs of consecutive points touching one bar; a run slides if any of its points does,
@@ -449,6 +443,12 @@ fn catch_penetrating(body: &Body, bars: &[BarShape], work: &mut ChainWork) -> bo
             continue;
         }
         if let Some((bar, normal)) = deepest_bar(bars, &x, 0.0) {
+            // Its row starts from where the point is placed, so it faces the axis from there.
+            let normal = bars
+                .get(bar)
+                .map(|b| b.radial(&body.x[i]))
+                .filter(|(d, _)| *d > 0.0)
+                .map_or(normal, |(_, n)| n);
             work.contacts[i] = Some(Contact {
                 bar,
                 normal,

@@ -54,6 +54,27 @@ impl BarShape {
     }
 }
 
+/// The bar `x` (m) is deepest in, or within `margin` (m) of the surface of, with the unit
+/// normal from its axis to `x`; `None` if it is near none. Cost: O(bars), a box test for most.
+pub(crate) fn deepest_bar(
+    bars: &[BarShape],
+    x: &Vector3<f64>,
+    margin: f64,
+) -> Option<(usize, Vector3<f64>)> {
+    let mut best: Option<(f64, usize, Vector3<f64>)> = None;
+    for (b, bar) in bars.iter().enumerate() {
+        if !bar.near(x) {
+            continue;
+        }
+        let (d, normal) = bar.radial(x);
+        let depth = bar.reach - d;
+        if depth > -margin && d > 0.0 && best.is_none_or(|(bd, _, _)| depth > bd) {
+            best = Some((depth, b, normal));
+        }
+    }
+    best.map(|(_, b, normal)| (b, normal))
+}
+
 /// Friction coefficients of a contact (dimensionless).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Friction {

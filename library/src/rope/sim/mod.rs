@@ -12,16 +12,17 @@
 //! **Experimental.** Tested against closed forms (a hanging rope is the catenary within 1 %,
 //! Atwood's machine within 2 %, the capstan holds up to e^{μθ} within 5 % and a rope sliding
 //! over a rough bar slides as the capstan law says within 10–20 %, a rope falling two
-//! diameters a substep across another stays on its side). Of the library knots laid by their
-//! plans, the round turn and the half hitch settle with their whole P-data. The paper's munter
-//! hitch is laid with its whole P-data (read off the rope 0.04 s after its last cross move)
-//! but comes undone in the exit move: the vehicle's pull slides the loose knot along the bar
-//! and off its crossing, so `knot-not-formed`, `knot-slips` and the link's `sag-mismatch`
-//! fire for it. (Until rope could pass through rope between two substeps, it held with that
-//! crossing flipped.) Rope on rope has no friction yet, so a knot's crossings do not pinch and
-//! the knot verdicts say what this model does, not yet what a real rope does: `flyknot
-//! simulate`, the server's `…/simulation` and the editor's Simulate report them as this
-//! module finds them (issue 10).
+//! diameters a substep across another stays on its side, a rope pulled with 2 N at each end
+//! over a bar stays on it). Of the library knots laid by their plans, the round turn and the
+//! half hitch settle with their whole P-data. The paper's munter hitch is laid with its whole
+//! P-data but comes undone as it pulls tight, before its exit: at a tight crossing the rope is
+//! pressed through the rope it crosses, a few tenths of a millimetre a substep (its contact
+//! holds the two segments' closest points while the 2 cm segments turn about them), so
+//! `knot-not-formed`, `knot-slips` and the link's `sag-mismatch` fire for it. Rope pulled
+//! harder than about 3 N at each end over a bar still cuts through it the same way. Rope on
+//! rope has no friction yet, so a knot's crossings do not pinch either: the knot verdicts say
+//! what this model does, not yet what a real rope does. `flyknot simulate`, the server's
+//! `…/simulation` and the editor's Simulate report them as this module finds them (issue 10).
 //!
 //! Pure and deterministic: no I/O, one thread, a fixed order of operations.
 

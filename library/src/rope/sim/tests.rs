@@ -328,3 +328,62 @@ fn a_rope_falling_fast_across_another_does_not_pass_through_it() {
         }
     }
 }
+
+/// A rope pulled hard over a bar stays on it: 2 N on each end of a 4 mm rope in 2 cm segments
+/// over a 2 cm bar. (Before a normal row was taken along the axis's normal where its point is,
+/// a point carried round the bar was pushed along a stale direction and left inside it, and
+/// this rope fell through the bar within 0.4 s; at 3 N on each end it still does.)
+#[test]
+fn a_rope_pulled_hard_over_a_bar_stays_on_it() {
+    let reach = 0.022;
+    let bar = BarShape::new(
+        Vector3::new(0.0, -1.0, 2.0),
+        Vector3::new(0.0, 1.0, 2.0),
+        0.02,
+        0.002,
+    );
+    // Up the left side, half round the top 4 mm clear of the bar, down the right side.
+    let r = reach + 0.004;
+    let (side, arc) = (0.5, std::f64::consts::PI * r);
+    let count = ((2.0 * side + arc) / 0.02).round() as usize;
+    let step = (2.0 * side + arc) / count as f64;
+    let points: Vec<Vector3<f64>> = (0..=count)
+        .map(|k| {
+            let s = k as f64 * step;
+            if s < side {
+                Vector3::new(-r, 0.0, 2.0 - side + s)
+            } else if s < side + arc {
+                let phi = std::f64::consts::PI * (1.0 - (s - side) / arc);
+                Vector3::new(r * phi.cos(), 0.0, 2.0 + r * phi.sin())
+            } else {
+                Vector3::new(r, 0.0, 2.0 - (s - side - arc))
+            }
+        })
+        .collect();
+    let mut body = Body::new(&points, 0.012 / GRAVITY, false, 0.02);
+    body.load_ends(0.2, 0.2);
+    let mut world = World::new(vec![bar], physics(0.004, 0.0, 1.0));
+    world.bodies.push(body);
+    for k in 0..2000 {
+        world.substep(k as f64 * 1e-3);
+        let deepest = world.bodies[0]
+            .x
+            .iter()
+            .map(|x| reach - bar.radial(x).0)
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(
+            deepest < 1e-3,
+            "substep {k}: a point {deepest} m inside the bar"
+        );
+    }
+    // Still over the bar: its highest point on the bar's top, within a chord's sagitta.
+    let top = world.bodies[0]
+        .x
+        .iter()
+        .map(|x| x.z)
+        .fold(f64::MIN, f64::max);
+    assert!(
+        top > 2.0 + reach - 0.0025 && top < 2.0 + reach + 1e-3,
+        "the rope's top at {top} m"
+    );
+}

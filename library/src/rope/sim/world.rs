@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 
 use super::body::{Body, End, PAYOUT_GAP, REEL_GAP, TENSION_SMOOTHING_S};
 use super::chain::{self, ChainWork};
-use super::contact::{BarShape, Friction, Pairs, RopeContact};
+use super::contact::{BarShape, Friction, Pairs, RopeContact, deepest_bar};
 
 /// Fastest a rope point moves in one substep (m/s): several times a vehicle's top speed.
 pub(crate) const MAX_SPEED: f64 = 10.0;
@@ -124,6 +124,7 @@ impl World {
             }
         }
         let reach = MAX_SPEED * dt;
+        let bars = &self.bars;
         for body in &mut self.bodies {
             for ((v, x), (prev, &w)) in body
                 .v
@@ -138,6 +139,13 @@ impl World {
                     let len = step.norm();
                     if len > reach {
                         *x = prev + step * (reach / len);
+                        // Cut short along a straight line, it may now cut a bar it was going
+                        // round: put it back on the bar's surface.
+                        if let Some((b, normal)) = deepest_bar(bars, x, 0.0)
+                            && let Some(bar) = bars.get(b)
+                        {
+                            *x += normal * (bar.reach - bar.radial(x).0);
+                        }
                     }
                     *v = (*x - prev) / dt;
                 }
