@@ -65,6 +65,27 @@ fn a_rope_hanging_from_two_points_settles_on_the_catenary() {
     );
 }
 
+/// A rope over the bar along y at height 2 m: up the left side (0.5 m), half round the top at
+/// `radius` (m) from the axis, down the right side, a point about every `step` (m).
+fn over_the_bar(radius: f64, step: f64) -> Vec<Vector3<f64>> {
+    let (side, arc) = (0.5, std::f64::consts::PI * radius);
+    let count = ((2.0 * side + arc) / step).round() as usize;
+    let step = (2.0 * side + arc) / count as f64;
+    (0..=count)
+        .map(|k| {
+            let s = k as f64 * step;
+            if s < side {
+                Vector3::new(-radius, 0.0, 2.0 - side + s)
+            } else if s < side + arc {
+                let phi = std::f64::consts::PI * (1.0 - (s - side) / arc);
+                Vector3::new(radius * phi.cos(), 0.0, 2.0 + radius * phi.sin())
+            } else {
+                Vector3::new(radius, 0.0, 2.0 - (s - side - arc))
+            }
+        })
+        .collect()
+}
+
 /// A rope over a horizontal bar with weights `m1` and `m2` (kg) on its ends: how far the
 /// heavier end has moved after `seconds` (s, at most 1; m).
 fn capstan_slide(mu: f64, m1: f64, m2: f64, seconds: f64) -> f64 {
@@ -75,25 +96,8 @@ fn capstan_slide(mu: f64, m1: f64, m2: f64, seconds: f64) -> f64 {
         r,
         0.002,
     );
-    let reach = r + 0.002;
-    // Up the left side, half round the top, down the right side, a point every centimetre.
-    let (side, arc) = (0.5, std::f64::consts::PI * reach);
-    let step = 0.01;
-    let count = ((2.0 * side + arc) / step).round() as usize;
-    let step = (2.0 * side + arc) / count as f64;
-    let points: Vec<Vector3<f64>> = (0..=count)
-        .map(|k| {
-            let s = k as f64 * step;
-            if s < side {
-                Vector3::new(-reach, 0.0, 2.0 - side + s)
-            } else if s < side + arc {
-                let phi = std::f64::consts::PI * (1.0 - (s - side) / arc);
-                Vector3::new(reach * phi.cos(), 0.0, 2.0 + reach * phi.sin())
-            } else {
-                Vector3::new(reach, 0.0, 2.0 - (s - side - arc))
-            }
-        })
-        .collect();
+    // A point every centimetre, on the bar's surface.
+    let points = over_the_bar(r + 0.002, 0.01);
     let weight = 0.012;
     let mut body = Body::new(&points, weight / GRAVITY, false, 0.02);
     body.load_ends(m1, m2);
@@ -342,24 +346,8 @@ fn a_rope_pulled_hard_over_a_bar_stays_on_it() {
         0.02,
         0.002,
     );
-    // Up the left side, half round the top 4 mm clear of the bar, down the right side.
-    let r = reach + 0.004;
-    let (side, arc) = (0.5, std::f64::consts::PI * r);
-    let count = ((2.0 * side + arc) / 0.02).round() as usize;
-    let step = (2.0 * side + arc) / count as f64;
-    let points: Vec<Vector3<f64>> = (0..=count)
-        .map(|k| {
-            let s = k as f64 * step;
-            if s < side {
-                Vector3::new(-r, 0.0, 2.0 - side + s)
-            } else if s < side + arc {
-                let phi = std::f64::consts::PI * (1.0 - (s - side) / arc);
-                Vector3::new(r * phi.cos(), 0.0, 2.0 + r * phi.sin())
-            } else {
-                Vector3::new(r, 0.0, 2.0 - (s - side - arc))
-            }
-        })
-        .collect();
+    // Laid 4 mm clear of the bar, a point every 2 cm: it falls onto it.
+    let points = over_the_bar(reach + 0.004, 0.02);
     let mut body = Body::new(&points, 0.012 / GRAVITY, false, 0.02);
     body.load_ends(0.2, 0.2);
     let mut world = World::new(vec![bar], physics(0.004, 0.0, 1.0));
