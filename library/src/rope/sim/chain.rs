@@ -170,9 +170,7 @@ pub(crate) fn solve(
     // the last pass carried round the bar, pushed along its old normal, would be left inside.
     for (c, x) in work.contacts.iter_mut().zip(&body.x) {
         if let Some(c) = c
-            && let Some(bar) = bars.get(c.bar)
-            && let (d, normal) = bar.radial(x)
-            && d > 0.0
+            && let Some(normal) = bars.get(c.bar).and_then(|bar| bar.normal_at(x))
         {
             c.normal = normal;
         }
@@ -446,9 +444,8 @@ fn catch_penetrating(body: &Body, bars: &[BarShape], work: &mut ChainWork) -> bo
             // Its row starts from where the point is placed, so it faces the axis from there.
             let normal = bars
                 .get(bar)
-                .map(|b| b.radial(&body.x[i]))
-                .filter(|(d, _)| *d > 0.0)
-                .map_or(normal, |(_, n)| n);
+                .and_then(|b| b.normal_at(&body.x[i]))
+                .unwrap_or(normal);
             work.contacts[i] = Some(Contact {
                 bar,
                 normal,

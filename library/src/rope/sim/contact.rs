@@ -48,6 +48,12 @@ impl BarShape {
         (d, if d > 0.0 { r / d } else { Vector3::zeros() })
     }
 
+    /// The unit normal from the axis to `p`; `None` for a point on the axis.
+    pub(crate) fn normal_at(&self, p: &Vector3<f64>) -> Option<Vector3<f64>> {
+        let (d, normal) = self.radial(p);
+        (d > 0.0).then_some(normal)
+    }
+
     /// Whether `p` is inside the bar's box grown by its reach (a cheap rejection).
     pub(crate) fn near(&self, p: &Vector3<f64>) -> bool {
         (0..3).all(|i| p[i] >= self.lo[i] && p[i] <= self.hi[i])

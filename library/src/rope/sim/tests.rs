@@ -334,9 +334,10 @@ fn a_rope_falling_fast_across_another_does_not_pass_through_it() {
 }
 
 /// A rope pulled hard over a bar stays on it: 2 N on each end of a 4 mm rope in 2 cm segments
-/// over a 2 cm bar. (Before a normal row was taken along the axis's normal where its point is,
-/// a point carried round the bar was pushed along a stale direction and left inside it, and
-/// this rope fell through the bar within 0.4 s; at 3 N on each end it still does.)
+/// over a 2 cm bar. (Before its contacts faced the axis from where each pass starts, and a
+/// point cut short to the speed limit was put back on the bar's surface, points carried round
+/// the bar were left inside it and this rope fell through the bar within 0.4 s; at 3 N on each
+/// end it still does.)
 #[test]
 fn a_rope_pulled_hard_over_a_bar_stays_on_it() {
     let reach = 0.022;
