@@ -1,5 +1,7 @@
 //! Physics tests of the rope simulation against closed forms.
 
+use std::f64::consts::{PI, TAU};
+
 use nalgebra::Vector3;
 
 use super::body::Body;
@@ -68,7 +70,7 @@ fn a_rope_hanging_from_two_points_settles_on_the_catenary() {
 /// A rope over the bar along y at height 2 m: up the left side (0.5 m), half round the top at
 /// `radius` (m) from the axis, down the right side, a point about every `step` (m).
 fn over_the_bar(radius: f64, step: f64) -> Vec<Vector3<f64>> {
-    let (side, arc) = (0.5, std::f64::consts::PI * radius);
+    let (side, arc) = (0.5, PI * radius);
     let count = ((2.0 * side + arc) / step).round() as usize;
     let step = (2.0 * side + arc) / count as f64;
     (0..=count)
@@ -77,7 +79,7 @@ fn over_the_bar(radius: f64, step: f64) -> Vec<Vector3<f64>> {
             if s < side {
                 Vector3::new(-radius, 0.0, 2.0 - side + s)
             } else if s < side + arc {
-                let phi = std::f64::consts::PI * (1.0 - (s - side) / arc);
+                let phi = PI * (1.0 - (s - side) / arc);
                 Vector3::new(radius * phi.cos(), 0.0, 2.0 + radius * phi.sin())
             } else {
                 Vector3::new(radius, 0.0, 2.0 - (s - side - arc))
@@ -114,23 +116,29 @@ fn capstan_slide(mu: f64, m1: f64, m2: f64, seconds: f64) -> f64 {
 fn a_rope_over_a_frictionless_bar_slides_as_atwoods_machine() {
     let (m1, m2) = (0.010, 0.012);
     let slide = capstan_slide(0.0, m1, m2, 1.0);
-    // Atwood's machine with a heavy rope: x'' = k0 + k1 x, the rope's weight moving to the
-    // heavier side as it slides; x(t) = k0/k1 (cosh(√k1 t) − 1).
-    let rope_mass = 0.012 / GRAVITY * (1.0 + std::f64::consts::PI * 0.022);
-    let total = m1 + m2 + rope_mass;
-    let (k0, k1) = (GRAVITY * (m2 - m1) / total, 2.0 * 0.012 / total);
-    let want = k0 / k1 * (k1.sqrt().cosh() - 1.0);
+    let want = atwood(m1, m2, 0.022, 1.0);
     assert!(
         (slide - want).abs() < 0.02 * want,
         "slid {slide} m, Atwood {want} m"
     );
 }
 
+/// How far the heavier end of Atwood's machine with a heavy rope moves in `seconds` (s; m):
+/// loads `m1` and `m2` (kg) on 0.5 m of the 12 g/m rope each side of a half turn at `radius`
+/// (m). x'' = k0 + k1 x, the rope's weight moving to the heavier side as it slides;
+/// x(t) = k0/k1 (cosh(√k1 t) − 1).
+fn atwood(m1: f64, m2: f64, radius: f64, seconds: f64) -> f64 {
+    let rope_mass = 0.012 / GRAVITY * (1.0 + PI * radius);
+    let total = m1 + m2 + rope_mass;
+    let (k0, k1) = (GRAVITY * (m2 - m1) / total, 2.0 * 0.012 / total);
+    k0 / k1 * ((k1.sqrt() * seconds).cosh() - 1.0)
+}
+
 /// Each end hangs its load and 0.5 m of rope: loads for which the heavier side weighs `ratio`
 /// times the lighter side's e^{μπ}, the lighter load `m1` (kg).
 fn loads_at(mu: f64, m1: f64, ratio: f64) -> f64 {
     let side = 0.012 / GRAVITY * 0.5;
-    ratio * (mu * std::f64::consts::PI).exp() * (m1 + side) - side
+    ratio * (mu * PI).exp() * (m1 + side) - side
 }
 
 #[test]
@@ -146,7 +154,7 @@ fn a_rope_over_a_rough_bar_holds_up_to_the_capstan_ratio() {
 /// for a sliding rope (m): `T_heavy = T_light e^{μπ}` across the bar, each side carrying its
 /// load and its hanging rope (0.5 m at the start, the rope moving to the heavier side).
 fn capstan_slide_closed_form(mu: f64, m1: f64, m2: f64, seconds: f64) -> f64 {
-    let (e, lam, dt) = ((mu * std::f64::consts::PI).exp(), 0.012 / GRAVITY, 1e-5);
+    let (e, lam, dt) = ((mu * PI).exp(), 0.012 / GRAVITY, 1e-5);
     let (mut x, mut v) = (0.0f64, 0.0f64);
     for _ in 0..(seconds / dt).round() as usize {
         let (heavy, light) = (m2 + lam * (0.5 + x), m1 + lam * (0.5 - x));
@@ -163,7 +171,7 @@ fn capstan_slide_closed_form(mu: f64, m1: f64, m2: f64, seconds: f64) -> f64 {
 #[test]
 fn a_rope_sliding_over_a_rough_bar_slides_as_the_capstan_law_says() {
     let (mu, m1) = (0.3, 0.010);
-    let ratio = (mu * std::f64::consts::PI).exp();
+    let ratio = (mu * PI).exp();
     for (excess, seconds, within) in [(1.2, 1.0, 0.2), (1.5, 0.5, 0.1), (2.0, 0.4, 0.1)] {
         let m2 = excess * ratio * m1;
         let slide = capstan_slide(mu, m1, m2, seconds);
@@ -374,5 +382,80 @@ fn a_rope_pulled_hard_over_a_bar_stays_on_it() {
     assert!(
         top > 2.0 + reach - 0.0025 && top < 2.0 + reach + 1e-3,
         "the rope's top at {top} m"
+    );
+}
+
+/// A rope over another that is fixed (a straight rope along y at height 2 m, every point
+/// held), without friction, with weights `m1` and `m2` (kg) on its ends and a point about
+/// every `step` (m), stepped for `seconds` (s) with `passes` solver passes: how far the
+/// heavier end has moved (m), and the least angle (rad) its polyline swept round the fixed
+/// rope's axis, end to end, at any substep: about 2π while it lies over it (its ends hang
+/// close by on either side), about 0 once it has passed through.
+fn over_a_fixed_rope(m1: f64, m2: f64, (seconds, step, passes): (f64, f64, usize)) -> (f64, f64) {
+    let mut fixed = Body::new(
+        &straight(
+            Vector3::new(0.0, -0.5, 2.0),
+            Vector3::new(0.0, 0.5, 2.0),
+            50,
+        ),
+        0.012 / GRAVITY,
+        true,
+        0.02,
+    );
+    fixed.w.iter_mut().for_each(|w| *w = 0.0);
+    // Its points round the other at a radius where its chords clear it (its centre line a
+    // diameter from the other's): no overlap to start with.
+    let radius = (0.004_f64.powi(2) + (step / 2.0).powi(2)).sqrt();
+    let mut body = Body::new(&over_the_bar(radius, step), 0.012 / GRAVITY, false, 0.02);
+    body.load_ends(m1, m2);
+    let physics = Physics {
+        iterations: passes,
+        ..physics(0.004, 0.0, 0.0)
+    };
+    let mut world = World::new(Vec::new(), physics);
+    world.bodies.push(fixed);
+    world.bodies.push(body);
+    let start = world.bodies[1].x.last().map_or(0.0, |p| p.z);
+    let mut least = f64::INFINITY;
+    for k in 0..(seconds * 1000.0).round() as usize {
+        world.substep(k as f64 * 1e-3);
+        // Seen along the fixed rope, the angle each segment sweeps round its axis.
+        let angle = |p: &Vector3<f64>| (p.z - 2.0).atan2(p.x);
+        let swept: f64 = world.bodies[1]
+            .x
+            .windows(2)
+            .filter_map(|w| match w {
+                [a, b] => Some((angle(b) - angle(a) + PI).rem_euclid(TAU) - PI),
+                _ => None,
+            })
+            .sum();
+        least = least.min(swept.abs());
+    }
+    let slide = start - world.bodies[1].x.last().map_or(0.0, |p| p.z);
+    (slide, least)
+}
+
+/// A rope over a fixed rope stays over it, never pressed through: in 1 cm segments with the
+/// default four passes, pulled 1 : 1.5 without friction for 0.5 s.
+#[test]
+fn a_rope_over_a_fixed_rope_stays_over_it() {
+    let (_, least) = over_a_fixed_rope(0.010, 0.015, (0.5, 0.01, 4));
+    assert!(least > 5.0, "swept only {least} rad round the fixed rope");
+}
+
+/// A rope over a fixed rope without friction slides as Atwood's machine, as over a bar whose
+/// reach is the rope's diameter, within 3 %: points every 5 mm, so that the rope bends
+/// smoothly round the other (at 1 cm it slides 40 % short: each joint has to climb over the
+/// other rope, and the climb costs energy).
+#[test]
+fn a_rope_over_a_fixed_rope_slides_as_atwoods_machine() {
+    let (m1, m2, seconds) = (0.010, 0.012, 0.6);
+    let want = atwood(m1, m2, 0.004, seconds);
+    // Eight passes: with four, contacts with rope along a 5 mm polygon round a 4 mm rope do
+    // not settle within a substep, and the rope is pressed through.
+    let (slide, _) = over_a_fixed_rope(m1, m2, (seconds, 0.005, 8));
+    assert!(
+        (slide - want).abs() < 0.03 * want,
+        "slid {slide} m, Atwood {want} m"
     );
 }
