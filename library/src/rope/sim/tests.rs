@@ -228,11 +228,38 @@ fn the_munter_experiment_simulates_deterministically_and_its_verdicts_follow_its
     let plan = crate::plan(&design).expect("plans");
     let params = super::SimParams::default();
     let first = super::simulate(&design, &plan, &params).expect("simulates");
-    let again = super::simulate(&design, &plan, &params).expect("simulates");
+    // Again, recording the ropes at 200 Hz: the same outcome, bit for bit.
+    let recording = super::SimParams {
+        frame_rate_hz: 200.0,
+        ..params
+    };
+    let mut again = super::simulate(&design, &plan, &recording).expect("simulates");
+    let frames = std::mem::take(&mut again.frames);
     assert_eq!(
         serde_json::to_string(&first).expect("json"),
         serde_json::to_string(&again).expect("json")
     );
+    // No rope passes through the knot's bar: the angle the rope sweeps round the bar's axis,
+    // end to end, changes only as its ends move (by less than a hundredth of a turn a frame
+    // as the vehicle flies), and would jump by about a turn where a segment crossed the axis.
+    let bar = &design.bars[1];
+    let turns: Vec<f64> = frames
+        .iter()
+        .filter_map(|f| f.ropes.first())
+        .map(|rope| sweep_round(bar, rope) / TAU)
+        .collect();
+    // It sees the rope wind: a turn round the bar as the knot is tied, half of it taken back
+    // by the last moves (−1.09 turns at most, −0.47 settled).
+    let wound = turns.iter().copied().fold(0.0, f64::min);
+    assert!(turns.len() > 2000 && wound < -0.9, "{} frames, {wound} turns", turns.len());
+    for (k, w) in turns.windows(2).enumerate() {
+        assert!(
+            (w[1] - w[0]).abs() < 0.25,
+            "frame {k}: the rope's sweep round its bar jumps from {} to {} turns",
+            w[0],
+            w[1]
+        );
+    }
     assert!(first.settled, "settles within {} s", params.max_settle_s);
     let has = |code: Code, knot: &str, link: &str| {
         first.feasibility.violations.iter().any(|v| {
@@ -277,6 +304,28 @@ fn the_munter_experiment_simulates_deterministically_and_its_verdicts_follow_its
     let axis = design.bars[0].point_at(design.knots[0].at_m);
     let off = (Vector3::from(start) - axis.coords).norm();
     assert!((off - 0.022).abs() < 1e-9, "{off}");
+}
+
+/// The angle (rad) the polyline `points` (m) sweeps round `bar`'s axis, first point to last.
+fn sweep_round(bar: &crate::design::Bar, points: &[[f32; 3]]) -> f64 {
+    let (a, b) = (bar.start().coords, bar.end().coords);
+    let axis = (b - a).normalize();
+    let u = axis
+        .cross(&Vector3::z())
+        .try_normalize(1e-9)
+        .unwrap_or_else(Vector3::x);
+    let v = axis.cross(&u);
+    let angle = |p: &[f32; 3]| {
+        let d = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) - a;
+        d.dot(&v).atan2(d.dot(&u))
+    };
+    points
+        .windows(2)
+        .filter_map(|w| match w {
+            [p, q] => Some((angle(q) - angle(p) + PI).rem_euclid(TAU) - PI),
+            _ => None,
+        })
+        .sum()
 }
 
 /// A simulation asked to stop stops at its next check, saying when.
