@@ -251,7 +251,11 @@ fn the_munter_experiment_simulates_deterministically_and_its_verdicts_follow_its
     // It sees the rope wind: a turn round the bar as the knot is tied, half of it taken back
     // by the last moves (−1.09 turns at most, −0.47 settled).
     let wound = turns.iter().copied().fold(0.0, f64::min);
-    assert!(turns.len() > 2000 && wound < -0.9, "{} frames, {wound} turns", turns.len());
+    assert!(
+        turns.len() > 2000 && wound < -0.9,
+        "{} frames, {wound} turns",
+        turns.len()
+    );
     for (k, w) in turns.windows(2).enumerate() {
         assert!(
             (w[1] - w[0]).abs() < 0.25,
