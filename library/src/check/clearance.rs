@@ -152,17 +152,21 @@ impl Obstacles {
         }
         let mut out = Vec::new();
         for (grid, rope) in [(&self.bars, false), (&self.ropes, true)] {
-            let mut ids: Vec<u32> = footprint
-                .cells
-                .iter()
-                .filter_map(|key| grid.cells.get(key))
-                .flatten()
-                .chain(&grid.large)
-                .copied()
-                .collect();
-            ids.sort_unstable();
-            ids.dedup();
-            for c in ids.iter().filter_map(|&i| grid.item(i)) {
+            // The capsules of its cells, each once, in index order: a capsule is registered
+            // in every cell within reach of it, so the cells list each many times.
+            let mut marked = vec![0_u64; grid.len().div_ceil(64)];
+            let cells = footprint.cells.iter().filter_map(|key| grid.cells.get(key));
+            for &i in cells.flatten().chain(&grid.large) {
+                if let Some(word) = marked.get_mut(i as usize / 64) {
+                    *word |= 1 << (i % 64);
+                }
+            }
+            let ids = marked.iter().enumerate().flat_map(|(w, &word)| {
+                (0..64_u32)
+                    .filter(move |b| word >> b & 1 == 1)
+                    .map(move |b| w as u32 * 64 + b)
+            });
+            for c in ids.filter_map(|i| grid.item(i)) {
                 if rope && own.contains(&c.owner) {
                     continue;
                 }

@@ -136,6 +136,11 @@ impl Grid {
         }
     }
 
+    /// How many capsules it holds: their indices are `0..len`.
+    pub(crate) fn len(&self) -> usize {
+        self.items.len()
+    }
+
     pub(crate) fn item(&self, i: u32) -> Option<&Capsule> {
         self.items.get(i as usize)
     }
