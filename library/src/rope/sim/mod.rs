@@ -13,15 +13,16 @@
 //! Atwood's machine within 2 %, the capstan holds up to e^{μθ} within 5 % and a rope sliding
 //! over a rough bar slides as the capstan law says within 10–20 %, a rope falling two
 //! diameters a substep across another stays on its side, a rope pulled with 2 N at each end
-//! over a bar stays on it). Of the library knots laid by their plans, the round turn and the
-//! half hitch settle with their whole P-data. The paper's munter hitch is laid with its whole
-//! P-data but comes undone as it pulls tight, before its exit: at a tight crossing the rope is
-//! pressed through the rope it crosses, a few tenths of a millimetre a substep (its contact
-//! holds the two segments' closest points while the 2 cm segments turn about them), so
-//! `knot-not-formed`, `knot-slips` and the link's `sag-mismatch` fire for it. Rope pulled
-//! harder than about 3 N at each end over a bar still cuts through it the same way. Rope on
-//! rope has no friction yet, so a knot's crossings do not pinch either: the knot verdicts say
-//! what this model does, not yet what a real rope does. `flyknot simulate`, the server's
+//! over a bar stays on it, a rope over a fixed rope slides as Atwood's machine within 3 % with
+//! points every 5 mm and 8 passes). Of the library knots laid by their plans, the round turn and the
+//! half hitch settle with their whole P-data. The paper's munter hitch is laid with its first
+//! four columns but comes undone in its last cross move: that move takes half a turn back
+//! round the bar, and the rope unwinds with it, its crossing over the standing part (made in
+//! the air, at the clearance from the bar) sliding off, so `knot-not-formed`, `knot-slips` and
+//! the link's `sag-mismatch` fire for it (docs/physics.md traces it). Rope pulled harder than
+//! about 3 N at each end over a bar cuts through it: its segments, held at their ends, cut
+//! the bar. Rope on rope has no friction yet, so a knot's crossings do not pinch either: the
+//! knot verdicts say what this model does, not yet what a real rope does. `flyknot simulate`, the server's
 //! `…/simulation` and the editor's Simulate report them as this module finds them (issue 10).
 //!
 //! Pure and deterministic: no I/O, one thread, a fixed order of operations.
