@@ -243,10 +243,14 @@ fn the_munter_experiment_simulates_deterministically_and_its_verdicts_follow_its
     // end to end, changes only as its ends move (by less than a hundredth of a turn a frame
     // as the vehicle flies), and would jump by about a turn where a segment crossed the axis.
     let bar = &design.bars[1];
+    let (a, axis) = (bar.start().coords, (bar.end() - bar.start()).normalize());
     let turns: Vec<f64> = frames
         .iter()
         .filter_map(|f| f.ropes.first())
-        .map(|rope| sweep_round(bar, rope) / TAU)
+        .map(|rope| {
+            let points = rope.iter().map(|p| Vector3::from(p.map(f64::from)));
+            sweep_round(a, axis, points) / TAU
+        })
         .collect();
     // It sees the rope wind: a turn round the bar as the knot is tied, half of it taken back
     // by the last moves (−1.09 turns at most, −0.47 settled).
@@ -310,23 +314,25 @@ fn the_munter_experiment_simulates_deterministically_and_its_verdicts_follow_its
     assert!((off - 0.022).abs() < 1e-9, "{off}");
 }
 
-/// The angle (rad) the polyline `points` (m) sweeps round `bar`'s axis, first point to last.
-fn sweep_round(bar: &crate::design::Bar, points: &[[f32; 3]]) -> f64 {
-    let (a, b) = (bar.start().coords, bar.end().coords);
-    let axis = (b - a).normalize();
+/// The angle (rad) the polyline `points` (m) sweeps round the axis through `a` along unit
+/// `axis`, first point to last: it changes only as the ends move, and jumps by about a turn
+/// where a segment crosses the axis.
+fn sweep_round(
+    a: Vector3<f64>,
+    axis: Vector3<f64>,
+    points: impl Iterator<Item = Vector3<f64>>,
+) -> f64 {
     let u = axis
         .cross(&Vector3::z())
         .try_normalize(1e-9)
         .unwrap_or_else(Vector3::x);
     let v = axis.cross(&u);
-    let angle = |p: &[f32; 3]| {
-        let d = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) - a;
-        d.dot(&v).atan2(d.dot(&u))
-    };
-    points
+    let angle = |p: Vector3<f64>| (p - a).dot(&v).atan2((p - a).dot(&u));
+    let angles: Vec<f64> = points.map(angle).collect();
+    angles
         .windows(2)
         .filter_map(|w| match w {
-            [p, q] => Some((angle(q) - angle(p) + PI).rem_euclid(TAU) - PI),
+            [p, q] => Some((q - p + PI).rem_euclid(TAU) - PI),
             _ => None,
         })
         .sum()
@@ -472,16 +478,8 @@ fn over_a_fixed_rope(m1: f64, m2: f64, (seconds, step, passes): (f64, f64, usize
     let mut least = f64::INFINITY;
     for k in 0..(seconds * 1000.0).round() as usize {
         world.substep(k as f64 * 1e-3);
-        // Seen along the fixed rope, the angle each segment sweeps round its axis.
-        let angle = |p: &Vector3<f64>| (p.z - 2.0).atan2(p.x);
-        let swept: f64 = world.bodies[1]
-            .x
-            .windows(2)
-            .filter_map(|w| match w {
-                [a, b] => Some((angle(b) - angle(a) + PI).rem_euclid(TAU) - PI),
-                _ => None,
-            })
-            .sum();
+        let points = world.bodies[1].x.iter().copied();
+        let swept = sweep_round(Vector3::new(0.0, 0.0, 2.0), Vector3::y(), points);
         least = least.min(swept.abs());
     }
     let slide = start - world.bodies[1].x.last().map_or(0.0, |p| p.z);
