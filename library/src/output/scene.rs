@@ -6,10 +6,12 @@
 //! path with its timing and a verdict per piece. The viewer never computes physics: it draws
 //! the scene and sends [`Edit`](crate::design::edit::Edit)s back.
 
+use std::collections::HashMap;
+
 use serde::{Deserialize, Serialize};
 
 use crate::check::feasibility::Violation;
-use crate::design::{Bar, Design, LearningRecord, Rope};
+use crate::design::{Bar, Design, Knot, LearningRecord, Rope};
 use crate::motion::trajectory::{Segment, SegmentKind, Shape};
 use crate::plan::output::{KnotPlan, LinkPlan, Plan, VehiclePlan};
 
@@ -243,6 +245,8 @@ impl Scene {
             violations.iter().any(|v| pick(v).is_some_and(|x| x == id))
         };
         let knot_ids: Vec<&str> = plan.knots.iter().map(|k| k.id.as_str()).collect();
+        let designed: HashMap<&str, &Knot> =
+            design.knots.iter().map(|d| (d.id.as_str(), d)).collect();
         // Paths name knots by their index in the plan: reusable only with the same knot ids.
         let reusable = previous.filter(|(old_plan, _)| {
             old_plan
@@ -259,10 +263,8 @@ impl Scene {
                 .knots
                 .iter()
                 .map(|k| {
-                    let history = design
-                        .knots
-                        .iter()
-                        .find(|d| d.id == k.id)
+                    let history = designed
+                        .get(k.id.as_str())
                         .and_then(|d| d.learning.clone())
                         .unwrap_or_default();
                     scene_knot(k, history, !named(|v| v.knot.as_ref(), &k.id))
