@@ -8,11 +8,12 @@
 
 mod common;
 
-use flyknot::rope::sim::{SimParams, simulate};
+use flyknot::rope::sim::{KnotProgress, PROGRESS_STEP_S, SimParams, simulate};
 use nalgebra::{Point3, Vector3};
 
-/// The P-data rows of `kind` as the settled rope reads them, and as the design has them.
-fn settled(kind: &str) -> ([Vec<i64>; 3], [Vec<i64>; 3]) {
+/// The P-data rows of `kind` as the settled rope reads them, as the design has them, and the
+/// knot's progress while it was laid.
+fn settled(kind: &str) -> ([Vec<i64>; 3], [Vec<i64>; 3], KnotProgress) {
     let design = common::single_knot(
         kind,
         Vector3::new(0.0, 1.0, 0.0),
@@ -51,14 +52,29 @@ fn settled(kind: &str) -> ([Vec<i64>; 3], [Vec<i64>; 3]) {
     let knot = sim.knots.iter().find(|k| k.id == "k1").expect("k1");
     let got = knot.pdata.as_ref().expect("read back").rows();
     let design_rows = plan.knots[1].pdata.as_ref().expect("P-data").rows();
-    (got, design_rows)
+    let progress = knot.progress.clone().expect("a tied knot's progress");
+    // Its progress reads from its first cross arc on, and the rope has all of it by the
+    // time the last arc ends at the latest.
+    let [start, end] = plan.knots[1].window.expect("a window");
+    if let Some(at) = progress.at_s {
+        assert!(
+            at >= start && at <= end + PROGRESS_STEP_S,
+            "{kind}: {progress:?}"
+        );
+    }
+    (got, design_rows, progress)
 }
 
+/// The round turn and the half hitch settle with their P-data: the rope had all of it while
+/// the knot was tied and never lost it.
 #[test]
 fn a_round_turn_and_a_half_hitch_settle_with_their_p_data() {
     for kind in ["round-turn", "half-hitch"] {
-        let (got, want) = settled(kind);
+        let (got, want, progress) = settled(kind);
         assert_eq!(got, want, "{kind}");
+        assert_eq!(progress.columns, want[0].len(), "{kind}: {progress:?}");
+        assert_eq!(progress.of, want[0].len(), "{kind}");
+        assert_eq!(progress.lost_at_s, None, "{kind}: {progress:?}");
     }
 }
 
@@ -88,4 +104,65 @@ fn a_knot_on_a_nearly_frictionless_rope_slips_and_is_reported() {
         "{:?}",
         knot.slip_m
     );
+    // It came undone: its progress says when, after it had the most of its P-data, and the
+    // verdict that it is not formed says so too.
+    let progress = knot.progress.as_ref().expect("progress");
+    let (Some(at), Some(lost)) = (progress.at_s, progress.lost_at_s) else {
+        panic!("lost, after it had some columns: {progress:?}");
+    };
+    assert!(lost > at && progress.lost_during.is_some(), "{progress:?}");
+    let verdict = sim.feasibility.violations.iter().find(|v| {
+        v.code == flyknot::check::feasibility::Code::KnotNotFormed
+            && v.knot.as_deref() == Some("k1")
+    });
+    assert!(
+        verdict.is_some_and(|v| v.message.ends_with(&progress.describe())),
+        "{verdict:?}"
+    );
+}
+
+/// Every library knot, laid by its plan at a bar pose off the axes: its progress is
+/// consistent with its verdict. A knot that settles formed had all of its P-data and kept
+/// it; one that does not either never had all of it or lost it, and its verdict says which.
+#[test]
+fn every_library_knots_progress_agrees_with_its_verdict() {
+    for kind in flyknot::knot::library::LIBRARY
+        .iter()
+        .filter(|k| k.pdata().is_some())
+        .map(|k| k.name)
+    {
+        let design = common::single_knot(
+            kind,
+            Vector3::new(0.3, 1.0, 0.2),
+            Vector3::new(1.0, 0.2, -0.2),
+            2.5,
+        );
+        let plan = flyknot::plan(&design).expect("plans");
+        let sim = simulate(&design, &plan, &SimParams::default()).expect("simulates");
+        let knot = sim.knots.iter().find(|k| k.id == "k1").expect("k1");
+        let progress = knot.progress.as_ref().expect("progress");
+        assert!(progress.columns <= progress.of, "{kind}: {progress:?}");
+        assert_eq!(
+            progress.of,
+            plan.knots[1].pdata.as_ref().expect("P-data").len(),
+            "{kind}"
+        );
+        if knot.formed {
+            assert_eq!(progress.columns, progress.of, "{kind}: {progress:?}");
+            assert_eq!(progress.lost_at_s, None, "{kind}: {progress:?}");
+        } else {
+            assert!(
+                progress.columns < progress.of || progress.lost_at_s.is_some(),
+                "{kind}: not formed, yet {progress:?}"
+            );
+            let verdict = sim.feasibility.violations.iter().find(|v| {
+                v.code == flyknot::check::feasibility::Code::KnotNotFormed
+                    && v.knot.as_deref() == Some("k1")
+            });
+            assert!(
+                verdict.is_some_and(|v| v.message.ends_with(&progress.describe())),
+                "{kind}: {verdict:?}"
+            );
+        }
+    }
 }

@@ -322,7 +322,13 @@ fn sim_summary(sim: &Simulation) -> String {
             .slip_m
             .map_or_else(|| "off its bar".to_owned(), |m| format!("slip {m:.3} m"));
         let formed = if k.formed { "formed" } else { "not formed" };
-        s += &format!("knot {}: {formed}, reads {pdata}, {slip}\n", k.id);
+        // How far a knot that did not form got, and when it came undone.
+        let progress = k
+            .progress
+            .as_ref()
+            .filter(|_| !k.formed)
+            .map_or_else(String::new, |p| format!("; {}", p.describe()));
+        s += &format!("knot {}: {formed}, reads {pdata}, {slip}{progress}\n", k.id);
     }
     for l in &sim.links {
         let catenary = l

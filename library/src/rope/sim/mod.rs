@@ -7,7 +7,8 @@
 //! and with laid rope (`contact`), its anchor fixed. After the last move the vehicle holds
 //! the rope's end fast, the world settles, and `report` reads each knot's P-data off the
 //! settled rope with the library's own topology code, how far it slipped, and each link's
-//! sag and end tensions.
+//! sag and end tensions; `progress` reads each knot's rope the same way every 0.1 s while it
+//! is laid, so a knot that does not form says how far it got and when it came undone.
 //!
 //! **Experimental.** Tested against closed forms (a hanging rope is the catenary within 1 %,
 //! Atwood's machine within 2 %, the capstan holds up to e^{μθ} within 5 % and a rope sliding
@@ -16,9 +17,9 @@
 //! over a bar stays on it, a rope over a fixed rope slides as Atwood's machine within 3 % with
 //! points every 5 mm and 8 passes). Of the library knots laid by their plans, the round turn and the
 //! half hitch settle with their whole P-data. The paper's munter hitch is laid with its first
-//! four columns but comes undone in its last cross move: that move takes half a turn back
-//! round the bar, and the rope unwinds with it, its crossing over the standing part (made in
-//! the air, at the clearance from the bar) sliding off, so `knot-not-formed`, `knot-slips` and
+//! four columns but comes undone in its last cross move: the crossing over the standing part
+//! is drawn onto the bar, but that move's leg runs to the vehicle past the bar, not round it,
+//! and the spool drags the collar off the standing part's side, so `knot-not-formed`, `knot-slips` and
 //! the link's `sag-mismatch` fire for it (docs/physics.md traces it). Rope pulled harder than
 //! about 3 N at each end over a bar cuts through it: its segments, held at their ends, cut
 //! the bar. Rope on rope has no friction yet, so a knot's crossings do not pinch either: the
@@ -31,6 +32,7 @@ mod body;
 mod chain;
 mod contact;
 mod drive;
+mod progress;
 mod report;
 mod world;
 
@@ -47,6 +49,7 @@ use crate::knot::pdata::PData;
 use crate::plan::{Plan, knot_pdata};
 use body::{Body, End};
 use contact::{BarShape, Friction};
+pub use progress::{KnotProgress, PROGRESS_STEP_S};
 use report::Grip;
 use world::{GRAVITY, Physics, World};
 
@@ -149,6 +152,9 @@ pub struct KnotOutcome {
     /// the bar's `to` end): the mean position of the rope's points on the bar, as the paper's
     /// lateral error Δy is measured. Absent where the rope does not touch the bar.
     pub lateral_m: Option<f64>,
+    /// How far the knot got while its rope was laid and settled: the most of its P-data the
+    /// rope had at once, when, and when and in which move it lost it (absent for an anchor).
+    pub progress: Option<KnotProgress>,
 }
 
 /// A link as the settled rope hangs.
@@ -258,8 +264,12 @@ struct Watch {
     bar: BarShape,
     body: usize,
     born: (f64, f64),
+    /// When its first cross arc starts (s): its rope is read from then on.
+    from: f64,
     tied_at: f64,
     tied: Option<(Grip, f64)>,
+    /// Its readings while it is laid and settles (absent for a knot without P-data).
+    progress: Option<progress::Tracker>,
 }
 
 /// Simulates every rope of `design` as `plan` lays it, lets the released ropes settle, and
@@ -306,6 +316,8 @@ pub fn simulate_until(
     let mass_per_m = design.rope.weight_per_m / GRAVITY;
     let mut watches = watches(design, plan, &layings, &bars);
     let dt = params.substep_s;
+    // The knots' ropes are read every PROGRESS_STEP_S, counted in substeps.
+    let progress_steps = ((PROGRESS_STEP_S / dt).round() as u64).max(1);
     let t0 = layings
         .iter()
         .map(|l| l.attach)
@@ -360,13 +372,22 @@ pub fn simulate_until(
                 limit: MAX_POINTS,
             });
         }
+        let look = k.is_multiple_of(progress_steps);
         for w in &mut watches {
-            if w.tied.is_none()
-                && t >= w.tied_at
-                && let Some(body) = world.bodies.get(w.body)
-            {
+            let Some(body) = world.bodies.get(w.body) else {
+                continue;
+            };
+            if w.tied.is_none() && t >= w.tied_at {
                 w.tied = report::grip(body, &w.bar, w.born, physics.diameter)
                     .map(|g| (g, body.material(g.first)));
+            }
+            if look
+                && t >= w.from
+                && let (Some(tracker), Some(kp)) = (&mut w.progress, plan.knots.get(w.knot))
+            {
+                let reading = report::grip(body, &w.bar, w.born, physics.diameter)
+                    .and_then(|g| report::read_pdata(body, &w.bar, &g, knot_reach(kp), kp));
+                tracker.look(t, reading.as_ref());
             }
         }
         if params.frame_rate_hz > 0.0 && t >= next_frame {
@@ -460,12 +481,28 @@ fn watches(
                 bar: *bar,
                 body,
                 born: (before, after),
+                from: window[0],
                 tied_at: window[1],
                 tied: None,
+                progress: design
+                    .knots
+                    .get(knot)
+                    .and_then(knot_pdata)
+                    .map(|want| progress::Tracker::new(&want)),
             });
         }
     }
     out
+}
+
+/// How far from its bar's axis a knot's rope is read (m): the distance of its S from the
+/// axis, as the plan's proof reads the flown path from S on (its clearance if unplaced).
+fn knot_reach(kp: &crate::plan::KnotPlan) -> f64 {
+    kp.points
+        .zip(kp.plane)
+        .map_or(kp.clearance_m, |(p, plane)| {
+            -plane.to_local(&nalgebra::Point3::from(p.S)).y
+        })
 }
 
 fn frame(world: &World, t: f64) -> Frame {
@@ -506,6 +543,7 @@ fn outcome(
                     pdata: None,
                     slip_m: Some(0.0),
                     lateral_m: None,
+                    progress: None,
                 });
             }
             continue;
@@ -514,13 +552,12 @@ fn outcome(
             continue;
         };
         let grip = report::grip(body, &w.bar, w.born, diameter);
-        let c = kp
-            .points
-            .zip(kp.plane)
-            .map_or(kp.clearance_m, |(p, plane)| {
-                -plane.to_local(&nalgebra::Point3::from(p.S)).y
-            });
-        let pdata = grip.and_then(|g| report::read_pdata(body, &w.bar, &g, c, kp));
+        let pdata = grip.and_then(|g| report::read_pdata(body, &w.bar, &g, knot_reach(kp), kp));
+        let progress = w
+            .progress
+            .as_ref()
+            .zip(layings.get(w.body))
+            .map(|(tracker, l)| tracker.progress(l.trajectory, k, l.release));
         let want = design.knots.get(k).and_then(knot_pdata);
         let formed = pdata.is_some() && pdata == want;
         let slip_m = match (grip, w.tied) {
@@ -536,13 +573,16 @@ fn outcome(
                 Violation::new(
                     Code::KnotNotFormed,
                     format!(
-                        "knot {}: the settled rope reads P-data {}, the design's is {}",
+                        "knot {}: the settled rope reads P-data {}, the design's is {}{}",
                         kp.id,
                         pdata
                             .as_ref()
                             .map_or("none".into(), |p| format!("{:?}", p.rows())),
                         want.as_ref()
-                            .map_or("none".into(), |p| format!("{:?}", p.rows()))
+                            .map_or("none".into(), |p| format!("{:?}", p.rows())),
+                        progress
+                            .as_ref()
+                            .map_or(String::new(), |p| format!("; {}", p.describe()))
                     ),
                 )
                 .with_knot(&kp.id),
@@ -572,6 +612,7 @@ fn outcome(
             pdata,
             slip_m,
             lateral_m,
+            progress,
         });
     }
     let mut links = Vec::new();
