@@ -169,8 +169,14 @@ impl Live {
         self.other.as_ref().or(self.scene.as_ref())
     }
 
-    /// Reads until the scene of `revision` arrives and returns it.
+    /// The scene of `revision`: the one held if it is of that revision (the server may send
+    /// an edit's scene before its answer), else the next of that revision to arrive.
     pub async fn scene_of(&mut self, revision: &str) -> anyhow::Result<Scene> {
+        if let Some(ServerMsg::Scene(s)) = &self.scene
+            && s.revision == revision
+        {
+            return Ok(s.clone());
+        }
         self.until(|m| match m {
             ServerMsg::Scene(s) if s.revision == revision => Some(s.clone()),
             _ => None,

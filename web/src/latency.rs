@@ -51,6 +51,9 @@ pub struct DragLatency {
     /// of its first move, its sending and that frame.
     drawn: Option<[f64; 3]>,
     measured: VecDeque<Sample>,
+    /// The revision the last frame drew, when the first frame to draw it started, and when
+    /// the frame after that one started: a scene may arrive before the answer naming it.
+    shown: Option<(String, f64, Option<f64>)>,
 }
 
 impl Default for DragLatency {
@@ -60,6 +63,7 @@ impl Default for DragLatency {
             stage: Stage::Idle,
             drawn: None,
             measured: VecDeque::new(),
+            shown: None,
         }
     }
 }
@@ -108,17 +112,20 @@ impl DragLatency {
     /// A frame starts at `now_ms` and draws the scene of `revision`: the frame before it
     /// drew the answer waited for (measured now), or this one does (measured next frame).
     /// Returns whether a measurement waits for the next frame (ask for one).
+    ///
+    /// The scene and the answer travel apart (the protocol does not order them): a scene
+    /// drawn before the answer naming its revision arrived is timed from the frame that drew
+    /// it, as the designer saw it then.
     pub fn frame(&mut self, now_ms: f64, revision: Option<&str>) -> bool {
         if let Some([since, sent, drawn]) = self.drawn.take() {
-            if self.measured.len() == KEPT {
-                self.measured.pop_front();
-            }
-            self.measured.push_back(Sample {
-                total_ms: now_ms - since,
-                waited_ms: sent - since,
-                answered_ms: drawn - sent,
-            });
+            self.measure(now_ms, [since, sent, drawn]);
         }
+        self.shown = match (self.shown.take(), revision) {
+            (Some((r, first, after)), Some(now)) if r == now => {
+                Some((r, first, after.or(Some(now_ms))))
+            }
+            (_, revision) => revision.map(|r| (r.to_owned(), now_ms, None)),
+        };
         if let Stage::Applied {
             revision: r,
             since,
@@ -126,10 +133,30 @@ impl DragLatency {
         } = &self.stage
             && Some(r.as_str()) == revision
         {
-            self.drawn = Some([*since, *sent, now_ms]);
+            let (since, sent) = (*since, *sent);
             self.stage = Stage::Idle;
+            match self.shown {
+                // Drawn since it was sent, by an earlier frame than this one.
+                Some((_, first, Some(after))) if first >= sent => {
+                    self.measure(after, [since, sent, first]);
+                }
+                _ => self.drawn = Some([since, sent, now_ms]),
+            }
         }
         self.drawn.is_some()
+    }
+
+    /// Keeps the latency of an edit whose first move was at `since`, sent at `sent` and
+    /// first drawn by the frame starting at `drawn`, measured at `at` (all ms).
+    fn measure(&mut self, at: f64, [since, sent, drawn]: [f64; 3]) {
+        if self.measured.len() == KEPT {
+            self.measured.pop_front();
+        }
+        self.measured.push_back(Sample {
+            total_ms: at - since,
+            waited_ms: sent - since,
+            answered_ms: drawn - sent,
+        });
     }
 
     /// The latencies measured, oldest first: the latest 256 of them.
@@ -169,6 +196,25 @@ mod tests {
         assert_eq!(total(&d), [86.0, 100.0]);
         let last = d.measured().last().unwrap();
         assert_eq!((last.waited_ms, last.answered_ms), (64.0, 20.0));
+    }
+
+    #[test]
+    fn a_scene_drawn_before_its_answer_arrives_is_timed_from_the_frame_that_drew_it() {
+        let mut d = DragLatency::default();
+        d.moved(100.0);
+        d.sent(1, 100.0);
+        assert!(!d.frame(180.0, Some("r1")), "the scene came first");
+        d.applied(1, "r1");
+        assert!(!d.frame(260.0, Some("r1")), "measured now");
+        let s = d.measured().last().unwrap();
+        assert_eq!((s.total_ms, s.waited_ms, s.answered_ms), (160.0, 0.0, 80.0));
+        // A revision already drawn before the edit left is not its answer's drawing.
+        d.moved(300.0);
+        d.sent(2, 300.0);
+        d.applied(2, "r1");
+        assert!(d.frame(340.0, Some("r1")));
+        d.frame(380.0, Some("r1"));
+        assert_eq!(d.measured().last().unwrap().total_ms, 80.0);
     }
 
     #[test]

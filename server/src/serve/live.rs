@@ -166,7 +166,10 @@ async fn send_scene(
 }
 
 /// Sends scenes, presence, answers and notes until the connection ends; `sent` is the
-/// revision of the scene (or `Invalid` frame) last sent to this viewer.
+/// revision of the scene (or `Invalid` frame) last sent to this viewer. A new scene goes
+/// before an answer ready at the same time (an edit's scene is published before its
+/// `Applied`): a browser handles one message per frame when its frames are slow, and the
+/// scene is what the designer waits to see.
 async fn write(
     sink: &mut Sink,
     scene: &mut watch::Receiver<Published>,
@@ -181,11 +184,6 @@ async fn write(
         let step = tokio::select! {
             biased;
             _ = shutdown.changed() => Err(End::Closing("shutting-down", "the server is shutting down".into())),
-            r = replies.recv() => match r {
-                Some(frame) => send(sink, frame).await,
-                None => Err(End::Closing("slow-viewer", "this viewer fell too far behind".into())),
-            },
-            Some(frame) = notes.recv() => send(sink, frame).await,
             r = scene.changed() => match r {
                 Ok(()) => {
                     let latest = scene.borrow_and_update().clone();
@@ -193,6 +191,11 @@ async fn write(
                 }
                 Err(_) => Err(End::Gone),
             },
+            r = replies.recv() => match r {
+                Some(frame) => send(sink, frame).await,
+                None => Err(End::Closing("slow-viewer", "this viewer fell too far behind".into())),
+            },
+            Some(frame) = notes.recv() => send(sink, frame).await,
             r = presence.changed() => match r {
                 Ok(()) => {
                     let frame = presence.borrow_and_update().clone();
