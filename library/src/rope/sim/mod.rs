@@ -15,8 +15,9 @@
 //! over a rough bar slides as the capstan law says within 10–20 %, a rope falling two
 //! diameters a substep across another stays on its side, a rope pulled with 2 N at each end
 //! over a bar stays on it, a rope over a fixed rope slides as Atwood's machine within 3 % with
-//! points every 5 mm and 8 passes). Of the library knots laid by their plans, the round turn and the
-//! half hitch settle with their whole P-data. The paper's munter hitch is laid with its first
+//! points every 5 mm and 8 passes). Of the library knots laid by their plans on a bar square
+//! to the approach, the round turn and the half hitch settle with their whole P-data (at an
+//! oblique pose the half hitch loses its last crossing). The paper's munter hitch is laid with its first
 //! four columns but comes undone in its last cross move: the crossing over the standing part
 //! is drawn onto the bar, but that move's leg runs to the vehicle past the bar, not round it,
 //! and the spool drags the collar off the standing part's side, so `knot-not-formed`, `knot-slips` and
@@ -425,7 +426,7 @@ pub fn simulate_until(
         &world,
         &layings,
         &watches,
-        (t - t0.min(t), settled, frames),
+        (t, t - t0.min(t), settled, frames),
     ))
 }
 
@@ -527,7 +528,7 @@ fn outcome(
     world: &World,
     layings: &[drive::Laying],
     watches: &[Watch],
-    (simulated_s, settled, frames): (f64, bool, Vec<Frame>),
+    (end, simulated_s, settled, frames): (f64, f64, bool, Vec<Frame>),
 ) -> Simulation {
     let diameter = design.rope.diameter_m;
     let dt = world.physics.dt;
@@ -553,11 +554,16 @@ fn outcome(
         };
         let grip = report::grip(body, &w.bar, w.born, diameter);
         let pdata = grip.and_then(|g| report::read_pdata(body, &w.bar, &g, knot_reach(kp), kp));
+        // The settled reading is the last one, whatever the substep.
         let progress = w
             .progress
             .as_ref()
             .zip(layings.get(w.body))
-            .map(|(tracker, l)| tracker.progress(l.trajectory, k, l.release));
+            .map(|(tracker, l)| {
+                let mut tracker = tracker.clone();
+                tracker.look(end, pdata.as_ref());
+                tracker.progress(l.trajectory, (k, &plan.knots), l.release)
+            });
         let want = design.knots.get(k).and_then(knot_pdata);
         let formed = pdata.is_some() && pdata == want;
         let slip_m = match (grip, w.tied) {

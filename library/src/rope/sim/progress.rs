@@ -13,6 +13,7 @@ use serde::Serialize;
 
 use crate::knot::pdata::PData;
 use crate::motion::trajectory::{SegmentKind, Trajectory};
+use crate::plan::KnotPlan;
 
 /// Time between two readings of a knot's rope while it is laid and settles (s).
 pub const PROGRESS_STEP_S: f64 = 0.1;
@@ -30,8 +31,9 @@ pub struct KnotProgress {
     /// When it no longer had them, if it lost them and never had them again (s).
     pub lost_at_s: Option<f64>,
     /// What the knot's vehicle was flying when the rope lost them: `cross move i of n`, `the
-    /// join after cross move i`, `the approach`, or `holding the rope` (after its last move
-    /// with it, while the ropes settle).
+    /// join after cross move i`, `the approach` (to this knot), `a hold`, `laying knot K`
+    /// (a later knot of its rope), or `holding the rope` (after its last move with it, while
+    /// the ropes settle).
     pub lost_during: Option<String>,
 }
 
@@ -79,12 +81,12 @@ impl Tracker {
     }
 
     /// What the readings say, with what the vehicle flying `trajectory` did when the knot
-    /// was lost: its cross moves are the pieces of plan knot `knot`, and after `release` (s)
-    /// it holds the rope.
+    /// was lost: its cross moves are the pieces of plan knot `knot` (an index in `knots`, the
+    /// plan's), and after `release` (s) it holds the rope.
     pub(crate) fn progress(
         &self,
         trajectory: &Trajectory,
-        knot: usize,
+        knot: (usize, &[KnotPlan]),
         release: f64,
     ) -> KnotProgress {
         KnotProgress {
@@ -98,8 +100,13 @@ impl Tracker {
 }
 
 /// What the vehicle flying `trajectory` is doing at `t` (s), as [`KnotProgress::lost_during`]
-/// says it, the cross moves counted among the pieces of plan knot `knot`.
-fn during(trajectory: &Trajectory, knot: usize, release: f64, t: f64) -> String {
+/// says it, the cross moves counted among the pieces of plan knot `knot` (of `knots`).
+fn during(
+    trajectory: &Trajectory,
+    (knot, knots): (usize, &[KnotPlan]),
+    release: f64,
+    t: f64,
+) -> String {
     if t > release {
         return "holding the rope".to_owned();
     }
@@ -112,6 +119,11 @@ fn during(trajectory: &Trajectory, knot: usize, release: f64, t: f64) -> String 
     let piece = trajectory
         .segment_index(t)
         .and_then(|i| trajectory.segments.get(i));
+    if let Some(other) = piece.and_then(|s| s.knot).filter(|&k| k != knot)
+        && let Some(kp) = knots.get(other)
+    {
+        return format!("laying knot {}", kp.id);
+    }
     match piece.map(|s| s.kind) {
         Some(SegmentKind::Cross) => format!("cross move {done} of {}", crosses.len()),
         Some(SegmentKind::Join) => format!("the join after cross move {done}"),
