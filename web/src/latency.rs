@@ -136,8 +136,9 @@ impl DragLatency {
             let (since, sent) = (*since, *sent);
             self.stage = Stage::Idle;
             match self.shown {
-                // Drawn since it was sent, by an earlier frame than this one.
-                Some((_, first, Some(after))) if first >= sent => {
+                // Drawn after it was sent (a frame sends its edits after it is drawn), by an
+                // earlier frame than this one.
+                Some((_, first, Some(after))) if first > sent => {
                     self.measure(after, [since, sent, first]);
                 }
                 _ => self.drawn = Some([since, sent, now_ms]),

@@ -165,6 +165,14 @@ async fn send_scene(
     Ok(())
 }
 
+/// Sends every frame `replies` holds now, without waiting for more.
+async fn send_ready(sink: &mut Sink, replies: &mut mpsc::Receiver<Bytes>) -> Result<(), End> {
+    while let Ok(frame) = replies.try_recv() {
+        send(sink, frame).await?;
+    }
+    Ok(())
+}
+
 /// Sends scenes, presence, answers and notes until the connection ends; `sent` is the
 /// revision of the scene (or `Invalid` frame) last sent to this viewer. A new scene goes
 /// before an answer ready at the same time (an edit's scene is published before its
@@ -187,7 +195,12 @@ async fn write(
             r = scene.changed() => match r {
                 Ok(()) => {
                     let latest = scene.borrow_and_update().clone();
-                    send_scene(sink, &latest, &mut sent).await
+                    match send_scene(sink, &latest, &mut sent).await {
+                        // The answers ready meanwhile go next, so that scenes published
+                        // back to back never hold them back.
+                        Ok(()) => send_ready(sink, replies).await,
+                        err => err,
+                    }
                 }
                 Err(_) => Err(End::Gone),
             },
