@@ -1,5 +1,6 @@
-//! The checks of each tied knot against its bar and its link: a knot must stay its clearance
-//! inside its bar's ends, and its wrap must hold its link by friction (capstan, eq. 7).
+//! The checks of each tied knot against its bar, its link and its vehicle: a knot must stay its
+//! clearance inside its bar's ends, its wrap must hold its link by friction (capstan, eq. 7),
+//! and its cross arcs must be within the vehicle's limits.
 
 // A test: a failed assumption is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -125,4 +126,33 @@ fn a_single_wrap_does_not_hold_a_much_tighter_link() {
         "{}",
         slips[0].message
     );
+}
+
+/// A knot's cross arcs are checked against its vehicle's limits in a plan from scratch, as in
+/// a replan that flies them again from a kept join: a vehicle that cannot turn as fast as the
+/// arcs need gets a body-rate violation naming a cross arc either way.
+#[test]
+fn cross_arcs_beyond_the_vehicle_are_reported_from_scratch_and_on_replan() {
+    let mut design = single_knot(
+        "munter-hitch",
+        Vector3::new(0.0, 1.0, 0.0),
+        Vector3::new(1.0, 0.0, -0.2),
+        2.5,
+    );
+    for v in &mut design.vehicles {
+        v.body_rate_max = 0.5;
+    }
+    let arcs = |p: &flyknot::plan::Plan| {
+        p.feasibility
+            .violations
+            .iter()
+            .filter(|v| v.code == Code::VehicleBodyRate && v.message.starts_with("cross arc"))
+            .count()
+    };
+    let fresh = flyknot::plan(&design).expect("plans");
+    assert!(arcs(&fresh) > 0, "{:?}", fresh.feasibility.violations);
+    let mut cache = flyknot::plan::PlanCache::default();
+    let first = flyknot::plan::replan(&design, &mut cache).expect("plans");
+    let again = flyknot::plan::replan(&design, &mut cache).expect("plans");
+    assert_eq!((arcs(&first), arcs(&again)), (arcs(&fresh), arcs(&fresh)));
 }

@@ -371,11 +371,13 @@ impl Planner<'_> {
                 ..tying
             };
             let flying = arc.trimmed(start_trim);
+            // A knot's arcs are checked against the vehicle's limits, unless they are those
+            // of a knot of the same geometry already flown within them.
             let fly_arc = |flight: &mut FlightBuilder, duration| {
                 if as_cached {
-                    flight.fly_arc(flying, duration, role);
-                } else {
                     flight.fly_arc_checked(flying, duration, role);
+                } else {
+                    flight.fly_arc(flying, duration, role);
                 }
             };
             if let Some(choice) = choices.get(i) {
