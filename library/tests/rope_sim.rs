@@ -8,8 +8,17 @@
 
 mod common;
 
-use flyknot::rope::sim::{KnotProgress, PROGRESS_STEP_S, SimParams, simulate};
+use flyknot::check::feasibility::{Code, Violation};
+use flyknot::rope::sim::{KnotProgress, PROGRESS_STEP_S, SimParams, Simulation, simulate};
 use nalgebra::{Point3, Vector3};
+
+/// The simulation's verdict `code` naming knot k1, if any.
+fn verdict(sim: &Simulation, code: Code) -> Option<&Violation> {
+    sim.feasibility
+        .violations
+        .iter()
+        .find(|v| v.code == code && v.knot.as_deref() == Some("k1"))
+}
 
 /// The P-data rows of `kind` as the settled rope reads them, as the design has them, and the
 /// knot's progress while it was laid.
@@ -94,9 +103,7 @@ fn a_knot_on_a_nearly_frictionless_rope_slips_and_is_reported() {
     let plan = flyknot::plan(&slippery).expect("plans");
     let sim = simulate(&slippery, &plan, &SimParams::default()).expect("simulates");
     let knot = sim.knots.iter().find(|k| k.id == "k1").expect("k1");
-    let reported = sim.feasibility.violations.iter().any(|v| {
-        v.code == flyknot::check::feasibility::Code::KnotSlips && v.knot.as_deref() == Some("k1")
-    });
+    let reported = verdict(&sim, Code::KnotSlips).is_some();
     assert!(
         knot.slip_m
             .is_some_and(|s| s > flyknot::rope::sim::SLIP_LIMIT_M)
@@ -111,13 +118,10 @@ fn a_knot_on_a_nearly_frictionless_rope_slips_and_is_reported() {
         panic!("lost, after it had some columns: {progress:?}");
     };
     assert!(lost > at && progress.lost_during.is_some(), "{progress:?}");
-    let verdict = sim.feasibility.violations.iter().find(|v| {
-        v.code == flyknot::check::feasibility::Code::KnotNotFormed
-            && v.knot.as_deref() == Some("k1")
-    });
+    let not_formed = verdict(&sim, Code::KnotNotFormed);
     assert!(
-        verdict.is_some_and(|v| v.message.ends_with(&progress.describe())),
-        "{verdict:?}"
+        not_formed.is_some_and(|v| v.message.ends_with(&progress.describe())),
+        "{not_formed:?}"
     );
 }
 
@@ -155,13 +159,10 @@ fn every_library_knots_progress_agrees_with_its_verdict() {
                 progress.columns < progress.of || progress.lost_at_s.is_some(),
                 "{kind}: not formed, yet {progress:?}"
             );
-            let verdict = sim.feasibility.violations.iter().find(|v| {
-                v.code == flyknot::check::feasibility::Code::KnotNotFormed
-                    && v.knot.as_deref() == Some("k1")
-            });
+            let not_formed = verdict(&sim, Code::KnotNotFormed);
             assert!(
-                verdict.is_some_and(|v| v.message.ends_with(&progress.describe())),
-                "{kind}: {verdict:?}"
+                not_formed.is_some_and(|v| v.message.ends_with(&progress.describe())),
+                "{kind}: {not_formed:?}"
             );
         }
     }
