@@ -551,23 +551,21 @@ fn factor_and_solve(
     work.segment_row.clear();
     work.segment_row.resize(n, None);
     let zero = Vector3::zeros();
+    // The next rope contact to place (`ropes` is sorted by segment).
+    let mut next_rope = 0;
     for i in 0..n {
-        // A sliding point off the surface has no row: contacts only push.
+        // A sliding point off the surface has no row: contacts only push. The rope's centre
+        // line lies at `reach` from the axis (the bar's radius plus the rope's).
         if work.w[i] > 0.0
             && let Some(c) = work.contacts[i]
-            && (c.pressed
-                || bars
-                    .get(c.bar)
-                    .is_some_and(|bar| bar.radial(&body.x[i]).0 < bar.reach))
+            && let Some(gap) = bars
+                .get(c.bar)
+                .map(|bar| bar.reach - bar.radial(&body.x[i]).0)
+            && (c.pressed || gap > 0.0)
         {
             work.normal_row[i] = Some(rows.len());
             rows.push(Row::Normal);
             grads.push([(i, c.normal), (i, zero)]);
-            // The rope's centre line at `reach` from the axis (the bar's radius plus the
-            // rope's).
-            let gap = bars
-                .get(c.bar)
-                .map_or(0.0, |bar| bar.reach - bar.radial(&body.x[i]).0);
             rhs.push(gap);
         }
         // A sliding point whose run holds along the bar keeps its place along it.
@@ -581,10 +579,12 @@ fn factor_and_solve(
             grads.push([(i, bar.dir), (i, zero)]);
             rhs.push(-(body.x[i] - body.prev[i]).dot(&bar.dir));
         }
-        // The segment's rope contacts (`ropes` is sorted by segment).
+        // The segment's rope contacts.
         if i + 1 < n {
-            let first = ropes.partition_point(|r| r.seg < i);
-            for (k, r) in ropes.iter().enumerate().skip(first) {
+            while ropes.get(next_rope).is_some_and(|r| r.seg < i) {
+                next_rope += 1;
+            }
+            for (k, r) in ropes.iter().enumerate().skip(next_rope) {
                 if r.seg != i {
                     break;
                 }
