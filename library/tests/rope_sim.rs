@@ -8,7 +8,9 @@
 
 mod common;
 
+use flyknot::Design;
 use flyknot::check::feasibility::{Code, Violation};
+use flyknot::plan::Plan;
 use flyknot::rope::sim::{KnotProgress, PROGRESS_STEP_S, SimParams, Simulation, simulate};
 use nalgebra::{Point3, Vector3};
 
@@ -20,17 +22,27 @@ fn verdict(sim: &Simulation, code: Code) -> Option<&Violation> {
         .find(|v| v.code == code && v.knot.as_deref() == Some("k1"))
 }
 
+/// A `kind` knot on a bar along `bar_dir`, its 2.5 m link arriving along `approach`
+/// ([`common::single_knot`]), planned and simulated with the default constants.
+fn simulated(
+    kind: &str,
+    bar_dir: Vector3<f64>,
+    approach: Vector3<f64>,
+) -> (Design, Plan, Simulation) {
+    let design = common::single_knot(kind, bar_dir, approach, 2.5);
+    let plan = flyknot::plan(&design).expect("plans");
+    let sim = simulate(&design, &plan, &SimParams::default()).expect("simulates");
+    (design, plan, sim)
+}
+
 /// The P-data rows of `kind` as the settled rope reads them, as the design has them, and the
 /// knot's progress while it was laid.
 fn settled(kind: &str) -> ([Vec<i64>; 3], [Vec<i64>; 3], KnotProgress) {
-    let design = common::single_knot(
+    let (design, plan, sim) = simulated(
         kind,
         Vector3::new(0.0, 1.0, 0.0),
         Vector3::new(1.0, 0.0, -0.2),
-        2.5,
     );
-    let plan = flyknot::plan(&design).expect("plans");
-    let sim = simulate(&design, &plan, &SimParams::default()).expect("simulates");
     assert!(sim.settled, "{kind} settles");
     // A link 0.5 % longer than its span: its sag moves by a third for each centimetre of rope
     // the spool pays out more or less while the knot is tied. The link hangs as a catenary of
@@ -135,14 +147,11 @@ fn every_library_knots_progress_agrees_with_its_verdict() {
         .filter(|k| k.pdata().is_some())
         .map(|k| k.name)
     {
-        let design = common::single_knot(
+        let (_, plan, sim) = simulated(
             kind,
             Vector3::new(0.3, 1.0, 0.2),
             Vector3::new(1.0, 0.2, -0.2),
-            2.5,
         );
-        let plan = flyknot::plan(&design).expect("plans");
-        let sim = simulate(&design, &plan, &SimParams::default()).expect("simulates");
         let knot = sim.knots.iter().find(|k| k.id == "k1").expect("k1");
         let progress = knot.progress.as_ref().expect("progress");
         assert!(progress.columns <= progress.of, "{kind}: {progress:?}");

@@ -28,6 +28,12 @@ fn straight(a: Vector3<f64>, b: Vector3<f64>, n: usize) -> Vec<Vector3<f64>> {
     (0..=n).map(|i| a.lerp(&b, i as f64 / n as f64)).collect()
 }
 
+/// A rope of 0.012 N/m lying straight from `a` to `b` (a metre apart) in 50 segments of 2 cm,
+/// its first point fixed if `anchored`.
+fn metre_of_rope(a: Vector3<f64>, b: Vector3<f64>, anchored: bool) -> Body {
+    Body::new(&straight(a, b, 50), 0.012 / GRAVITY, anchored, 0.02)
+}
+
 #[test]
 fn a_rope_hanging_from_two_points_settles_on_the_catenary() {
     // 2.2 m of rope between points 2 m apart, 0.3 m apart in height: laid as a V and let go.
@@ -360,27 +366,17 @@ fn a_simulation_stops_when_asked() {
 #[test]
 fn a_rope_falling_fast_across_another_does_not_pass_through_it() {
     let mut world = World::new(Vec::new(), physics(0.004, 0.0, 0.0));
-    let mut held = Body::new(
-        &straight(
-            Vector3::new(-0.5, 0.0, 2.0),
-            Vector3::new(0.5, 0.0, 2.0),
-            50,
-        ),
-        0.012 / GRAVITY,
+    let mut held = metre_of_rope(
+        Vector3::new(-0.5, 0.0, 2.0),
+        Vector3::new(0.5, 0.0, 2.0),
         true,
-        0.02,
     );
     held.pin_end();
     // 54 mm above: after six substeps 6 mm apart (not touching), after seven 2 mm below.
-    let mut falling = Body::new(
-        &straight(
-            Vector3::new(0.0, -0.5, 2.054),
-            Vector3::new(0.0, 0.5, 2.054),
-            50,
-        ),
-        0.012 / GRAVITY,
+    let mut falling = metre_of_rope(
+        Vector3::new(0.0, -0.5, 2.054),
+        Vector3::new(0.0, 0.5, 2.054),
         false,
-        0.02,
     );
     for v in &mut falling.v {
         *v = Vector3::new(0.0, 0.0, -8.0);
@@ -451,15 +447,10 @@ fn a_rope_pulled_hard_over_a_bar_stays_on_it() {
 /// rope's axis, end to end, at any substep: about 2π while it lies over it (its ends hang
 /// close by on either side), about 0 once it has passed through.
 fn over_a_fixed_rope(m1: f64, m2: f64, (seconds, step, passes): (f64, f64, usize)) -> (f64, f64) {
-    let mut fixed = Body::new(
-        &straight(
-            Vector3::new(0.0, -0.5, 2.0),
-            Vector3::new(0.0, 0.5, 2.0),
-            50,
-        ),
-        0.012 / GRAVITY,
+    let mut fixed = metre_of_rope(
+        Vector3::new(0.0, -0.5, 2.0),
+        Vector3::new(0.0, 0.5, 2.0),
         true,
-        0.02,
     );
     fixed.w.iter_mut().for_each(|w| *w = 0.0);
     // Its points round the other at a radius where its chords clear it (its centre line a
