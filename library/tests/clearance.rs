@@ -159,8 +159,13 @@ fn only_the_vehicles_own_rope_near_its_work_is_no_obstacle() {
     let mut obstacles = clearance::Obstacles::new(&design, DEFAULT_CLEARANCE_M);
     // Two ropes laid at t = 1 s, 0.1 m and 0.2 m from p.
     let p = Point3::new(20.0, 20.0, 2.0);
-    obstacles.add_rope(0, &[[19.0, 20.1, 2.0], [21.0, 20.1, 2.0]], 1.0);
-    obstacles.add_rope(1, &[[19.0, 19.8, 2.0], [21.0, 19.8, 2.0]], 1.0);
+    let ropes = [
+        [[19.0, 20.1, 2.0], [21.0, 20.1, 2.0]],
+        [[19.0, 19.8, 2.0], [21.0, 19.8, 2.0]],
+    ];
+    obstacles.index_ropes(ropes.iter().map(|r| r.as_slice()));
+    obstacles.laid(0, 1.0);
+    obstacles.laid(1, 1.0);
     let ends = [p];
     let own = |links: &'static [usize], radius| clearance::OwnWork {
         links,

@@ -11,7 +11,8 @@ use std::collections::HashMap;
 
 use rustc_hash::{FxHashMap, FxHashSet};
 
-use crate::check::grid::{Capsule, Cover, Grid, for_cells};
+use crate::check::grid::{Capsule, Cover, for_cells};
+use crate::check::kept_grid::KeptGrid;
 
 use nalgebra::{Point3, Vector3};
 
@@ -53,10 +54,10 @@ impl OwnWork<'_> {
 /// What a vehicle must keep clear of while routing: the bars of a design and the rope laid so
 /// far (each link from the time it is complete), indexed for fast queries.
 pub struct Obstacles {
-    bars: Grid,
-    ropes: Grid,
-    /// When each indexed link was complete (s), by link index.
-    done: FxHashMap<usize, f64>,
+    bars: KeptGrid,
+    ropes: KeptGrid,
+    /// When each indexed link was complete (s), by link index; `None` until laid.
+    done: Vec<Option<f64>>,
     reach: f64,
     /// The cells queried since recording started, if recording.
     footprint: RefCell<Option<Footprint>>,
@@ -70,11 +71,15 @@ pub struct Footprint {
     everything: bool,
 }
 
-/// What a footprint saw of the obstacles: every capsule of its cells (and every large one), as
-/// the bits of its ends, radius and time laid, sorted. Equal contents give equal query
-/// results, whatever the order the capsules were added in.
+/// What a footprint saw of the obstacles: every bar with a piece in its cells (or a large one)
+/// as its index and the generation of its axis; and every link with rope there, the vehicle's
+/// own left out, as its index, the generation of its polyline and the time it was laid (its
+/// bits, `u64::MAX` if not laid). Equal contents give equal query results.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Seen(Vec<[u64; 8]>);
+pub struct Seen {
+    bars: Vec<[u64; 2]>,
+    ropes: Vec<[u64; 3]>,
+}
 
 /// What recorded queries looked at (their [`Footprint`]) and what they saw there ([`Seen`]),
 /// from [`Obstacles::take_looked`]: what a result computed from those queries depends on of
@@ -83,28 +88,47 @@ pub struct Seen(Vec<[u64; 8]>);
 pub struct Looked {
     footprint: Footprint,
     seen: Seen,
+    /// The links left out as the vehicle's own.
+    own: Vec<usize>,
+    /// The epochs of the bar and rope grids when it was last known to hold.
+    epochs: [u64; 2],
+}
+
+/// The obstacle grids of a plan, kept for the next plan's obstacles (see
+/// [`Obstacles::into_kept`]).
+#[derive(Debug)]
+pub(crate) struct KeptObstacles {
+    bars: KeptGrid,
+    ropes: KeptGrid,
 }
 
 impl Obstacles {
-    /// Indexes the bars of `design` for queries up to `reach` metres from their surfaces.
+    /// Indexes the bars of `design` for queries up to `reach` metres from their surfaces; no
+    /// rope yet (see [`Self::index_ropes`]).
     pub fn new(design: &Design, reach: f64) -> Obstacles {
+        Obstacles::keeping(design, reach, None)
+    }
+
+    /// [`Self::new`], with the grids `kept` from the previous plan's obstacles (see
+    /// [`Self::into_kept`]) if they were laid out for the same reach: only the bars, and
+    /// then the links' ropes, that moved are indexed again, and recorded footprints that
+    /// none of them touched are known to see what they saw (see [`Self::still`]).
+    pub(crate) fn keeping(design: &Design, reach: f64, kept: Option<KeptObstacles>) -> Obstacles {
         let cell = (4.0 * reach).max(0.5);
-        let mut bars = Grid::new(cell);
-        for (i, b) in design.bars.iter().enumerate() {
-            bars.insert(
-                Capsule {
-                    a: b.start(),
-                    b: b.end(),
-                    radius: b.radius_m,
-                    owner: i,
-                },
-                reach,
-            );
-        }
+        let (mut bars, ropes) = match kept {
+            Some(k) => (k.bars.laid_out(cell, reach), k.ropes.laid_out(cell, reach)),
+            None => (KeptGrid::new(cell, reach), KeptGrid::new(cell, reach)),
+        };
+        let axes: Vec<([[f64; 3]; 2], f64)> = design
+            .bars
+            .iter()
+            .map(|b| ([b.start().coords.into(), b.end().coords.into()], b.radius_m))
+            .collect();
+        bars.index(axes.iter().map(|(axis, radius)| (axis.as_slice(), *radius)));
         Obstacles {
             bars,
-            ropes: Grid::new(cell),
-            done: FxHashMap::default(),
+            ropes,
+            done: Vec::new(),
             reach,
             footprint: RefCell::new(None),
         }
@@ -121,21 +145,67 @@ impl Obstacles {
     pub fn take_looked(&self, own: &[usize]) -> Option<Looked> {
         let footprint = self.footprint.take()?;
         let seen = self.seen(&footprint, own)?;
-        Some(Looked { footprint, seen })
+        Some(Looked {
+            footprint,
+            seen,
+            own: own.to_vec(),
+            epochs: self.epochs(),
+        })
     }
 
     /// Whether the cells `looked` covers still hold what it saw there (the rope of the links
-    /// `own` left out): queries there give the same results as then. Cost: as
-    /// [`Self::take_looked`].
-    pub fn unchanged(&self, looked: &Looked, own: &[usize]) -> bool {
-        self.seen(&looked.footprint, own).as_ref() == Some(&looked.seen)
+    /// `own` left out): queries there give the same results as then. If so, `looked` is
+    /// known to hold at these obstacles' epochs.
+    ///
+    /// Cost: where `looked` held for the previous plan's obstacles (those these were kept
+    /// from) and the cells indexed again since are none of its cells, O(the fewer of those
+    /// cells and its cells + the links it saw); otherwise as [`Self::take_looked`].
+    pub fn still(&self, looked: &mut Looked, own: &[usize]) -> bool {
+        if looked.own != own || looked.footprint.everything {
+            return false;
+        }
+        let now = self.epochs();
+        let cells = &looked.footprint.cells;
+        let untouched = looked.epochs == now
+            || (looked.epochs.map(|e| e + 1) == now
+                && !self.bars.changed_any(cells)
+                && !self.ropes.changed_any(cells));
+        let holds = if untouched {
+            // The cells list the same pieces: only when the ropes there were laid can differ.
+            looked
+                .seen
+                .ropes
+                .iter()
+                .all(|&[l, _, done]| self.done_bits(l as usize) == done)
+        } else {
+            self.seen(&looked.footprint, own).as_ref() == Some(&looked.seen)
+        };
+        if holds {
+            looked.epochs = now;
+        }
+        holds
+    }
+
+    /// The epochs of the bar and rope grids.
+    fn epochs(&self) -> [u64; 2] {
+        [self.bars.epoch(), self.ropes.epoch()]
+    }
+
+    /// When link `l` was laid, as bits; `u64::MAX` if it was not.
+    fn done_bits(&self, l: usize) -> u64 {
+        self.laid_at(l).map_or(u64::MAX, f64::to_bits)
+    }
+
+    /// When link `l` was laid (s), if it was.
+    fn laid_at(&self, l: usize) -> Option<f64> {
+        self.done.get(l).copied().flatten()
     }
 
     /// Notes a query of the cells of the box `[lo, hi]`.
     fn note(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) {
         let mut recording = self.footprint.borrow_mut();
         let Some(f) = recording.as_mut() else { return };
-        match self.bars.cover(lo, hi) {
+        match self.bars.grid.cover(lo, hi) {
             Cover::Cells(range) => for_cells(range, |key| {
                 f.cells.insert(key);
             }),
@@ -145,64 +215,53 @@ impl Obstacles {
     }
 
     /// What `footprint` sees of these obstacles, leaving out the rope of the links `own`.
-    /// `None` when the footprint saw everything. Cost: O(cells × capsules per cell).
+    /// `None` when the footprint saw everything. Cost: O(capsules listed in its cells).
     fn seen(&self, footprint: &Footprint, own: &[usize]) -> Option<Seen> {
         if footprint.everything {
             return None;
         }
-        let mut out = Vec::new();
-        for (grid, rope) in [(&self.bars, false), (&self.ropes, true)] {
-            // The capsules of its cells, each once, in index order: a capsule is registered
-            // in every cell within reach of it, so the cells list each many times.
-            let mut marked = vec![0_u64; grid.len().div_ceil(64)];
-            let cells = footprint.cells.iter().filter_map(|key| grid.cells.get(key));
-            for &i in cells.flatten().chain(&grid.large) {
-                if let Some(word) = marked.get_mut(i as usize / 64) {
-                    *word |= 1 << (i % 64);
-                }
-            }
-            let ids = marked.iter().enumerate().flat_map(|(w, &word)| {
-                (0..64_u32)
-                    .filter(move |b| word >> b & 1 == 1)
-                    .map(move |b| w as u32 * 64 + b)
-            });
-            for c in ids.filter_map(|i| grid.item(i)) {
-                if rope && own.contains(&c.owner) {
-                    continue;
-                }
-                let done = if rope {
-                    self.done.get(&c.owner).copied().unwrap_or(f64::NAN)
-                } else {
-                    f64::NEG_INFINITY
-                };
-                let [ax, ay, az] = [c.a.x, c.a.y, c.a.z];
-                let [bx, by, bz] = [c.b.x, c.b.y, c.b.z];
-                out.push([ax, ay, az, bx, by, bz, c.radius, done].map(f64::to_bits));
-            }
-        }
-        out.sort_unstable();
-        Some(Seen(out))
+        let bars = &self.bars;
+        let seen_bars = set_bits(&mark(bars, footprint))
+            .filter_map(|b| Some([b as u64, bars.generation(b)?]))
+            .collect();
+        let ropes = &self.ropes;
+        let seen_ropes = set_bits(&mark(ropes, footprint))
+            .filter(|l| !own.contains(l))
+            .filter_map(|l| Some([l as u64, ropes.generation(l)?, self.done_bits(l)]))
+            .collect();
+        Some(Seen {
+            bars: seen_bars,
+            ropes: seen_ropes,
+        })
     }
 
     /// The grid's cell size and reach (m): footprints compare only between equal grids.
     pub fn grid(&self) -> [f64; 2] {
-        [self.bars.cell, self.reach]
+        [self.bars.grid.cell, self.reach]
     }
 
-    /// Adds link `owner`'s rope, the polyline `points` (m), laid from time `t_done` (s) on.
-    pub fn add_rope(&mut self, owner: usize, points: &[[f64; 3]], t_done: f64) {
-        for w in points.windows(2) {
-            if let [a, b] = w {
-                let c = Capsule {
-                    a: Point3::from(*a),
-                    b: Point3::from(*b),
-                    radius: 0.0,
-                    owner,
-                };
-                self.ropes.insert(c, self.reach);
-            }
+    /// Indexes the links' ropes, one polyline (m) per link in link order (empty for a link
+    /// without rope); each is an obstacle once laid (see [`Self::laid`]). Links indexed
+    /// before with the same polyline are kept as they are. Forgets what was laid. Cost:
+    /// O(points), plus O(cells covered) per piece of a link indexed anew.
+    pub fn index_ropes<'a>(&mut self, ropes: impl ExactSizeIterator<Item = &'a [[f64; 3]]>) {
+        self.done = vec![None; ropes.len()];
+        self.ropes.index(ropes.map(|r| (r, 0.0)));
+    }
+
+    /// Link `owner`'s rope is laid from time `t_done` (s) on.
+    pub fn laid(&mut self, owner: usize, t_done: f64) {
+        if let Some(slot) = self.done.get_mut(owner) {
+            *slot = Some(t_done);
         }
-        self.done.insert(owner, t_done);
+    }
+
+    /// The grids, to keep for the next plan's obstacles (see [`Self::keeping`]).
+    pub(crate) fn into_kept(self) -> KeptObstacles {
+        KeptObstacles {
+            bars: self.bars,
+            ropes: self.ropes,
+        }
     }
 
     /// Distance from `p` to the nearest bar surface within the indexed reach (m), or infinity
@@ -215,7 +274,7 @@ impl Obstacles {
     /// design and distance to the surface (m).
     pub fn near<'a>(&'a self, p: &'a Point3<f64>) -> impl Iterator<Item = (usize, f64)> + 'a {
         self.note(&p.coords, &p.coords);
-        self.bars.near(p).map(|c| (c.owner, c.distance(p)))
+        self.bars.grid.near(p).map(|c| (c.owner, c.distance(p)))
     }
 
     /// Distance from `p` at time `t` to the nearest bar or laid rope within the reach (m),
@@ -223,6 +282,7 @@ impl Obstacles {
     pub fn clearance_at(&self, p: &Point3<f64>, t: f64, own: &OwnWork) -> f64 {
         let rope = self
             .ropes
+            .grid
             .near(p)
             .filter(|c| self.counts(c, t, own))
             .map(|c| c.distance(p));
@@ -255,7 +315,9 @@ impl Obstacles {
         own: &OwnWork,
         clearance: f64,
     ) -> bool {
-        let pieces = ((to - from).norm() / self.bars.cell).ceil().clamp(1.0, 1e6) as usize;
+        let pieces = ((to - from).norm() / self.bars.grid.cell)
+            .ceil()
+            .clamp(1.0, 1e6) as usize;
         let mut near = Near::default();
         (0..pieces).all(|i| {
             let p = from + (to - from) * (i as f64 / pieces as f64);
@@ -280,12 +342,14 @@ impl Obstacles {
         near: &mut Near,
     ) {
         self.note(lo, hi);
-        self.bars.in_box(lo, hi, &mut near.bars);
+        let bars = &self.bars.grid;
+        bars.in_box(lo, hi, &mut near.bars);
         near.bars
-            .retain(|&i| self.bars.item(i).is_some_and(|c| c.near_box(lo, hi, gap)));
-        self.ropes.in_box(lo, hi, &mut near.ropes);
+            .retain(|&i| bars.item(i).is_some_and(|c| c.near_box(lo, hi, gap)));
+        self.ropes.grid.in_box(lo, hi, &mut near.ropes);
         near.ropes.retain(|&i| {
             self.ropes
+                .grid
                 .item(i)
                 .is_some_and(|c| c.near_box(lo, hi, gap) && rope(c))
         });
@@ -293,15 +357,40 @@ impl Obstacles {
 
     /// The bars, then the rope pieces, of `near`.
     fn capsules<'a>(&'a self, near: &'a Near) -> impl Iterator<Item = &'a Capsule> + 'a {
-        let bars = near.bars.iter().filter_map(|&i| self.bars.item(i));
-        bars.chain(near.ropes.iter().filter_map(|&i| self.ropes.item(i)))
+        let bars = near.bars.iter().filter_map(|&i| self.bars.grid.item(i));
+        bars.chain(near.ropes.iter().filter_map(|&i| self.ropes.grid.item(i)))
     }
 
     /// Whether rope piece `c` is an obstacle at time `t`: laid by then, and not the vehicle's
     /// `own` work.
     fn counts(&self, c: &Capsule, t: f64, own: &OwnWork) -> bool {
-        self.done.get(&c.owner).is_some_and(|&d| d <= t) && !own.covers(c)
+        self.laid_at(c.owner).is_some_and(|d| d <= t) && !own.covers(c)
     }
+}
+
+/// A bit set with the owner of every piece listed in the cells of `footprint` in `kept` (and
+/// of every large one) set: each once, although a piece is listed in every cell within reach
+/// of it.
+fn mark(kept: &KeptGrid, footprint: &Footprint) -> Vec<u64> {
+    let grid = &kept.grid;
+    let mut marked = vec![0_u64; kept.owners().div_ceil(64)];
+    let cells = footprint.cells.iter().filter_map(|c| grid.cells.get(c));
+    let owners = cells.flatten().chain(&grid.large);
+    for k in owners.filter_map(|&i| Some(grid.item(i)?.owner)) {
+        if let Some(word) = marked.get_mut(k / 64) {
+            *word |= 1 << (k % 64);
+        }
+    }
+    marked
+}
+
+/// The bits set in `words`, in increasing order.
+fn set_bits(words: &[u64]) -> impl Iterator<Item = usize> + '_ {
+    words.iter().enumerate().flat_map(|(w, &word)| {
+        (0..64)
+            .filter(move |b| word >> b & 1 == 1)
+            .map(move |b| w * 64 + b)
+    })
 }
 
 /// The bars and rope pieces near a box (see [`Obstacles::near_box`]), by index in their
@@ -339,9 +428,10 @@ pub fn check(
         .map(|k| k.clearance_m)
         .fold(DEFAULT_CLEARANCE_M, f64::max);
     let mut obstacles = Obstacles::new(design, reach);
+    obstacles.index_ropes(links.iter().map(LinkPlan::rope));
     for (i, l) in links.iter().enumerate() {
-        if let (Some(c), Some(t)) = (&l.catenary, l.t_done) {
-            obstacles.add_rope(i, &c.points, t);
+        if let Some(t) = l.t_done {
+            obstacles.laid(i, t);
         }
     }
     let tracks: Vec<Track> = vehicles
@@ -462,13 +552,21 @@ impl<'a> TrackCheck<'a> {
                 if p.z < -1e-6 {
                     found.record(Code::GroundClearance, 0, p.z, 0.0, t);
                 }
-                for c in near.bars.iter().filter_map(|&i| obstacles.bars.item(i)) {
+                for c in near
+                    .bars
+                    .iter()
+                    .filter_map(|&i| obstacles.bars.grid.item(i))
+                {
                     let dist = c.distance(&p);
                     if dist < required {
                         found.record(Code::BarClearance, c.owner, dist, required, t);
                     }
                 }
-                for c in near.ropes.iter().filter_map(|&i| obstacles.ropes.item(i)) {
+                for c in near
+                    .ropes
+                    .iter()
+                    .filter_map(|&i| obstacles.ropes.grid.item(i))
+                {
                     if !laid(c, t) {
                         continue;
                     }

@@ -103,7 +103,10 @@ pub(crate) struct Grid {
     pub(crate) cells: FxHashMap<[i64; 3], Vec<u32>>,
     /// Capsules too large to register cell by cell.
     pub(crate) large: Vec<u32>,
-    items: Vec<Capsule>,
+    /// The capsules by index; `None` where one was removed.
+    items: Vec<Option<Capsule>>,
+    /// How many were removed.
+    removed: usize,
 }
 
 impl Grid {
@@ -113,6 +116,7 @@ impl Grid {
             cells: FxHashMap::default(),
             large: Vec::new(),
             items: Vec::new(),
+            removed: 0,
         }
     }
 
@@ -121,28 +125,60 @@ impl Grid {
     }
 
     /// Adds a capsule, registered in every cell within `reach` of it; one spanning more than
-    /// [`MAX_CELLS`] cells goes to a list that every query scans.
-    pub(crate) fn insert(&mut self, c: Capsule, reach: f64) {
+    /// [`MAX_CELLS`] cells goes to a list that every query scans. Returns its index.
+    pub(crate) fn insert(&mut self, c: Capsule, reach: f64) -> u32 {
         let id = self.items.len() as u32;
-        self.items.push(c);
-        let grow = Vector3::repeat(c.radius + reach);
-        let lo = c.a.coords.inf(&c.b.coords) - grow;
-        let hi = c.a.coords.sup(&c.b.coords) + grow;
-        match self.cover(&lo, &hi) {
+        self.items.push(Some(c));
+        match self.cover_of(&c, reach) {
             Cover::Cells(range) => {
                 for_cells(range, |key| self.cells.entry(key).or_default().push(id))
             }
             Cover::All | Cover::Nothing => self.large.push(id),
         }
+        id
     }
 
-    /// How many capsules it holds: their indices are `0..len`.
+    /// Removes capsule `id`, inserted with `reach`, from every cell it is registered in; its
+    /// index is not reused. Cost: O(cells it covers × capsules there).
+    pub(crate) fn remove(&mut self, id: u32, reach: f64) {
+        let Some(c) = self.items.get_mut(id as usize).and_then(Option::take) else {
+            return;
+        };
+        self.removed += 1;
+        match self.cover_of(&c, reach) {
+            Cover::Cells(range) => for_cells(range, |key| {
+                if let Some(ids) = self.cells.get_mut(&key) {
+                    ids.retain(|&i| i != id);
+                    if ids.is_empty() {
+                        self.cells.remove(&key);
+                    }
+                }
+            }),
+            Cover::All | Cover::Nothing => self.large.retain(|&i| i != id),
+        }
+    }
+
+    /// The cells within `reach` of capsule `c`.
+    pub(crate) fn cover_of(&self, c: &Capsule, reach: f64) -> Cover {
+        let grow = Vector3::repeat(c.radius + reach);
+        let lo = c.a.coords.inf(&c.b.coords) - grow;
+        let hi = c.a.coords.sup(&c.b.coords) + grow;
+        self.cover(&lo, &hi)
+    }
+
+    /// How many indices it has given out: its capsules' indices are below it.
     pub(crate) fn len(&self) -> usize {
         self.items.len()
     }
 
+    /// How many capsules it holds now.
+    pub(crate) fn live(&self) -> usize {
+        self.items.len() - self.removed
+    }
+
+    /// Capsule `i`, unless it was removed.
     pub(crate) fn item(&self, i: u32) -> Option<&Capsule> {
-        self.items.get(i as usize)
+        self.items.get(i as usize)?.as_ref()
     }
 
     /// The cells the box `[lo, hi]` covers.
@@ -188,7 +224,7 @@ impl Grid {
             .into_iter()
             .flatten()
             .chain(&self.large)
-            .filter_map(|&i| self.items.get(i as usize))
+            .filter_map(|&i| self.item(i))
     }
 }
 

@@ -1,11 +1,11 @@
 //! What [`crate::plan::replan`] keeps from one plan of a design for the next: vehicle
-//! flights with what they depended on, knot layouts and joins.
+//! flights with what they depended on, knot layouts and joins, the obstacle grids.
 
 use std::collections::HashMap;
 
 use nalgebra::Vector3;
 
-use crate::check::clearance::{Approaches, Looked};
+use crate::check::clearance::{Approaches, KeptObstacles, Looked};
 use crate::check::feasibility::Violation;
 use crate::check::track::Track;
 use crate::knot::plane::KnotPlane;
@@ -19,6 +19,8 @@ pub struct PlanCache {
     pub(super) joins: HashMap<JoinKey, Joins>,
     pub(super) layouts: Layouts,
     pub(super) flights: HashMap<String, Flight>,
+    /// The bars and the links' ropes as the last plan's obstacles indexed them.
+    pub(super) obstacles: Option<KeptObstacles>,
     pub(super) flown: usize,
     pub(super) reused: usize,
 }

@@ -29,16 +29,16 @@ impl Planner<'_> {
         flights: &mut HashMap<String, Flight>,
     ) -> VehiclePlan {
         if self.cache.is_none() {
-            return self.fly_vehicle(v, knots, links, link_done);
+            return self.fly_vehicle(v, knots, link_done);
         }
         let own = self.links_of(&v.id);
         let signature = self.signature(v, knots, links, &own);
-        if let Some(old) = self.previous.remove(&v.id)
+        if let Some(mut old) = self.previous.remove(&v.id)
             && signature.as_ref() == Some(&old.signature)
-            && self.obstacles.unchanged(&old.looked, &own)
+            && self.obstacles.still(&mut old.looked, &own)
         {
             for &(l, t) in &old.done {
-                self.complete_link(l, t, links, link_done);
+                self.complete_link(l, t, link_done);
             }
             for &(k, w) in &old.windows {
                 if let Some(plan) = knots.get_mut(k) {
@@ -58,7 +58,7 @@ impl Planner<'_> {
         }
         self.obstacles.record();
         let before = self.violations.len();
-        let plan = self.fly_vehicle(v, knots, links, link_done);
+        let plan = self.fly_vehicle(v, knots, link_done);
         if let (Some(signature), Some(looked)) = (signature, self.obstacles.take_looked(&own)) {
             let windows = knots
                 .iter()
@@ -88,20 +88,12 @@ impl Planner<'_> {
 
     /// Link `l` is complete at `t` (s): noted in `link_done`, and its rope is an obstacle from
     /// then on.
-    pub(super) fn complete_link(
-        &mut self,
-        l: usize,
-        t: f64,
-        links: &[LinkPlan],
-        link_done: &mut [Option<f64>],
-    ) {
+    pub(super) fn complete_link(&mut self, l: usize, t: f64, link_done: &mut [Option<f64>]) {
         let Some(slot) = link_done.get_mut(l) else {
             return;
         };
         *slot = Some(t);
-        if let Some(c) = links.get(l).and_then(|l| l.catenary.as_ref()) {
-            self.obstacles.add_rope(l, &c.points, t);
-        }
+        self.obstacles.laid(l, t);
     }
 
     /// The indices of the links vehicle `id` lays.
@@ -151,7 +143,6 @@ impl Planner<'_> {
         &mut self,
         v: &crate::design::Vehicle,
         knots: &mut [KnotPlan],
-        links: &[LinkPlan],
         link_done: &mut [Option<f64>],
     ) -> VehiclePlan {
         let mut flight = FlightBuilder::new(v).holding(self.holds.of(&v.id));
@@ -220,7 +211,7 @@ impl Planner<'_> {
                     .unwrap_or(w * link.length_m);
                 let done = self.fly_knot(&mut flight, k, (prev_origin, last), tension, knots);
                 if let (Some(l), Some(t)) = (place.link, done) {
-                    self.complete_link(l, t, links, link_done);
+                    self.complete_link(l, t, link_done);
                 }
                 if let Some(work) = knots.get(k).and_then(|plan| Work::of(plan, place.link)) {
                     last = Some(work);

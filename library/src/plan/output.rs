@@ -143,6 +143,13 @@ pub struct VehiclePlan {
     pub trajectory: Trajectory,
 }
 
+impl LinkPlan {
+    /// The predicted rope's polyline (m), from `from` to `to`; empty without a catenary.
+    pub fn rope(&self) -> &[[f64; 3]] {
+        self.catenary.as_ref().map_or(&[], |c| &c.points)
+    }
+}
+
 impl KnotPlan {
     /// The world point (m) of diagram coordinates `(u, v)` (m, `u` along the bar, `v` along
     /// the approach) in the knot's sheared diagram (see [`KnotPlan::skew`]); `None` without a

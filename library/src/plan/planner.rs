@@ -114,6 +114,7 @@ impl<'a> Planner<'a> {
             .iter()
             .filter_map(|k| k.clearance_m)
             .fold(library::DEFAULT_CLEARANCE_M, f64::max);
+        let kept = cache.as_deref_mut().and_then(|c| c.obstacles.take());
         let (joins, layouts, previous) = cache.as_deref_mut().map_or_else(Default::default, |c| {
             if c.joins.len() > JOINS_KEPT {
                 c.joins.clear();
@@ -139,7 +140,7 @@ impl<'a> Planner<'a> {
             bar_index: design.bars.iter().map(|b| (b.id.as_str(), b)).collect(),
             places,
             tensions: Vec::new(),
-            obstacles: Obstacles::new(design, route_clearance),
+            obstacles: Obstacles::keeping(design, route_clearance, kept),
             route_clearance,
             violations: Vec::new(),
         }
@@ -156,6 +157,7 @@ impl<'a> Planner<'a> {
 
     pub(super) fn run(mut self) -> Plan {
         let links = self.links();
+        self.obstacles.index_ropes(links.iter().map(LinkPlan::rope));
         self.tensions = links
             .iter()
             .map(|l| l.catenary.as_ref().map(|c| c.tension_to))
@@ -200,12 +202,13 @@ impl<'a> Planner<'a> {
             &tracks,
             &found,
         ));
-        if let Some(cache) = self.cache.as_deref_mut() {
+        if let Some(cache) = self.cache {
             cache.reused = flights.values().filter(|f| f.reused).count();
             cache.flown = self.design.vehicles.len() - cache.reused;
             cache.flights = flights;
-            cache.joins = std::mem::take(&mut self.joins);
-            cache.layouts = std::mem::take(&mut self.layouts);
+            cache.joins = self.joins;
+            cache.layouts = self.layouts;
+            cache.obstacles = Some(self.obstacles.into_kept());
         }
         Plan {
             name: self.design.name.clone(),
@@ -235,13 +238,13 @@ impl<'a> Planner<'a> {
             .iter()
             .zip(tracks)
             .map(|(vehicle, track)| {
-                let flight = flights.get_mut(&vehicle.id);
+                let mut flight = flights.get_mut(&vehicle.id);
                 if let Some(Flight {
                     reused: true,
                     checked: Some(c),
                     ..
-                }) = flight.as_deref()
-                    && obstacles.unchanged(&c.looked, &[])
+                }) = flight.as_deref_mut()
+                    && obstacles.still(&mut c.looked, &[])
                     && check.depends(&vehicle.id, &c.ropes) == c.depends
                 {
                     return c.found.clone();
