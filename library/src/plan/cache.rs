@@ -21,6 +21,8 @@ pub struct PlanCache {
     pub(super) flights: HashMap<String, Flight>,
     /// The bars and the links' ropes as the last plan's obstacles indexed them.
     pub(super) obstacles: Option<KeptObstacles>,
+    /// The last plan's link shapes, by link index.
+    pub(super) shapes: Vec<super::planner::KeptShape>,
     pub(super) flown: usize,
     pub(super) reused: usize,
 }

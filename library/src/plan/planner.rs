@@ -71,6 +71,8 @@ pub(super) struct Planner<'a> {
     pub(super) places: Vec<Option<Place>>,
     /// Tension at the end knot of each link (N), where its catenary exists.
     pub(super) tensions: Vec<Option<f64>>,
+    /// The previous plan's link shapes, by link index, and this plan's.
+    pub(super) shapes: [Vec<KeptShape>; 2],
     /// The bars, indexed for routing.
     pub(super) obstacles: Obstacles,
     /// Clearance kept from bars by transits (m).
@@ -115,6 +117,10 @@ impl<'a> Planner<'a> {
             .filter_map(|k| k.clearance_m)
             .fold(library::DEFAULT_CLEARANCE_M, f64::max);
         let kept = cache.as_deref_mut().and_then(|c| c.obstacles.take());
+        let shapes = cache
+            .as_deref_mut()
+            .map(|c| std::mem::take(&mut c.shapes))
+            .unwrap_or_default();
         let (joins, layouts, previous) = cache.as_deref_mut().map_or_else(Default::default, |c| {
             if c.joins.len() > JOINS_KEPT {
                 c.joins.clear();
@@ -140,6 +146,7 @@ impl<'a> Planner<'a> {
             bar_index: design.bars.iter().map(|b| (b.id.as_str(), b)).collect(),
             places,
             tensions: Vec::new(),
+            shapes: [shapes, Vec::new()],
             obstacles: Obstacles::keeping(design, route_clearance, kept),
             route_clearance,
             violations: Vec::new(),
@@ -208,6 +215,8 @@ impl<'a> Planner<'a> {
             cache.flights = flights;
             cache.joins = self.joins;
             cache.layouts = self.layouts;
+            let [_, shapes] = self.shapes;
+            cache.shapes = shapes;
             cache.obstacles = Some(self.obstacles.into_kept());
         }
         Plan {
@@ -267,7 +276,6 @@ impl<'a> Planner<'a> {
     }
 
     pub(super) fn links(&mut self) -> Vec<LinkPlan> {
-        let w = self.design.rope.weight_per_m;
         let breaking = self.design.rope.breaking_load_n;
         let mut out = Vec::new();
         for rope in &self.design.ropes {
@@ -284,7 +292,7 @@ impl<'a> Planner<'a> {
                     continue;
                 };
                 let chord = (to - from).norm();
-                let catenary = match link_shape(&from, &to, link.length_m, w) {
+                let catenary = match self.shape(out.len(), &from, &to, link.length_m) {
                     Ok(c) => {
                         let t_max = c.tension_from.max(c.tension_to);
                         if t_max > breaking {
@@ -491,6 +499,33 @@ impl<'a> Planner<'a> {
         }
     }
 }
+
+impl Planner<'_> {
+    /// The shape of link `l` (see [`link_shape`]) from `from` to `to` of `length` (m): the
+    /// previous plan's if it had the same ends, length and rope weight, bit for bit. Kept for
+    /// the next plan.
+    fn shape(
+        &mut self,
+        l: usize,
+        from: &Point3<f64>,
+        to: &Point3<f64>,
+        length: f64,
+    ) -> Result<CatenaryPlan, catenary::CatenaryError> {
+        let w = self.design.rope.weight_per_m;
+        let key = [from.x, from.y, from.z, to.x, to.y, to.z, length, w].map(f64::to_bits);
+        let [previous, shapes] = &mut self.shapes;
+        let shape = match previous.get(l) {
+            Some((k, kept)) if *k == key => kept.clone(),
+            _ => link_shape(from, to, length, w),
+        };
+        shapes.push((key, shape.clone()));
+        shape
+    }
+}
+
+/// A link shape kept from one plan for the next: the bits of its ends, length and rope weight,
+/// and the shape.
+pub(super) type KeptShape = ([u64; 8], Result<CatenaryPlan, catenary::CatenaryError>);
 
 /// The shape and tensions of a link of `length` (m) and weight `w` (N/m) hanging from `from` to
 /// `to`: its catenary, or where the ends are vertically aligned the catenary's limit, the rope
