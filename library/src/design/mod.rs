@@ -320,7 +320,7 @@ impl Design {
         let mut v = Validator::default();
         if self.format != FORMAT {
             v.err(
-                "format",
+                &"format",
                 format!("must be \"{FORMAT}\", found \"{}\"", self.format),
             );
         }
@@ -338,39 +338,39 @@ impl Design {
 
     fn validate_rope(&self, v: &mut Validator) {
         let r = &self.rope;
-        v.positive("rope.weight_per_m", r.weight_per_m);
-        v.positive("rope.diameter_m", r.diameter_m);
-        v.non_negative("rope.static_friction", r.static_friction);
-        v.non_negative("rope.dynamic_friction", r.dynamic_friction);
-        v.positive("rope.breaking_load_n", r.breaking_load_n);
+        v.positive(&"rope.weight_per_m", r.weight_per_m);
+        v.positive(&"rope.diameter_m", r.diameter_m);
+        v.non_negative(&"rope.static_friction", r.static_friction);
+        v.non_negative(&"rope.dynamic_friction", r.dynamic_friction);
+        v.positive(&"rope.breaking_load_n", r.breaking_load_n);
     }
 
     fn validate_vehicles(&self, v: &mut Validator) {
         let mut seen = HashSet::new();
         for (i, q) in self.vehicles.iter().enumerate() {
             let p = format!("vehicles[{i}]");
-            v.id(&format!("{p}.id"), &q.id, &mut seen, "vehicle");
-            v.positive(&format!("{p}.mass_kg"), q.mass_kg);
-            v.non_negative(&format!("{p}.thrust_min_n"), q.thrust_min_n);
-            if v.positive(&format!("{p}.thrust_max_n"), q.thrust_max_n)
+            v.id(&format_args!("{p}.id"), &q.id, &mut seen, "vehicle");
+            v.positive(&format_args!("{p}.mass_kg"), q.mass_kg);
+            v.non_negative(&format_args!("{p}.thrust_min_n"), q.thrust_min_n);
+            if v.positive(&format_args!("{p}.thrust_max_n"), q.thrust_max_n)
                 && q.thrust_min_n.is_finite()
                 && q.thrust_max_n <= q.thrust_min_n
             {
                 v.err(
-                    format!("{p}.thrust_max_n"),
+                    &format_args!("{p}.thrust_max_n"),
                     format!(
                         "must exceed thrust_min_n ({} N), found {} N",
                         q.thrust_min_n, q.thrust_max_n
                     ),
                 );
             }
-            v.positive(&format!("{p}.body_rate_max"), q.body_rate_max);
-            v.positive(&format!("{p}.speed_max"), q.speed_max);
-            v.non_negative(&format!("{p}.spool_m"), q.spool_m);
-            v.point(&format!("{p}.home"), &q.home);
-            v.non_negative(&format!("{p}.separation_m"), q.separation_m);
+            v.positive(&format_args!("{p}.body_rate_max"), q.body_rate_max);
+            v.positive(&format_args!("{p}.speed_max"), q.speed_max);
+            v.non_negative(&format_args!("{p}.spool_m"), q.spool_m);
+            v.point(&format_args!("{p}.home"), &q.home);
+            v.non_negative(&format_args!("{p}.separation_m"), q.separation_m);
             if let Some(y) = q.yaw_rate_max {
-                v.positive(&format!("{p}.yaw_rate_max"), y);
+                v.positive(&format_args!("{p}.yaw_rate_max"), y);
             }
         }
     }
@@ -379,16 +379,16 @@ impl Design {
         let mut seen = HashSet::new();
         for (i, b) in self.bars.iter().enumerate() {
             let p = format!("bars[{i}]");
-            v.id(&format!("{p}.id"), &b.id, &mut seen, "bar");
-            let ends_ok =
-                v.point(&format!("{p}.from"), &b.from) & v.point(&format!("{p}.to"), &b.to);
+            v.id(&format_args!("{p}.id"), &b.id, &mut seen, "bar");
+            let ends_ok = v.point(&format_args!("{p}.from"), &b.from)
+                & v.point(&format_args!("{p}.to"), &b.to);
             if ends_ok && b.length() <= MIN_BAR_LENGTH_M {
                 v.err(
-                    format!("{p}.to"),
+                    &format_args!("{p}.to"),
                     format!("bar has zero length: `to` must differ from `from` by more than {MIN_BAR_LENGTH_M} m"),
                 );
             }
-            v.positive(&format!("{p}.radius_m"), b.radius_m);
+            v.positive(&format_args!("{p}.radius_m"), b.radius_m);
         }
     }
 
@@ -397,15 +397,18 @@ impl Design {
         let mut seen = HashSet::new();
         for (i, k) in self.knots.iter().enumerate() {
             let p = format!("knots[{i}]");
-            v.id(&format!("{p}.id"), &k.id, &mut seen, "knot");
-            let at_ok = v.non_negative(&format!("{p}.at_m"), k.at_m);
+            v.id(&format_args!("{p}.id"), &k.id, &mut seen, "knot");
+            let at_ok = v.non_negative(&format_args!("{p}.at_m"), k.at_m);
             match bars.get(k.bar.as_str()) {
-                None => v.err(format!("{p}.bar"), format!("unknown bar \"{}\"", k.bar)),
+                None => v.err(
+                    &format_args!("{p}.bar"),
+                    format!("unknown bar \"{}\"", k.bar),
+                ),
                 Some(b) => {
                     let len = b.length();
                     if at_ok && len.is_finite() && k.at_m > len {
                         v.err(
-                            format!("{p}.at_m"),
+                            &format_args!("{p}.at_m"),
                             format!(
                                 "{} m is beyond the end of bar \"{}\" ({len:.3} m long)",
                                 k.at_m, b.id
@@ -416,22 +419,22 @@ impl Design {
             }
             self.validate_knot_type(v, &p, k);
             if let Some(d) = k.clearance_m {
-                v.positive(&format!("{p}.clearance_m"), d);
+                v.positive(&format_args!("{p}.clearance_m"), d);
             }
             if let Some(s) = k.arc_speed {
-                v.positive(&format!("{p}.arc_speed"), s);
+                v.positive(&format_args!("{p}.arc_speed"), s);
             }
             if let Some(a) = &k.approach {
                 let path = format!("{p}.approach");
                 if v.point(&path, a) {
                     let e = Vector3::from(*a);
                     if e.norm() < 1e-9 {
-                        v.err(path, "must be a non-zero direction".into());
+                        v.err(&path, "must be a non-zero direction".into());
                     } else if let Some(b) = bars.get(k.bar.as_str()) {
                         let along = e.normalize().dot(&b.direction()).abs();
                         if along > 1.0 - 1e-6 {
                             v.err(
-                                path,
+                                &path,
                                 format!(
                                     "is parallel to bar \"{}\": the knot plane would be undefined",
                                     b.id
@@ -442,15 +445,15 @@ impl Design {
                 }
             }
             if let Some(a) = &k.alpha {
-                v.alpha(&format!("{p}.alpha"), a);
+                v.alpha(&format_args!("{p}.alpha"), a);
             }
             for (j, r) in k.learning.iter().flatten().enumerate() {
                 let rp = format!("{p}.learning[{j}]");
-                v.finite(&format!("{rp}.length_error_m"), r.length_error_m);
-                v.finite(&format!("{rp}.lateral_error_m"), r.lateral_error_m);
-                v.positive(&format!("{rp}.step"), r.step);
-                v.alpha(&format!("{rp}.alpha_before"), &r.alpha_before);
-                v.alpha(&format!("{rp}.alpha_after"), &r.alpha_after);
+                v.finite(&format_args!("{rp}.length_error_m"), r.length_error_m);
+                v.finite(&format_args!("{rp}.lateral_error_m"), r.lateral_error_m);
+                v.positive(&format_args!("{rp}.step"), r.step);
+                v.alpha(&format_args!("{rp}.alpha_before"), &r.alpha_before);
+                v.alpha(&format_args!("{rp}.alpha_after"), &r.alpha_after);
             }
         }
     }
@@ -459,20 +462,20 @@ impl Design {
         if k.kind == library::CUSTOM {
             match &k.pdata {
                 None => v.err(
-                    format!("{p}.pdata"),
+                    &format_args!("{p}.pdata"),
                     "a custom knot needs a pdata matrix (3 rows)".into(),
                 ),
                 Some(rows) => {
                     if let Err(errs) = PData::from_rows(rows) {
                         for e in errs.0 {
-                            v.err(format!("{p}.pdata"), e.to_string());
+                            v.err(&format_args!("{p}.pdata"), e.to_string());
                         }
                     }
                 }
             }
         } else if library::find(&k.kind).is_none() {
             v.err(
-                format!("{p}.type"),
+                &format_args!("{p}.type"),
                 format!(
                     "unknown knot type \"{}\"; known: {}, or \"custom\" with pdata",
                     k.kind,
@@ -481,7 +484,7 @@ impl Design {
             );
         } else if k.pdata.is_some() {
             v.err(
-                format!("{p}.pdata"),
+                &format_args!("{p}.pdata"),
                 format!("only a custom knot takes pdata; \"{}\" has its own", k.kind),
             );
         }
@@ -494,17 +497,17 @@ impl Design {
         let mut tied: HashMap<&str, String> = HashMap::new();
         for (i, r) in self.ropes.iter().enumerate() {
             let p = format!("ropes[{i}]");
-            v.id(&format!("{p}.id"), &r.id, &mut seen, "rope");
+            v.id(&format_args!("{p}.id"), &r.id, &mut seen, "rope");
             if !vehicles.contains(r.vehicle.as_str()) {
                 v.err(
-                    format!("{p}.vehicle"),
+                    &format_args!("{p}.vehicle"),
                     format!("unknown vehicle \"{}\"", r.vehicle),
                 );
             }
             let mut use_knot = |v: &mut Validator, path: String, id: &str| {
                 if let Some(first) = tied.get(id) {
                     v.err(
-                        path,
+                        &path,
                         format!("knot \"{id}\" is already used at {first}; a knot is tied once"),
                     );
                 } else if let Some((key, _)) = knots.get_key_value(id) {
@@ -513,11 +516,11 @@ impl Design {
             };
             match knots.get(r.start.as_str()) {
                 None => v.err(
-                    format!("{p}.start"),
+                    &format_args!("{p}.start"),
                     format!("unknown knot \"{}\"", r.start),
                 ),
                 Some(k) if k.kind != library::ANCHOR => v.err(
-                    format!("{p}.start"),
+                    &format_args!("{p}.start"),
                     format!(
                         "a rope starts at an anchor knot; \"{}\" is a {}",
                         k.id, k.kind
@@ -527,17 +530,20 @@ impl Design {
             }
             if r.links.is_empty() {
                 v.err(
-                    format!("{p}.links"),
+                    &format_args!("{p}.links"),
                     "a rope needs at least one link".into(),
                 );
             }
             for (j, l) in r.links.iter().enumerate() {
                 let lp = format!("{p}.links[{j}]");
-                v.positive(&format!("{lp}.length_m"), l.length_m);
+                v.positive(&format_args!("{lp}.length_m"), l.length_m);
                 match knots.get(l.to.as_str()) {
-                    None => v.err(format!("{lp}.to"), format!("unknown knot \"{}\"", l.to)),
+                    None => v.err(
+                        &format_args!("{lp}.to"),
+                        format!("unknown knot \"{}\"", l.to),
+                    ),
                     Some(k) if k.kind == library::ANCHOR => v.err(
-                        format!("{lp}.to"),
+                        &format_args!("{lp}.to"),
                         format!(
                             "\"{}\" is an anchor: anchors start ropes, links end at tied knots",
                             k.id
@@ -594,15 +600,17 @@ struct Validator {
 }
 
 impl Validator {
-    fn err(&mut self, path: impl Into<String>, reason: String) {
+    /// Records a problem at `path` (formatted only here, so that valid fields cost no
+    /// formatting).
+    fn err(&mut self, path: &dyn fmt::Display, reason: String) {
         self.errors.push(DesignError {
-            path: path.into(),
+            path: path.to_string(),
             reason,
         });
     }
 
     /// Records a problem unless `x` is finite; returns whether it is.
-    fn finite(&mut self, path: &str, x: f64) -> bool {
+    fn finite(&mut self, path: &dyn fmt::Display, x: f64) -> bool {
         if x.is_finite() {
             true
         } else {
@@ -611,7 +619,7 @@ impl Validator {
         }
     }
 
-    fn positive(&mut self, path: &str, x: f64) -> bool {
+    fn positive(&mut self, path: &dyn fmt::Display, x: f64) -> bool {
         if !self.finite(path, x) {
             return false;
         }
@@ -631,7 +639,7 @@ impl Validator {
         }
     }
 
-    fn non_negative(&mut self, path: &str, x: f64) -> bool {
+    fn non_negative(&mut self, path: &dyn fmt::Display, x: f64) -> bool {
         if !self.finite(path, x) {
             return false;
         }
@@ -650,14 +658,14 @@ impl Validator {
     }
 
     /// Trajectory parameters: α0 finite, the rope forces α1 and α2 positive.
-    fn alpha(&mut self, path: &str, a: &[f64; 3]) {
-        self.finite(&format!("{path}[0]"), a[0]);
-        self.positive(&format!("{path}[1]"), a[1]);
-        self.positive(&format!("{path}[2]"), a[2]);
+    fn alpha(&mut self, path: &dyn fmt::Display, a: &[f64; 3]) {
+        self.finite(&format_args!("{path}[0]"), a[0]);
+        self.positive(&format_args!("{path}[1]"), a[1]);
+        self.positive(&format_args!("{path}[2]"), a[2]);
     }
 
     /// Records a problem unless `x` is finite and within ±[`MAX_EXTENT_M`].
-    fn coordinate(&mut self, path: &str, x: f64) -> bool {
+    fn coordinate(&mut self, path: &dyn fmt::Display, x: f64) -> bool {
         if !self.finite(path, x) {
             return false;
         }
@@ -672,15 +680,21 @@ impl Validator {
         }
     }
 
-    fn point(&mut self, path: &str, p: &[f64; 3]) -> bool {
+    fn point(&mut self, path: &dyn fmt::Display, p: &[f64; 3]) -> bool {
         let mut ok = true;
         for (i, x) in p.iter().enumerate() {
-            ok &= self.coordinate(&format!("{path}[{i}]"), *x);
+            ok &= self.coordinate(&format_args!("{path}[{i}]"), *x);
         }
         ok
     }
 
-    fn id<'a>(&mut self, path: &str, id: &'a str, seen: &mut HashSet<&'a str>, what: &str) {
+    fn id<'a>(
+        &mut self,
+        path: &dyn fmt::Display,
+        id: &'a str,
+        seen: &mut HashSet<&'a str>,
+        what: &str,
+    ) {
         let well_formed = !id.is_empty()
             && id.len() <= 64
             && id
