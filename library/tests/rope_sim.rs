@@ -137,9 +137,10 @@ fn a_knot_on_a_nearly_frictionless_rope_slips_and_is_reported() {
     );
 }
 
-/// Every library knot, laid by its plan at a bar pose off the axes: its progress is
-/// consistent with its verdict. A knot that settles formed had all of its P-data and kept
-/// it; one that does not either never had all of it or lost it, and its verdict says which.
+/// Every library knot, laid by its plan at a bar pose off the axes: its link is reported, and
+/// its progress is consistent with its verdict. A knot that settles formed had all of its
+/// P-data and kept it; one that does not either never had all of it or lost it, and its
+/// verdict says which.
 #[test]
 fn every_library_knots_progress_agrees_with_its_verdict() {
     for kind in flyknot::knot::library::LIBRARY
@@ -151,6 +152,20 @@ fn every_library_knots_progress_agrees_with_its_verdict() {
             kind,
             Vector3::new(0.3, 1.0, 0.2),
             Vector3::new(1.0, 0.2, -0.2),
+        );
+        // Its link is reported, whether the knot's rope stayed on its bar or not.
+        let ids = |ids: Vec<&String>| ids.into_iter().cloned().collect::<Vec<_>>();
+        assert_eq!(
+            ids(sim.links.iter().map(|l| &l.id).collect()),
+            ids(plan.links.iter().map(|l| &l.id).collect()),
+            "{kind}"
+        );
+        assert!(
+            sim.links
+                .iter()
+                .all(|l| l.sag_m.is_finite() && l.sag_m >= 0.0 && l.length_m > 0.0),
+            "{kind}: {:?}",
+            sim.links
         );
         let knot = sim.knots.iter().find(|k| k.id == "k1").expect("k1");
         let progress = knot.progress.as_ref().expect("progress");

@@ -168,7 +168,8 @@ pub struct LinkOutcome {
     /// End knot id.
     pub to: String,
     /// Settled sag: the largest drop below the chord between where the rope leaves the two
-    /// bars (m).
+    /// bars (m); at a knot whose rope came off its bar, the chord ends at the rope's point
+    /// nearest the bar's axis.
     pub sag_m: f64,
     /// The plan's catenary sag (m), if it has one.
     pub catenary_sag_m: Option<f64>,
@@ -534,7 +535,9 @@ fn outcome(
     let dt = world.physics.dt;
     let mut violations = plan.feasibility.violations.clone();
     let mut knots = Vec::new();
-    let mut grips: Vec<(usize, usize, Grip)> = Vec::new();
+    // Where each knot's rope ends its links, by knot and body: its grip's first and last
+    // points, or for a knot whose rope came off its bar its point nearest the bar's axis.
+    let mut ends: Vec<(usize, usize, [usize; 2])> = Vec::new();
     for (k, kp) in plan.knots.iter().enumerate() {
         let Some(w) = watches.iter().find(|w| w.knot == k) else {
             if kp.rope.is_some() && kp.pdata.is_none() {
@@ -606,8 +609,11 @@ fn outcome(
                 .with_knot(&kp.id),
             );
         }
-        if let Some(g) = grip {
-            grips.push((k, w.body, g));
+        let knot_ends = grip
+            .map(|g| [g.first, g.last])
+            .or_else(|| report::nearest(body, &w.bar, w.born).map(|i| [i, i]));
+        if let Some(e) = knot_ends {
+            ends.push((k, w.body, e));
         }
         let lateral_m = grip
             .zip(design.knots.get(k))
@@ -640,10 +646,9 @@ fn outcome(
         };
         let index = |id: &str| design.knots.iter().position(|k| k.id == id);
         let end_of = |k: Option<usize>, last: bool| {
-            grips
-                .iter()
-                .find(|(gk, gb, _)| Some(*gk) == k && gb == b)
-                .map(|(_, _, g)| if last { g.last } else { g.first })
+            ends.iter()
+                .find(|(ek, eb, _)| Some(*ek) == k && eb == b)
+                .map(|(_, _, [first, end])| if last { *end } else { *first })
         };
         let from = end_of(index(&lp.from), true).unwrap_or(0);
         let Some(to) = end_of(index(&lp.to), false) else {

@@ -51,6 +51,20 @@ pub(crate) fn grip(body: &Body, bar: &BarShape, born: (f64, f64), diameter: f64)
     })
 }
 
+/// The point of `body` born in `born` (s, half-open) nearest `bar`'s axis: where the rope of
+/// a knot that no longer touches its bar (it came off) is now; `None` if no point was born
+/// then.
+pub(crate) fn nearest(body: &Body, bar: &BarShape, born: (f64, f64)) -> Option<usize> {
+    body.x
+        .iter()
+        .zip(&body.born)
+        .enumerate()
+        .filter(|(_, (_, b))| **b >= born.0 && **b < born.1)
+        .map(|(i, (x, _))| (i, bar.radial(x).0))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(i, _)| i)
+}
+
 /// The P-data of the knot at `grip` on `bar`, read in the plan's knot plane: the rope within
 /// `c` (m, the distance of the knot's S from the axis) of the axis on either side of the grip,
 /// from the standing part to where the rope leaves, as the plan's proof reads its flown path
