@@ -125,27 +125,29 @@ impl Grid {
     }
 
     /// Adds a capsule, registered in every cell within `reach` of it; one spanning more than
-    /// [`MAX_CELLS`] cells goes to a list that every query scans. Returns its index.
-    pub(crate) fn insert(&mut self, c: Capsule, reach: f64) -> u32 {
+    /// [`MAX_CELLS`] cells goes to a list that every query scans. Returns the cells it is
+    /// registered in.
+    pub(crate) fn insert(&mut self, c: Capsule, reach: f64) -> Cover {
         let id = self.items.len() as u32;
         self.items.push(Some(c));
-        match self.cover_of(&c, reach) {
+        let cover = self.cover_of(&c, reach);
+        match cover {
             Cover::Cells(range) => {
                 for_cells(range, |key| self.cells.entry(key).or_default().push(id))
             }
             Cover::All | Cover::Nothing => self.large.push(id),
         }
-        id
+        cover
     }
 
     /// Removes capsule `id`, inserted with `reach`, from every cell it is registered in; its
-    /// index is not reused. Cost: O(cells it covers × capsules there).
-    pub(crate) fn remove(&mut self, id: u32, reach: f64) {
-        let Some(c) = self.items.get_mut(id as usize).and_then(Option::take) else {
-            return;
-        };
+    /// index is not reused. Returns the cells it was registered in, `None` if there was no
+    /// such capsule. Cost: O(cells it covers × capsules there).
+    pub(crate) fn remove(&mut self, id: u32, reach: f64) -> Option<Cover> {
+        let c = self.items.get_mut(id as usize).and_then(Option::take)?;
         self.removed += 1;
-        match self.cover_of(&c, reach) {
+        let cover = self.cover_of(&c, reach);
+        match cover {
             Cover::Cells(range) => for_cells(range, |key| {
                 if let Some(ids) = self.cells.get_mut(&key) {
                     ids.retain(|&i| i != id);
@@ -156,10 +158,11 @@ impl Grid {
             }),
             Cover::All | Cover::Nothing => self.large.retain(|&i| i != id),
         }
+        Some(cover)
     }
 
     /// The cells within `reach` of capsule `c`.
-    pub(crate) fn cover_of(&self, c: &Capsule, reach: f64) -> Cover {
+    fn cover_of(&self, c: &Capsule, reach: f64) -> Cover {
         let grow = Vector3::repeat(c.radius + reach);
         let lo = c.a.coords.inf(&c.b.coords) - grow;
         let hi = c.a.coords.sup(&c.b.coords) + grow;
@@ -229,6 +232,7 @@ impl Grid {
 }
 
 /// The cells of a grid a box covers.
+#[derive(Debug, Clone, Copy)]
 pub(crate) enum Cover {
     /// None: the box is empty or not finite.
     Nothing,

@@ -158,8 +158,8 @@ impl KeptGrid {
                     radius,
                     owner,
                 };
-                self.note(&c);
-                self.grid.insert(c, self.reach);
+                let cover = self.grid.insert(c, self.reach);
+                self.note(cover);
             }
         }
         first..self.grid.len() as u32
@@ -173,19 +173,18 @@ impl KeptGrid {
         let ids = std::mem::take(&mut old.ids);
         old.points.clear();
         for id in ids {
-            if let Some(c) = self.grid.item(id).copied() {
-                self.note(&c);
+            if let Some(cover) = self.grid.remove(id, self.reach) {
+                self.note(cover);
             }
-            self.grid.remove(id, self.reach);
         }
     }
 
-    /// Notes the cells whose lists adding or removing `c` changes.
-    fn note(&mut self, c: &Capsule) {
+    /// Notes the cells `cover` whose lists adding or removing a capsule changed.
+    fn note(&mut self, cover: Cover) {
         let Some(changed) = self.changed.as_mut() else {
             return;
         };
-        match self.grid.cover_of(c, self.reach) {
+        match cover {
             Cover::Cells(range) => for_cells(range, |key| {
                 changed.insert(key);
             }),
