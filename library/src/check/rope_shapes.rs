@@ -15,7 +15,6 @@ use crate::check::feasibility::{Code, Violation};
 use crate::check::grid::Capsule;
 use crate::design::Design;
 use crate::plan::output::{KnotPlan, LinkPlan};
-use crate::rope::catenary;
 
 /// A link's ends as the check needs them: the bars it is tied to, and the knots' zones
 /// (origin, radius), within which two links meeting at the knot touch by design.
@@ -68,12 +67,12 @@ pub fn check(design: &Design, knots: &[KnotPlan], links: &[LinkPlan]) -> Vec<Vio
             }
         })
         .collect();
-    let pieces: Vec<Vec<[Point3<f64>; 2]>> = links.iter().map(|l| pieces(l).collect()).collect();
+    let polylines: Vec<&[[f64; 3]]> = links.iter().map(polyline).collect();
     // Every link and bar as a box grown by its radius: two can come within their radii of
     // each other only where their boxes overlap.
     let mut boxes: Vec<Boxed> = Vec::with_capacity(links.len() + design.bars.len());
-    for (i, ps) in pieces.iter().enumerate() {
-        if let Some((lo, hi)) = bounds(ps.iter().flatten(), rope_radius) {
+    for (i, points) in polylines.iter().enumerate() {
+        if let Some((lo, hi)) = bounds(points.iter().map(|&p| Point3::from(p)), rope_radius) {
             boxes.push(Boxed {
                 lo,
                 hi,
@@ -82,7 +81,7 @@ pub fn check(design: &Design, knots: &[KnotPlan], links: &[LinkPlan]) -> Vec<Vio
         }
     }
     for (i, b) in design.bars.iter().enumerate() {
-        if let Some((lo, hi)) = bounds([b.start(), b.end()].iter(), b.radius_m) {
+        if let Some((lo, hi)) = bounds([b.start(), b.end()].into_iter(), b.radius_m) {
             boxes.push(Boxed {
                 lo,
                 hi,
@@ -98,8 +97,8 @@ pub fn check(design: &Design, knots: &[KnotPlan], links: &[LinkPlan]) -> Vec<Vio
         match (a.item, b.item) {
             (Item::Link(i), Item::Link(j)) => {
                 let (i, j) = (i.min(j), i.max(j));
-                let near_i = within(pieces.get(i), &lo, &hi, rope_radius);
-                let near_j: Vec<_> = within(pieces.get(j), &lo, &hi, rope_radius).collect();
+                let near_i = within(polylines.get(i), &lo, &hi, rope_radius);
+                let near_j: Vec<_> = within(polylines.get(j), &lo, &hi, rope_radius).collect();
                 for [p, q] in near_i {
                     for &[r, t] in &near_j {
                         let c = Capsule {
@@ -140,7 +139,7 @@ pub fn check(design: &Design, knots: &[KnotPlan], links: &[LinkPlan]) -> Vec<Vio
                     radius: bar.radius_m,
                     owner: k,
                 };
-                for [p, q] in within(pieces.get(i), &lo, &hi, rope_radius) {
+                for [p, q] in within(polylines.get(i), &lo, &hi, rope_radius) {
                     let (x, _) = c.closest_points(&p, &q);
                     let gap = c.segment_distance(&p, &q) - rope_radius;
                     if gap < 0.0 {
@@ -153,7 +152,7 @@ pub fn check(design: &Design, knots: &[KnotPlan], links: &[LinkPlan]) -> Vec<Vio
     }
     let mut out = Vec::new();
     for (i, link) in links.iter().enumerate() {
-        if let Some(v) = below_ground(link, design.rope.weight_per_m) {
+        if let Some(v) = below_ground(link) {
             out.push(v);
         }
         let through = through
@@ -198,13 +197,9 @@ pub fn check(design: &Design, knots: &[KnotPlan], links: &[LinkPlan]) -> Vec<Vio
     out
 }
 
-/// The straight pieces of a link's predicted rope.
-fn pieces(link: &LinkPlan) -> impl Iterator<Item = [Point3<f64>; 2]> + '_ {
-    let points = link.catenary.as_ref().map_or(&[][..], |c| &c.points[..]);
-    points.windows(2).filter_map(|w| match w {
-        [a, b] => Some([Point3::from(*a), Point3::from(*b)]),
-        _ => None,
-    })
+/// A link's predicted rope as a polyline (m); empty without a catenary.
+fn polyline(link: &LinkPlan) -> &[[f64; 3]] {
+    link.catenary.as_ref().map_or(&[][..], |c| &c.points[..])
 }
 
 /// Keeps, per pair, the smallest `gap` and its point.
@@ -236,8 +231,8 @@ struct Boxed {
 }
 
 /// The box of `points` grown by `grow` (m); `None` without points.
-fn bounds<'a>(
-    points: impl Iterator<Item = &'a Point3<f64>>,
+fn bounds(
+    points: impl Iterator<Item = Point3<f64>>,
     grow: f64,
 ) -> Option<(Vector3<f64>, Vector3<f64>)> {
     let mut points = points.peekable();
@@ -277,42 +272,30 @@ fn overlapping(boxes: &mut [Boxed]) -> Vec<(Boxed, Boxed)> {
     out
 }
 
-/// The pieces of `pieces` whose boxes, grown by `grow`, meet the box `[lo, hi]`.
+/// The straight pieces of `polyline` whose boxes, grown by `grow`, meet the box `[lo, hi]`.
 fn within<'a>(
-    pieces: Option<&'a Vec<[Point3<f64>; 2]>>,
+    polyline: Option<&'a &[[f64; 3]]>,
     lo: &'a Vector3<f64>,
     hi: &'a Vector3<f64>,
     grow: f64,
 ) -> impl Iterator<Item = [Point3<f64>; 2]> + 'a {
-    pieces.into_iter().flatten().copied().filter(move |[p, q]| {
+    let pieces = polyline.into_iter().flat_map(|points| points.windows(2));
+    let pieces = pieces.filter_map(|w| match w {
+        [a, b] => Some([Point3::from(*a), Point3::from(*b)]),
+        _ => None,
+    });
+    pieces.filter(move |[p, q]| {
         let (plo, phi) = (p.coords.inf(&q.coords), p.coords.sup(&q.coords));
         (0..3).all(|k| plo[k] - grow <= hi[k] && lo[k] <= phi[k] + grow)
     })
 }
 
-/// [`Code::LinkBelowGround`] if the lowest point of `link`'s rope is below z = 0: the
-/// catenary's vertex where it lies within the span (solved again from the polyline's ends, the
-/// knots), else the lowest point of the polyline (an end, or a folded rope's fold).
-fn below_ground(link: &LinkPlan, weight_per_m: f64) -> Option<Violation> {
-    let points = &link.catenary.as_ref()?.points;
-    let mut lowest = points
-        .iter()
-        .map(|p| Point3::from(*p))
-        .min_by(|a, b| a.z.total_cmp(&b.z))?;
-    if let (Some(a), Some(b)) = (points.first(), points.last())
-        && let Ok(c) = catenary::between(
-            &Point3::from(*a),
-            &Point3::from(*b),
-            link.length,
-            weight_per_m,
-        )
-        && (0.0..=c.catenary.dx).contains(&c.catenary.vertex_x)
-    {
-        let vertex = c.point_at(c.catenary.vertex_x / c.catenary.dx);
-        if vertex.z < lowest.z {
-            lowest = vertex;
-        }
-    }
+/// [`Code::LinkBelowGround`] if the lowest point of `link`'s rope
+/// ([`crate::plan::CatenaryPlan::lowest`]:
+/// the catenary's vertex where it lies within the span, else the lowest point of the
+/// polyline) is below z = 0.
+fn below_ground(link: &LinkPlan) -> Option<Violation> {
+    let lowest = Point3::from(link.catenary.as_ref()?.lowest);
     (lowest.z < 0.0).then(|| {
         Violation::new(
             Code::LinkBelowGround,

@@ -17,6 +17,38 @@ use super::output::*;
 use super::planner::*;
 use super::proof::*;
 
+/// What a flight reads of a link it lays, for its signature: the link but its catenary's
+/// points and tensions, which its ends, length and the rope's weight determine.
+#[derive(serde::Serialize)]
+struct LinkInputs<'a> {
+    id: &'a str,
+    rope: &'a str,
+    from: &'a str,
+    to: &'a str,
+    length: f64,
+    chord: f64,
+    ends: Option<[&'a [f64; 3]; 2]>,
+    t_done: Option<f64>,
+}
+
+impl<'a> LinkInputs<'a> {
+    fn of(link: &'a LinkPlan) -> LinkInputs<'a> {
+        LinkInputs {
+            id: &link.id,
+            rope: &link.rope,
+            from: &link.from,
+            to: &link.to,
+            length: link.length,
+            chord: link.chord,
+            ends: link
+                .catenary
+                .as_ref()
+                .and_then(|c| Some([c.points.first()?, c.points.last()?])),
+            t_done: link.t_done,
+        }
+    }
+}
+
 impl Planner<'_> {
     /// Flies vehicle `v` (see [`Self::fly_vehicle`]), or, planning with a cache, reuses its
     /// previous flight if nothing it depends on changed; keeps the flight in `flights`.
@@ -125,8 +157,12 @@ impl Planner<'_> {
             .filter(|(_, k)| k.vehicle.as_deref() == Some(v.id.as_str()))
             .map(|(i, k)| (i, k, self.origin(i), self.bar_radius(i)))
             .collect();
-        let laid: Vec<(usize, Option<&LinkPlan>)> =
-            own.iter().map(|&l| (l, links.get(l))).collect();
+        // A link's catenary is a function of its ends, its length and the rope's weight
+        // (`link_shape`), so its ends stand for its points.
+        let laid: Vec<(usize, Option<LinkInputs<'_>>)> = own
+            .iter()
+            .map(|&l| (l, links.get(l).map(LinkInputs::of)))
+            .collect();
         let inputs = (
             v,
             self.holds.of(&v.id),

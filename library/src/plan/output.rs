@@ -123,6 +123,18 @@ pub struct CatenaryPlan {
     pub sag: f64,
     /// The shape, from `from` to `to` (m).
     pub points: Vec<[f64; 3]>,
+    /// The rope's lowest point (m): the catenary's vertex where it lies within the span, else
+    /// the lowest of `points` (an end, or a folded rope's fold). Kept for the ground check,
+    /// which would otherwise solve the catenary again; not part of the plan's output.
+    #[serde(skip)]
+    #[schemars(skip)]
+    pub lowest: [f64; 3],
+    /// The rope's unit tangents at `from` and at `to`, pointing from `from` towards `to`
+    /// (straight down and up for a folded rope). Kept for the knot planes, which would
+    /// otherwise solve the catenary again; not part of the plan's output.
+    #[serde(skip)]
+    #[schemars(skip)]
+    pub tangents: [[f64; 3]; 2],
 }
 
 /// A vehicle's plan.

@@ -462,10 +462,10 @@ impl<'a> Planner<'a> {
                     ..
                 }),
             ) => link
-                .and_then(|l| self.tangent(links.get(l)?, 1.0))
+                .and_then(|l| tangent(links.get(l)?, 1))
                 .unwrap_or(origin - self.origin(p)?),
             (None, Some(Place { next: Some(n), .. })) => next_link(n)
-                .and_then(|l| self.tangent(links.get(l)?, 0.0))
+                .and_then(|l| tangent(links.get(l)?, 0))
                 .unwrap_or(self.origin(n)? - origin),
             _ => Vector3::z(),
         };
@@ -480,24 +480,13 @@ impl<'a> Planner<'a> {
         };
         Some((plane, skew))
     }
+}
 
-    /// The unit tangent of `link`'s rope at horizontal progress `s` (0 at its `from` knot, 1 at
-    /// its `to` knot), pointing from `from` to `to`: its catenary's, or for a fold (vertically
-    /// aligned knots) the strand's: down from `from`, up into `to`. `None` without a catenary.
-    fn tangent(&self, link: &LinkPlan, s: f64) -> Option<Vector3<f64>> {
-        let c = link.catenary.as_ref()?;
-        let (a, b) = (
-            Point3::from(*c.points.first()?),
-            Point3::from(*c.points.last()?),
-        );
-        match catenary::between(&a, &b, link.length, self.design.rope.weight_per_m) {
-            Ok(c) => Some(c.tangent_at(s)),
-            Err(catenary::CatenaryError::VerticallyAligned) => {
-                Some(Vector3::z() * if s < 0.5 { -1.0 } else { 1.0 })
-            }
-            Err(_) => None,
-        }
-    }
+/// The unit tangent of `link`'s rope at its `from` knot (`end` 0) or its `to` knot (`end` 1),
+/// pointing from `from` to `to` ([`CatenaryPlan::tangents`]). `None` without a catenary.
+fn tangent(link: &LinkPlan, end: usize) -> Option<Vector3<f64>> {
+    let t = link.catenary.as_ref()?.tangents.get(end)?;
+    Some(Vector3::from(*t))
 }
 
 impl Planner<'_> {
@@ -538,25 +527,36 @@ fn link_shape(
     w: f64,
 ) -> Result<CatenaryPlan, catenary::CatenaryError> {
     match catenary::between(from, to, length, w) {
-        Ok(c) => Ok(CatenaryPlan {
-            a: c.catenary.a,
-            horizontal_tension: c.catenary.horizontal_tension,
-            tension_from: c.catenary.tension_from,
-            tension_to: c.catenary.tension_to,
-            sag: c.catenary.sag,
-            points: c
+        Ok(c) => {
+            let points: Vec<[f64; 3]> = c
                 .sample(CATENARY_POINTS)
                 .into_iter()
                 .map(|p| p.coords.into())
-                .collect(),
-        }),
+                .collect();
+            let within = (0.0..=c.catenary.dx).contains(&c.catenary.vertex_x);
+            let vertex = within.then(|| {
+                c.point_at(c.catenary.vertex_x / c.catenary.dx)
+                    .coords
+                    .into()
+            });
+            Ok(CatenaryPlan {
+                a: c.catenary.a,
+                horizontal_tension: c.catenary.horizontal_tension,
+                tension_from: c.catenary.tension_from,
+                tension_to: c.catenary.tension_to,
+                sag: c.catenary.sag,
+                lowest: lowest(points.iter().chain(&vertex)),
+                tangents: [0.0, 1.0].map(|s| c.tangent_at(s).into()),
+                points,
+            })
+        }
         Err(catenary::CatenaryError::VerticallyAligned) => {
             let f = catenary::fold(to.z - from.z, length, w)?;
             let last = (CATENARY_POINTS - 1) as f64;
             // The sample nearest the fold becomes the fold, but never an end: the ends stay
             // at the knots even when the fold is within one sample of one of them.
             let fold_at = (-f.lowest_z / length * last).round().clamp(1.0, last - 1.0);
-            let points = (0..CATENARY_POINTS)
+            let points: Vec<[f64; 3]> = (0..CATENARY_POINTS)
                 .map(|i| {
                     let s = if i as f64 == fold_at {
                         -f.lowest_z
@@ -572,9 +572,19 @@ fn link_shape(
                 tension_from: f.tension_from,
                 tension_to: f.tension_to,
                 sag: f.sag,
+                lowest: lowest(points.iter()),
+                tangents: [[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]],
                 points,
             })
         }
         Err(e) => Err(e),
     }
+}
+
+/// The lowest of `points` (m); the origin if there are none.
+fn lowest<'a>(points: impl Iterator<Item = &'a [f64; 3]>) -> [f64; 3] {
+    points
+        .min_by(|a, b| a[2].total_cmp(&b[2]))
+        .copied()
+        .unwrap_or_default()
 }
