@@ -1,12 +1,13 @@
 //! A scene patch for a one-bar edit of a planned 200-knot design is a small part of the whole
-//! scene: the edit changes the knots and links around one bar and one vehicle's path of four.
+//! scene: the edit changes the knots and links around one bar and one vehicle's path of four,
+//! and of that path only the pieces near the edit; its later pieces only start later.
 
 // A test: a failed assumption is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use flyknot::Design;
 use flyknot::design::edit::Edit;
-use flyknot::output::patch::ScenePatch;
+use flyknot::output::patch::{PathChange, Samples, ScenePatch};
 use flyknot::output::scene::Scene;
 use flyknot::output::wire::{self, ServerMsg};
 
@@ -35,13 +36,48 @@ fn a_one_bar_edit_patch_is_small() {
     let patch = ScenePatch::between(&before, &after);
     assert_eq!(patch.apply(&before).as_ref(), Ok(&after));
     assert_eq!(patch.vehicles.changed.len(), 1, "one vehicle of four");
-    let whole = wire::encode(&ServerMsg::Scene(after)).unwrap().len();
-    let part = wire::encode(&ServerMsg::Patch(patch)).unwrap().len();
-    println!(
-        "one-bar edit of a 200-knot design: patch {part} bytes, whole scene {whole} bytes ({:.1} %)",
-        100.0 * part as f64 / whole as f64
+    // The re-flown vehicle's path goes by pieces: the samples of the pieces the edit only
+    // moved in time are kept, most of the path's.
+    let (index, change) = &patch.vehicles.changed[0];
+    let PathChange::Pieces { samples, .. } = change else {
+        panic!("the path is sent whole");
+    };
+    let count = |kept: bool| -> u64 {
+        samples
+            .iter()
+            .map(|run| match run {
+                Samples::Kept { count, .. } if kept => *count,
+                Samples::New { times, .. } if !kept => times.len() as u64,
+                _ => 0,
+            })
+            .sum()
+    };
+    let path = &after.vehicles[*index as usize];
+    assert_eq!(count(true) + count(false), path.samples() as u64);
+    assert!(
+        count(false) * 4 < count(true),
+        "{} samples new, {} kept",
+        count(false),
+        count(true)
     );
-    assert!(part * 2 < whole, "patch {part} bytes, scene {whole} bytes");
+    let whole = wire::encode(&ServerMsg::Scene(after.clone()))
+        .unwrap()
+        .len();
+    let path_bytes = wire::encode(path).unwrap().len();
+    let part = wire::encode(&ServerMsg::Patch(patch.clone()))
+        .unwrap()
+        .len();
+    println!(
+        "one-bar edit of a 200-knot design: patch {part} bytes, whole scene {whole} bytes ({:.1} %); \
+         the re-flown path {path_bytes} bytes, {} of its {} samples sent",
+        100.0 * part as f64 / whole as f64,
+        count(false),
+        path.samples()
+    );
+    assert!(
+        part * 4 < path_bytes,
+        "patch {part} bytes, path {path_bytes} bytes"
+    );
 }
 
 #[test]

@@ -296,7 +296,7 @@ fn knot_plane(m: &mut Mesh, scene: &Scene, id: &str, ext: &Extent) {
 }
 
 fn path_lines(m: &mut Mesh, v: &ScenePath) {
-    let n = v.times.len().min(v.points.len() / 3);
+    let n = v.samples();
     for (i, piece) in v.pieces.iter().enumerate() {
         let start = piece.first_sample as usize;
         let end = v
@@ -361,9 +361,9 @@ fn vehicle_at(m: &mut Mesh, ctx: &Ctx<'_>, vi: usize, v: &ScenePath, t: f32) {
         return;
     };
     let mut pts: Vec<f32> = from.to_vec();
-    let n = v.times.len().min(v.points.len() / 3);
+    let n = v.samples();
     for i in 0..=s.index.min(n.saturating_sub(1)) {
-        let (Some(&ti), Some(p)) = (v.times.get(i), v.points.get(3 * i..3 * i + 3)) else {
+        let (Some(ti), Some(p)) = (v.time(i), v.points.get(3 * i..3 * i + 3)) else {
             continue;
         };
         if ti > start_t {

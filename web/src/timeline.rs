@@ -74,14 +74,8 @@ fn point(path: &ScenePath, i: usize) -> Option<[f32; 3]> {
 
 /// The path's state at time `t` (clamped to the path), or `None` for an empty path.
 pub fn sample(path: &ScenePath, t: f32) -> Option<Sample> {
-    let n = path.times.len().min(path.points.len() / 3);
-    if n == 0 {
-        return None;
-    }
-    let i = path.times[..n]
-        .partition_point(|&x| x <= t)
-        .saturating_sub(1);
-    state(path, n, i, t)
+    let i = path.index_at(t)?;
+    state(path, path.samples(), i, t)
 }
 
 /// The state at time `t` (s) of the step from sample `i` of the path's first `n` samples to
@@ -89,7 +83,7 @@ pub fn sample(path: &ScenePath, t: f32) -> Option<Sample> {
 fn state(path: &ScenePath, n: usize, i: usize, t: f32) -> Option<Sample> {
     let j = (i + 1).min(n.checked_sub(1)?);
     let (a, b) = (point(path, i)?, point(path, j)?);
-    let (ta, tb) = (*path.times.get(i)?, *path.times.get(j)?);
+    let (ta, tb) = (path.time(i)?, path.time(j)?);
     let dt = tb - ta;
     let f = if dt > 1e-6 {
         ((t - ta) / dt).clamp(0.0, 1.0)
@@ -117,13 +111,13 @@ fn state(path: &ScenePath, n: usize, i: usize, t: f32) -> Option<Sample> {
 /// Speed (m/s) and rope force (N) at every sample time, for the plot: `(t, speed, force)`,
 /// each as [`sample`] gives it at that time. Cost: O(n) (plus repeated times).
 pub fn series(path: &ScenePath) -> Vec<(f32, f32, f32)> {
-    let n = path.times.len().min(path.points.len() / 3);
+    let n = path.samples();
     (0..n)
         .filter_map(|first| {
             // As `sample` reads time `t`: from the last sample at that time.
-            let t = *path.times.get(first)?;
+            let t = path.time(first)?;
             let i = (first..n)
-                .take_while(|&k| path.times.get(k).is_some_and(|&u| u <= t))
+                .take_while(|&k| path.time(k).is_some_and(|u| u <= t))
                 .last()
                 .unwrap_or(first);
             let s = state(path, n, i, t)?;
@@ -172,18 +166,35 @@ pub fn envelope(values: &[(f32, f32)], t_end: f32, columns: usize) -> Vec<(f32, 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use flyknot::motion::trajectory::SegmentKind;
+    use flyknot::output::scene::ScenePiece;
 
     #[test]
     fn the_series_is_the_path_sampled_at_its_times() {
         let mut p = path();
-        // A repeated time, as where two pieces meet.
-        p.times = vec![0.0, 1.0, 1.0, 2.0];
+        // Two pieces: a repeated time where they meet, each piece's times from its start.
+        p.times = vec![0.0, 1.0, 0.0, 1.0];
         p.points = vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 3.0, 0.0, 0.0];
         p.rope_force_n = vec![0.1, 0.2, 0.3, 0.4];
-        for (t, speed, force) in series(&p) {
+        let piece = |t_start: f32, first_sample: u32| ScenePiece {
+            kind: SegmentKind::Transit,
+            t_start,
+            t_end: t_start + 1.0,
+            first_sample,
+            knot: None,
+            ok: true,
+        };
+        p.pieces = vec![piece(0.0, 0), piece(1.0, 2)];
+        let series = series(&p);
+        let times: Vec<f32> = series.iter().map(|s| s.0).collect();
+        assert_eq!(times, [0.0, 1.0, 1.0, 2.0]);
+        for (t, speed, force) in series {
             let s = sample(&p, t).unwrap();
             assert_eq!((speed, force), (s.speed, s.rope_force), "at {t}");
         }
+        // Within the second piece: from its start.
+        let late = sample(&p, 1.5).unwrap();
+        assert_eq!((late.pos, late.index), ([2.0, 0.0, 0.0], 2));
     }
 
     #[test]

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::output::scene::{
-    Scene, SceneBar, SceneKnot, SceneLink, ScenePath, SceneRope, SceneViolation,
+    Scene, SceneBar, SceneKnot, SceneLink, ScenePath, ScenePiece, SceneRope, SceneViolation,
 };
 
 /// The changes from the scene of one revision to the scene of the next: what a viewer holding
@@ -13,7 +13,9 @@ use crate::output::scene::{
 /// An edit usually changes a small part of a scene (the knots and links of one bar, the paths
 /// of the vehicles that tie them), so a patch is a fraction of the whole scene's size. Each
 /// list carries its new length and the entries that are new or differ from the base's entry
-/// at the same index; the violations and the scalar fields are sent whole.
+/// at the same index; a changed vehicle path, only its pieces and the samples of those that
+/// changed more than in time ([`PathChange`]); the violations and the scalar fields are sent
+/// whole.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ScenePatch {
     /// The revision of the scene this patch applies to.
@@ -31,7 +33,7 @@ pub struct ScenePatch {
     /// Changes of [`Scene::ropes`].
     pub ropes: ListPatch<SceneRope>,
     /// Changes of [`Scene::vehicles`].
-    pub vehicles: ListPatch<ScenePath>,
+    pub vehicles: ListPatch<PathChange>,
     /// True iff the plan has no violation.
     pub feasible: bool,
     /// Every violation, in plan order (few and small: sent whole).
@@ -46,6 +48,209 @@ pub struct ListPatch<T> {
     pub len: u64,
     /// `(index, entry)` of every changed or new entry, by increasing index.
     pub changed: Vec<(u64, T)>,
+}
+
+/// How one vehicle's path changes: sent whole, or as its new pieces with their samples, each
+/// run of samples either new or kept from the base's path at the same index.
+///
+/// A one-bar edit re-flies the vehicles that tie the bar's knots: the pieces near the edit
+/// change, and the later ones only start later. Their samples, timed from their piece's start
+/// ([`ScenePath::times`]), are the same bit for bit, so they are kept, not sent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum PathChange {
+    /// The whole new path (the vehicle is new, or nothing of its old samples is kept).
+    Whole(ScenePath),
+    /// The new path made of the base path's samples and new ones.
+    Pieces {
+        /// Total flight time (s).
+        duration_s: f32,
+        /// Every piece of the new path ([`ScenePath::pieces`]).
+        pieces: Vec<ScenePiece>,
+        /// The samples in order: runs kept from the base path or new.
+        samples: Vec<Samples>,
+    },
+}
+
+/// A run of a [`PathChange::Pieces`] path's samples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Samples {
+    /// `count` samples of the base path from index `first`, as they are there.
+    Kept {
+        /// Index of the first.
+        first: u64,
+        /// How many.
+        count: u64,
+    },
+    /// New samples, as in [`ScenePath`]: times from their piece's start (s), points packed
+    /// `x y z` (m) and the rope's pull (N).
+    New {
+        /// Times (s).
+        times: Vec<f32>,
+        /// Points (m), three per time.
+        points: Vec<f32>,
+        /// Rope pull (N), one per time.
+        rope_force_n: Vec<f32>,
+    },
+}
+
+impl PathChange {
+    /// How `new` differs from `old` (the path at the same index of the base scene, if any):
+    /// each piece's samples are kept where the base's piece at the same index has the same,
+    /// bit for bit. Cost: O(samples of both).
+    fn between(old: Option<&ScenePath>, new: &ScenePath) -> PathChange {
+        // A path whose lists disagree in length (not one the scene builds) goes whole.
+        let whole = |p: &ScenePath| {
+            p.points.len() == 3 * p.times.len() && p.rope_force_n.len() == p.times.len()
+        };
+        let Some(old) = old.filter(|o| o.id == new.id && whole(o) && whole(new)) else {
+            return PathChange::Whole(new.clone());
+        };
+        let mut samples: Vec<Samples> = Vec::new();
+        let mut kept_any = false;
+        for k in 0..new.pieces.len() {
+            let (a, b) = (new.piece_range(k), old.piece_range(k));
+            let same = a.len() == b.len()
+                && new.times.get(a.clone()) == old.times.get(b.clone())
+                && new.rope_force_n.get(a.clone()) == old.rope_force_n.get(b.clone())
+                && new.points.get(3 * a.start..3 * a.end) == old.points.get(3 * b.start..3 * b.end);
+            if same {
+                kept_any = true;
+                match samples.last_mut() {
+                    Some(Samples::Kept { first, count }) if *first + *count == b.start as u64 => {
+                        *count += b.len() as u64;
+                    }
+                    _ => samples.push(Samples::Kept {
+                        first: b.start as u64,
+                        count: b.len() as u64,
+                    }),
+                }
+            } else {
+                let slice =
+                    |v: &[f32], r: std::ops::Range<usize>| v.get(r).unwrap_or_default().to_vec();
+                let (times, points, forces) = (
+                    slice(&new.times, a.clone()),
+                    slice(&new.points, 3 * a.start..3 * a.end),
+                    slice(&new.rope_force_n, a.clone()),
+                );
+                match samples.last_mut() {
+                    Some(Samples::New {
+                        times: t,
+                        points: p,
+                        rope_force_n: f,
+                    }) => {
+                        t.extend(times);
+                        p.extend(points);
+                        f.extend(forces);
+                    }
+                    _ => samples.push(Samples::New {
+                        times,
+                        points,
+                        rope_force_n: forces,
+                    }),
+                }
+            }
+        }
+        // Samples before the first piece or a path whose pieces do not cover its samples:
+        // sent whole.
+        let covered = new.pieces.first().is_some_and(|p| p.first_sample == 0);
+        if !kept_any || !covered {
+            return PathChange::Whole(new.clone());
+        }
+        PathChange::Pieces {
+            duration_s: new.duration_s,
+            pieces: new.pieces.clone(),
+            samples,
+        }
+    }
+
+    /// The new path, from `base` (the path at the same index of the base scene, if any).
+    /// `index` names the path in errors: a kept run outside the base path, or a change by
+    /// pieces with no base path, is refused.
+    fn apply(self, base: Option<&ScenePath>, index: u64) -> Result<ScenePath, PatchError> {
+        let (duration_s, pieces, runs) = match self {
+            PathChange::Whole(path) => return Ok(path),
+            PathChange::Pieces {
+                duration_s,
+                pieces,
+                samples,
+            } => (duration_s, pieces, samples),
+        };
+        let base = base.ok_or(PatchError::NoBase { index })?;
+        let mut path = ScenePath {
+            id: base.id.clone(),
+            duration_s,
+            times: Vec::new(),
+            points: Vec::new(),
+            pieces,
+            rope_force_n: Vec::new(),
+        };
+        for run in runs {
+            match run {
+                Samples::Kept { first, count } => {
+                    let range = usize::try_from(first)
+                        .ok()
+                        .zip(usize::try_from(count).ok())
+                        .and_then(|(a, n)| Some(a..a.checked_add(n)?))
+                        .filter(|r| r.end <= base.samples())
+                        .ok_or(PatchError::KeptOutside {
+                            index,
+                            first,
+                            count,
+                        })?;
+                    path.times
+                        .extend(base.times.get(range.clone()).unwrap_or_default());
+                    path.points.extend(
+                        base.points
+                            .get(3 * range.start..3 * range.end)
+                            .unwrap_or_default(),
+                    );
+                    path.rope_force_n
+                        .extend(base.rope_force_n.get(range).unwrap_or_default());
+                }
+                Samples::New {
+                    times,
+                    points,
+                    rope_force_n,
+                } => {
+                    path.times.extend(times);
+                    path.points.extend(points);
+                    path.rope_force_n.extend(rope_force_n);
+                }
+            }
+        }
+        Ok(path)
+    }
+}
+
+impl ListPatch<PathChange> {
+    /// The changes from the paths `old` to `new`.
+    fn paths_between(old: &[ScenePath], new: &[ScenePath]) -> ListPatch<PathChange> {
+        ListPatch {
+            len: new.len() as u64,
+            changed: new
+                .iter()
+                .enumerate()
+                .filter(|&(i, path)| old.get(i) != Some(path))
+                .map(|(i, path)| (i as u64, PathChange::between(old.get(i), path)))
+                .collect(),
+        }
+    }
+
+    /// These changes as whole paths, made from the paths of `base` they refer to.
+    fn resolve(self, base: &[ScenePath]) -> Result<ListPatch<ScenePath>, PatchError> {
+        let changed = self
+            .changed
+            .into_iter()
+            .map(|(index, change)| {
+                let old = usize::try_from(index).ok().and_then(|i| base.get(i));
+                Ok((index, change.apply(old, index)?))
+            })
+            .collect::<Result<_, PatchError>>()?;
+        Ok(ListPatch {
+            len: self.len,
+            changed,
+        })
+    }
 }
 
 /// Why a [`ScenePatch`] cannot be applied to a scene.
@@ -68,6 +273,22 @@ pub enum PatchError {
         index: u64,
         /// The list's new length.
         len: u64,
+    },
+    /// A vehicle path changed by pieces has no path at its index in the base scene.
+    #[error("vehicles[{index}] is changed by pieces, but the base scene has no path there")]
+    NoBase {
+        /// The path's index.
+        index: u64,
+    },
+    /// A kept run of samples lies outside the base path.
+    #[error("vehicles[{index}] keeps {count} samples from {first}, past the base path's end")]
+    KeptOutside {
+        /// The path's index.
+        index: u64,
+        /// The run's first sample.
+        first: u64,
+        /// Its length.
+        count: u64,
     },
     /// The list grows but the patch lacks some of its new entries.
     #[error("the patch makes {list} {len} entries long but does not hold every new entry")]
@@ -92,7 +313,7 @@ impl ScenePatch {
             knots: ListPatch::between(&old.knots, &new.knots),
             links: ListPatch::between(&old.links, &new.links),
             ropes: ListPatch::between(&old.ropes, &new.ropes),
-            vehicles: ListPatch::between(&old.vehicles, &new.vehicles),
+            vehicles: ListPatch::paths_between(&old.vehicles, &new.vehicles),
             feasible: new.feasible,
             violations: new.violations.clone(),
         }
@@ -119,18 +340,19 @@ impl ScenePatch {
                 held: scene.revision.clone(),
             });
         }
+        let vehicles = self.vehicles.resolve(&scene.vehicles)?;
         let lens = (
             self.bars.fits("bars", scene.bars.len())?,
             self.knots.fits("knots", scene.knots.len())?,
             self.links.fits("links", scene.links.len())?,
             self.ropes.fits("ropes", scene.ropes.len())?,
-            self.vehicles.fits("vehicles", scene.vehicles.len())?,
+            vehicles.fits("vehicles", scene.vehicles.len())?,
         );
         self.bars.move_into(&mut scene.bars, lens.0);
         self.knots.move_into(&mut scene.knots, lens.1);
         self.links.move_into(&mut scene.links, lens.2);
         self.ropes.move_into(&mut scene.ropes, lens.3);
-        self.vehicles.move_into(&mut scene.vehicles, lens.4);
+        vehicles.move_into(&mut scene.vehicles, lens.4);
         scene.revision = self.revision;
         scene.name = self.name;
         scene.feasible = self.feasible;
@@ -333,6 +555,80 @@ mod tests {
         };
         assert_eq!(ScenePatch::between(&a, &empty).apply(&a), Ok(empty.clone()));
         assert_eq!(ScenePatch::between(&empty, &a).apply(&empty), Ok(a));
+    }
+
+    /// A path whose later pieces only start later goes by pieces, their samples kept, and
+    /// gives the new path exactly; a change by pieces that does not fit its base is refused.
+    #[test]
+    fn a_path_moved_in_time_keeps_its_samples() {
+        let a = planned(&canopy(), "r1");
+        let mut b = a.clone();
+        b.revision = "r2".into();
+        let path = &mut b.vehicles[0];
+        // The second piece on changes its samples, and every piece after it starts later.
+        let second = path.piece_range(1);
+        for x in path
+            .points
+            .get_mut(3 * second.start..3 * second.end)
+            .unwrap()
+        {
+            *x += 0.25;
+        }
+        for p in path.pieces.iter_mut().skip(1) {
+            p.t_start += 0.5;
+            p.t_end += 0.5;
+        }
+        path.duration_s += 0.5;
+        let patch = ScenePatch::between(&a, &b);
+        let (index, change) = &patch.vehicles.changed[0];
+        assert_eq!(*index, 0);
+        let PathChange::Pieces { samples, .. } = change else {
+            panic!("sent whole: {change:?}");
+        };
+        let n = b.vehicles[0].samples() as u64;
+        let (first, second_len) = (a.vehicles[0].piece_range(0).len() as u64, second.len());
+        assert_eq!(
+            samples,
+            &[
+                Samples::Kept {
+                    first: 0,
+                    count: first
+                },
+                Samples::New {
+                    times: b.vehicles[0].times[second.clone()].to_vec(),
+                    points: b.vehicles[0].points[3 * second.start..3 * second.end].to_vec(),
+                    rope_force_n: b.vehicles[0].rope_force_n[second.clone()].to_vec(),
+                },
+                Samples::Kept {
+                    first: first + second_len as u64,
+                    count: n - first - second_len as u64
+                },
+            ]
+        );
+        assert_eq!(patch.apply(&a), Ok(b.clone()));
+        // Kept samples past the base path's end, and a change by pieces of a path the base
+        // does not have.
+        let mut past = patch.clone();
+        if let Some((_, PathChange::Pieces { samples, .. })) = past.vehicles.changed.first_mut() {
+            samples.push(Samples::Kept { first: n, count: 1 });
+        }
+        assert_eq!(
+            past.apply(&a),
+            Err(PatchError::KeptOutside {
+                index: 0,
+                first: n,
+                count: 1
+            })
+        );
+        let mut missing = patch.clone();
+        missing.vehicles.changed[0].0 = a.vehicles.len() as u64;
+        missing.vehicles.len = a.vehicles.len() as u64 + 1;
+        assert_eq!(
+            missing.apply(&a),
+            Err(PatchError::NoBase {
+                index: a.vehicles.len() as u64
+            })
+        );
     }
 
     #[test]

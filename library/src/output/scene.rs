@@ -151,13 +151,18 @@ pub struct SceneCatenary {
 }
 
 /// A vehicle's path: samples in time, cut into pieces.
+///
+/// Each sample's time is kept from the start of its piece, so that a piece that only moves in
+/// time (an edit earlier in the flight made it start later) keeps its samples bit for bit and
+/// a patch refers to them instead of sending them again ([`crate::output::patch::PathChange`]).
+/// [`ScenePath::time`] gives a sample's time from take-off.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ScenePath {
     /// Vehicle id.
     pub id: String,
     /// Total flight time (s).
     pub duration_s: f32,
-    /// Sample times from take-off (s), non-decreasing.
+    /// Sample times from the start of their piece (s), non-decreasing within a piece.
     pub times: Vec<f32>,
     /// Sample positions, packed `x y z` (m): three per entry of `times`.
     pub points: Vec<f32>,
@@ -165,6 +170,91 @@ pub struct ScenePath {
     pub pieces: Vec<ScenePiece>,
     /// The rope's pull on the vehicle at each sample (N), one per entry of `times`.
     pub rope_force_n: Vec<f32>,
+}
+
+impl ScenePath {
+    /// How many samples the path has: entries of `times` with their point.
+    pub fn samples(&self) -> usize {
+        self.times.len().min(self.points.len() / 3)
+    }
+
+    /// The samples of piece `k`, as a range of indices: from its first sample to the next
+    /// piece's (or the path's end); empty for a piece out of range.
+    pub fn piece_range(&self, k: usize) -> std::ops::Range<usize> {
+        let n = self.samples();
+        let first = |k: usize| self.pieces.get(k).map(|p| (p.first_sample as usize).min(n));
+        match first(k) {
+            Some(a) => a..first(k + 1).unwrap_or(n).max(a),
+            None => n..n,
+        }
+    }
+
+    /// The index of the piece sample `i` belongs to: the last whose first sample is at or
+    /// before it.
+    fn piece_of(&self, i: usize) -> Option<usize> {
+        let k = self
+            .pieces
+            .partition_point(|p| p.first_sample as usize <= i);
+        k.checked_sub(1)
+    }
+
+    /// The time from take-off (s) of sample `i`, of piece `k`: the piece's start plus the
+    /// sample's time within it, its end for its last sample, so that a piece's last sample
+    /// and the next piece's first read the same time, exactly.
+    fn time_in(&self, k: usize, i: usize) -> Option<f32> {
+        let t = *self.times.get(i)?;
+        let Some(p) = self.pieces.get(k) else {
+            return Some(t);
+        };
+        let last = i + 1 >= self.piece_range(k).end;
+        Some(if last {
+            p.t_end
+        } else {
+            (p.t_start + t).min(p.t_end)
+        })
+    }
+
+    /// Sample `i`'s time from take-off (s): its piece's start plus its time within the piece
+    /// (its piece's end for a piece's last sample); a sample before every piece counts from
+    /// take-off. Cost: O(log pieces).
+    pub fn time(&self, i: usize) -> Option<f32> {
+        match self.piece_of(i) {
+            Some(k) => self.time_in(k, i),
+            None => self.times.get(i).copied(),
+        }
+    }
+
+    /// The last sample at or before time `t` (s from take-off), or the first if none is;
+    /// `None` for a path without samples. Cost: O(log samples).
+    pub fn index_at(&self, t: f32) -> Option<usize> {
+        let n = self.samples();
+        if n == 0 {
+            return None;
+        }
+        if self.pieces.is_empty() {
+            let before = self
+                .times
+                .get(..n)
+                .map_or(0, |ts| ts.partition_point(|&x| x <= t));
+            return Some(before.saturating_sub(1));
+        }
+        // The last piece starting at or before `t`, then its last sample at or before it.
+        let k = self.pieces.partition_point(|p| p.t_start <= t);
+        let Some(k) = k.checked_sub(1) else {
+            return Some(0);
+        };
+        let range = self.piece_range(k);
+        let (mut lo, mut hi) = (range.start, range.end);
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if self.time_in(k, mid).is_some_and(|x| x <= t) {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(lo.saturating_sub(1).min(n - 1))
+    }
 }
 
 /// One piece of a vehicle's path and its verdict.
@@ -405,7 +495,7 @@ fn scene_path(v: &VehiclePlan, violations: &[SceneViolation], knot_ids: &[&str])
         for i in 0..n {
             let local = s.duration() * i as f64 / (n - 1) as f64;
             let state = s.state_local(local);
-            times.push((s.t_start + local) as f32);
+            times.push(local as f32);
             points.extend(vec3(&state.pos));
             rope_force_n.push(s.rope_force.at(&state.pos) as f32);
         }

@@ -32,9 +32,11 @@
 //!
 //! A new scene goes to a viewer that holds the scene of the revision just before it as a
 //! [`ServerMsg::Patch`]: a [`ScenePatch`] from that revision ([`ScenePatch::base`]) holding
-//! the new length of each list of the scene and only its entries that changed, by index (an
-//! edit usually changes a small part of the scene; the whole scene of a 200-knot design is
-//! about 550 kB). The viewer applies it to its scene ([`ScenePatch::apply`]). Every other
+//! the new length of each list of the scene and only its entries that changed, by index, a
+//! changed vehicle path by its pieces with the samples of those that only moved in time kept
+//! ([`crate::output::patch::PathChange`]). An edit usually changes a small part of the scene:
+//! the whole scene of a 200-knot design is about 540 kB, the patch of a one-bar edit about
+//! 16 kB, of which the re-flown path 98 kB whole. The viewer applies it to its scene ([`ScenePatch::apply`]). Every other
 //! viewer gets the whole [`ServerMsg::Scene`]: one that just connected or resumed from an older
 //! revision, one that skipped revisions because it was slow, and every viewer after an
 //! [`ServerMsg::Invalid`] or [`ServerMsg::Deleted`]. A viewer whose patch does not fit its
@@ -49,7 +51,7 @@ use crate::output::patch::ScenePatch;
 use crate::output::scene::Scene;
 
 /// Version byte that starts every binary frame (see the module docs).
-pub const WIRE_VERSION: u8 = 5;
+pub const WIRE_VERSION: u8 = 6;
 /// A viewer of a design, as listed in [`ServerMsg::Presence`].
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Viewer {
@@ -208,7 +210,15 @@ mod tests {
         let path = &scene.vehicles[0];
         assert_eq!(path.points.len(), path.times.len() * 3);
         assert_eq!(path.rope_force_n.len(), path.times.len());
-        assert!(path.times.windows(2).all(|w| w[0] <= w[1]));
+        // Times count from each piece's start, and from take-off never go back.
+        for k in 0..path.pieces.len() {
+            let times = &path.times[path.piece_range(k)];
+            assert!(times.first() == Some(&0.0) && times.windows(2).all(|w| w[0] <= w[1]));
+        }
+        let from_takeoff: Vec<f32> = (0..path.samples()).filter_map(|i| path.time(i)).collect();
+        assert_eq!(from_takeoff.len(), path.samples());
+        assert!(from_takeoff.windows(2).all(|w| w[0] <= w[1] + 1e-5));
+        assert!((from_takeoff[from_takeoff.len() - 1] - path.duration_s).abs() < 1e-4);
         let msg = ServerMsg::Scene(scene);
         let frame = encode(&msg).unwrap();
         assert_eq!(frame[0], WIRE_VERSION);
@@ -370,21 +380,23 @@ mod tests {
             .unwrap()
         });
         assert_eq!(
-            WIRE_VERSION, 5,
+            WIRE_VERSION, 6,
             "a new version: update the bytes below to its format"
         );
         assert_eq!(
-            scene, SCENE_V5,
+            scene, SCENE_V6,
             "the scene's wire format changed: bump WIRE_VERSION"
         );
         assert_eq!(
-            edit, EDIT_V5,
+            edit, EDIT_V6,
             "the edit's wire format changed: bump WIRE_VERSION"
         );
     }
 
-    const SCENE_V5: &str = concat!(
-        "0501027231016e010162000000000000803f0000004000000000000080bf000000400000003f01016b0c6d75",
+    // Version 6 keeps version 5's bytes for these messages: what changed is what a path's
+    // sample times count from (their piece's start) and how a patch sends a changed path.
+    const SCENE_V6: &str = concat!(
+        "0601027231016e010162000000000000803f0000004000000000000080bf000000400000003f01016b0c6d75",
         "6e7465722d686974636801620101720100000000000000000000004000000000000080bf000000000000803f",
         "000000000000000000000000000000000000803f010000803f0000000000000040000080bf0000803f000000",
         "40000080bf000080bf00000040000080bf0000000000000040020153014e06000080bf000000000000004000",
@@ -395,5 +407,5 @@ mod tests {
         "40020000000000000040060000000000000000000000000000803f0000000000000040010200000000000000",
         "400001016b01020000003f0000003f00010163016d010171000104612d3e6b010000c03f",
     );
-    const EDIT_V5: &str = "0500ac02027231020162";
+    const EDIT_V6: &str = "0600ac02027231020162";
 }
