@@ -223,19 +223,6 @@ impl PathChange {
 }
 
 impl ListPatch<PathChange> {
-    /// The changes from the paths `old` to `new`.
-    fn paths_between(old: &[ScenePath], new: &[ScenePath]) -> ListPatch<PathChange> {
-        ListPatch {
-            len: new.len() as u64,
-            changed: new
-                .iter()
-                .enumerate()
-                .filter(|&(i, path)| old.get(i) != Some(path))
-                .map(|(i, path)| (i as u64, PathChange::between(old.get(i), path)))
-                .collect(),
-        }
-    }
-
     /// These changes as whole paths, made from the paths of `base` they refer to.
     fn resolve(self, base: &[ScenePath]) -> Result<ListPatch<ScenePath>, PatchError> {
         let changed = self
@@ -313,7 +300,7 @@ impl ScenePatch {
             knots: ListPatch::between(&old.knots, &new.knots),
             links: ListPatch::between(&old.links, &new.links),
             ropes: ListPatch::between(&old.ropes, &new.ropes),
-            vehicles: ListPatch::paths_between(&old.vehicles, &new.vehicles),
+            vehicles: ListPatch::diff(&old.vehicles, &new.vehicles, PathChange::between),
             feasible: new.feasible,
             violations: new.violations.clone(),
         }
@@ -361,9 +348,14 @@ impl ScenePatch {
     }
 }
 
-impl<T: Clone + PartialEq> ListPatch<T> {
-    /// The changes from `old` to `new`.
-    fn between(old: &[T], new: &[T]) -> ListPatch<T> {
+impl<T> ListPatch<T> {
+    /// The changes from the list `old` to `new`: for every entry of `new` that is new or
+    /// differs from `old`'s at its index, `change` of the old entry there (if any) and it.
+    fn diff<S: PartialEq>(
+        old: &[S],
+        new: &[S],
+        change: impl Fn(Option<&S>, &S) -> T,
+    ) -> ListPatch<T> {
         // `usize` is at most 64 bits wide on every target: the casts are exact.
         ListPatch {
             len: new.len() as u64,
@@ -371,9 +363,16 @@ impl<T: Clone + PartialEq> ListPatch<T> {
                 .iter()
                 .enumerate()
                 .filter(|&(i, entry)| old.get(i) != Some(entry))
-                .map(|(i, entry)| (i as u64, entry.clone()))
+                .map(|(i, entry)| (i as u64, change(old.get(i), entry)))
                 .collect(),
         }
+    }
+}
+
+impl<T: Clone + PartialEq> ListPatch<T> {
+    /// The changes from `old` to `new`: the new and changed entries, whole.
+    fn between(old: &[T], new: &[T]) -> ListPatch<T> {
+        ListPatch::diff(old, new, |_, entry| entry.clone())
     }
 
     /// The new length if these changes fit a list of `old_len` entries: every index within
