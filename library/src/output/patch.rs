@@ -176,6 +176,8 @@ impl PathChange {
             } => (duration_s, pieces, samples),
         };
         let base = base.ok_or(PatchError::NoBase { index })?;
+        // The samples the base path has in all three lists.
+        let held = base.samples().min(base.rope_force_n.len());
         let mut path = ScenePath {
             id: base.id.clone(),
             duration_s,
@@ -191,7 +193,7 @@ impl PathChange {
                         .ok()
                         .zip(usize::try_from(count).ok())
                         .and_then(|(a, n)| Some(a..a.checked_add(n)?))
-                        .filter(|r| r.end <= base.samples())
+                        .filter(|r| r.end <= held)
                         .ok_or(PatchError::KeptOutside {
                             index,
                             first,
