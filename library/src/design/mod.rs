@@ -348,7 +348,7 @@ impl Design {
     fn validate_vehicles(&self, v: &mut Validator) {
         let mut seen = HashSet::new();
         for (i, q) in self.vehicles.iter().enumerate() {
-            let p = format!("vehicles[{i}]");
+            let p = At("vehicles", i);
             v.id(&format_args!("{p}.id"), &q.id, &mut seen, "vehicle");
             v.positive(&format_args!("{p}.mass_kg"), q.mass_kg);
             v.non_negative(&format_args!("{p}.thrust_min_n"), q.thrust_min_n);
@@ -378,7 +378,7 @@ impl Design {
     fn validate_bars(&self, v: &mut Validator) {
         let mut seen = HashSet::new();
         for (i, b) in self.bars.iter().enumerate() {
-            let p = format!("bars[{i}]");
+            let p = At("bars", i);
             v.id(&format_args!("{p}.id"), &b.id, &mut seen, "bar");
             let ends_ok = v.point(&format_args!("{p}.from"), &b.from)
                 & v.point(&format_args!("{p}.to"), &b.to);
@@ -396,7 +396,7 @@ impl Design {
         let bars: HashMap<&str, &Bar> = self.bars.iter().map(|b| (b.id.as_str(), b)).collect();
         let mut seen = HashSet::new();
         for (i, k) in self.knots.iter().enumerate() {
-            let p = format!("knots[{i}]");
+            let p = At("knots", i);
             v.id(&format_args!("{p}.id"), &k.id, &mut seen, "knot");
             let at_ok = v.non_negative(&format_args!("{p}.at_m"), k.at_m);
             match bars.get(k.bar.as_str()) {
@@ -417,7 +417,7 @@ impl Design {
                     }
                 }
             }
-            self.validate_knot_type(v, &p, k);
+            self.validate_knot_type(v, p, k);
             if let Some(d) = k.clearance_m {
                 v.positive(&format_args!("{p}.clearance_m"), d);
             }
@@ -458,7 +458,7 @@ impl Design {
         }
     }
 
-    fn validate_knot_type(&self, v: &mut Validator, p: &str, k: &Knot) {
+    fn validate_knot_type(&self, v: &mut Validator, p: At, k: &Knot) {
         if k.kind == library::CUSTOM {
             match &k.pdata {
                 None => v.err(
@@ -494,9 +494,10 @@ impl Design {
         let knots: HashMap<&str, &Knot> = self.knots.iter().map(|k| (k.id.as_str(), k)).collect();
         let vehicles: HashSet<&str> = self.vehicles.iter().map(|q| q.id.as_str()).collect();
         let mut seen = HashSet::new();
-        let mut tied: HashMap<&str, String> = HashMap::new();
+        // Where each knot is tied first.
+        let mut tied: HashMap<&str, Tie> = HashMap::new();
         for (i, r) in self.ropes.iter().enumerate() {
-            let p = format!("ropes[{i}]");
+            let p = At("ropes", i);
             v.id(&format_args!("{p}.id"), &r.id, &mut seen, "rope");
             if !vehicles.contains(r.vehicle.as_str()) {
                 v.err(
@@ -504,14 +505,14 @@ impl Design {
                     format!("unknown vehicle \"{}\"", r.vehicle),
                 );
             }
-            let mut use_knot = |v: &mut Validator, path: String, id: &str| {
+            let mut use_knot = |v: &mut Validator, at: Tie, id: &str| {
                 if let Some(first) = tied.get(id) {
                     v.err(
-                        &path,
+                        &at,
                         format!("knot \"{id}\" is already used at {first}; a knot is tied once"),
                     );
                 } else if let Some((key, _)) = knots.get_key_value(id) {
-                    tied.insert(key, path);
+                    tied.insert(key, at);
                 }
             };
             match knots.get(r.start.as_str()) {
@@ -526,7 +527,7 @@ impl Design {
                         k.id, k.kind
                     ),
                 ),
-                Some(_) => use_knot(v, format!("{p}.start"), &r.start),
+                Some(_) => use_knot(v, Tie::Start(i), &r.start),
             }
             if r.links.is_empty() {
                 v.err(
@@ -535,7 +536,7 @@ impl Design {
                 );
             }
             for (j, l) in r.links.iter().enumerate() {
-                let lp = format!("{p}.links[{j}]");
+                let lp = LinkAt(i, j);
                 v.positive(&format_args!("{lp}.length_m"), l.length_m);
                 match knots.get(l.to.as_str()) {
                     None => v.err(
@@ -549,9 +550,48 @@ impl Design {
                             k.id
                         ),
                     ),
-                    Some(_) => use_knot(v, format!("{lp}.to"), &l.to),
+                    Some(_) => use_knot(v, Tie::To(i, j), &l.to),
                 }
             }
+        }
+    }
+}
+
+/// An entry of one of a design's lists, `list[index]`: a field's path is formatted from it
+/// only when a problem names it.
+#[derive(Debug, Clone, Copy)]
+struct At(&'static str, usize);
+
+impl fmt::Display for At {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}[{}]", self.0, self.1)
+    }
+}
+
+/// Link `j` of rope `i`: `ropes[i].links[j]`.
+#[derive(Debug, Clone, Copy)]
+struct LinkAt(usize, usize);
+
+impl fmt::Display for LinkAt {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "ropes[{}].links[{}]", self.0, self.1)
+    }
+}
+
+/// Where a rope ties a knot: its start, or the end of one of its links.
+#[derive(Debug, Clone, Copy)]
+enum Tie {
+    /// `ropes[i].start`.
+    Start(usize),
+    /// `ropes[i].links[j].to`.
+    To(usize, usize),
+}
+
+impl fmt::Display for Tie {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Tie::Start(i) => write!(f, "ropes[{i}].start"),
+            Tie::To(i, j) => write!(f, "{}.to", LinkAt(i, j)),
         }
     }
 }
