@@ -67,7 +67,7 @@ pub fn check(design: &Design, knots: &[KnotPlan], links: &[LinkPlan]) -> Vec<Vio
             }
         })
         .collect();
-    let polylines: Vec<&[[f64; 3]]> = links.iter().map(polyline).collect();
+    let polylines: Vec<&[[f64; 3]]> = links.iter().map(LinkPlan::rope).collect();
     // Every link and bar as a box grown by its radius: two can come within their radii of
     // each other only where their boxes overlap.
     let mut boxes: Vec<Boxed> = Vec::with_capacity(links.len() + design.bars.len());
@@ -195,11 +195,6 @@ pub fn check(design: &Design, knots: &[KnotPlan], links: &[LinkPlan]) -> Vec<Vio
         }
     }
     out
-}
-
-/// A link's predicted rope as a polyline (m); empty without a catenary.
-fn polyline(link: &LinkPlan) -> &[[f64; 3]] {
-    link.catenary.as_ref().map_or(&[][..], |c| &c.points[..])
 }
 
 /// Keeps, per pair, the smallest `gap` and its point.
