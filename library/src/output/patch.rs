@@ -109,11 +109,8 @@ impl PathChange {
         let mut kept_any = false;
         for k in 0..new.pieces.len() {
             let (a, b) = (new.piece_range(k), old.piece_range(k));
-            let same = a.len() == b.len()
-                && new.times.get(a.clone()) == old.times.get(b.clone())
-                && new.rope_force_n.get(a.clone()) == old.rope_force_n.get(b.clone())
-                && new.points.get(3 * a.start..3 * a.end) == old.points.get(3 * b.start..3 * b.end);
-            if same {
+            let fresh = new.samples_in(a.clone()).unwrap_or_default();
+            if a.len() == b.len() && old.samples_in(b.clone()) == Some(fresh) {
                 kept_any = true;
                 match samples.last_mut() {
                     Some(Samples::Kept { first, count }) if *first + *count == b.start as u64 => {
@@ -125,27 +122,21 @@ impl PathChange {
                     }),
                 }
             } else {
-                let slice =
-                    |v: &[f32], r: std::ops::Range<usize>| v.get(r).unwrap_or_default().to_vec();
-                let (times, points, forces) = (
-                    slice(&new.times, a.clone()),
-                    slice(&new.points, 3 * a.start..3 * a.end),
-                    slice(&new.rope_force_n, a.clone()),
-                );
+                let [times, points, forces] = fresh;
                 match samples.last_mut() {
                     Some(Samples::New {
                         times: t,
                         points: p,
                         rope_force_n: f,
                     }) => {
-                        t.extend(times);
-                        p.extend(points);
-                        f.extend(forces);
+                        t.extend_from_slice(times);
+                        p.extend_from_slice(points);
+                        f.extend_from_slice(forces);
                     }
                     _ => samples.push(Samples::New {
-                        times,
-                        points,
-                        rope_force_n: forces,
+                        times: times.to_vec(),
+                        points: points.to_vec(),
+                        rope_force_n: forces.to_vec(),
                     }),
                 }
             }
@@ -176,8 +167,6 @@ impl PathChange {
             } => (duration_s, pieces, samples),
         };
         let base = base.ok_or(PatchError::NoBase { index })?;
-        // The samples the base path has in all three lists.
-        let held = base.samples().min(base.rope_force_n.len());
         let mut path = ScenePath {
             id: base.id.clone(),
             duration_s,
@@ -189,25 +178,18 @@ impl PathChange {
         for run in runs {
             match run {
                 Samples::Kept { first, count } => {
-                    let range = usize::try_from(first)
+                    let [times, points, forces] = usize::try_from(first)
                         .ok()
                         .zip(usize::try_from(count).ok())
-                        .and_then(|(a, n)| Some(a..a.checked_add(n)?))
-                        .filter(|r| r.end <= held)
+                        .and_then(|(a, n)| base.samples_in(a..a.checked_add(n)?))
                         .ok_or(PatchError::KeptOutside {
                             index,
                             first,
                             count,
                         })?;
-                    path.times
-                        .extend(base.times.get(range.clone()).unwrap_or_default());
-                    path.points.extend(
-                        base.points
-                            .get(3 * range.start..3 * range.end)
-                            .unwrap_or_default(),
-                    );
-                    path.rope_force_n
-                        .extend(base.rope_force_n.get(range).unwrap_or_default());
+                    path.times.extend_from_slice(times);
+                    path.points.extend_from_slice(points);
+                    path.rope_force_n.extend_from_slice(forces);
                 }
                 Samples::New {
                     times,

@@ -178,6 +178,17 @@ impl ScenePath {
         self.times.len().min(self.points.len() / 3)
     }
 
+    /// The samples `range`: their times, points (packed, three per time) and rope pulls;
+    /// `None` unless every list holds them all.
+    pub fn samples_in(&self, range: std::ops::Range<usize>) -> Option<[&[f32]; 3]> {
+        let points = range.start.checked_mul(3)?..range.end.checked_mul(3)?;
+        Some([
+            self.times.get(range.clone())?,
+            self.points.get(points)?,
+            self.rope_force_n.get(range)?,
+        ])
+    }
+
     /// The samples of piece `k`, as a range of indices: from its first sample to the next
     /// piece's (or the path's end); empty for a piece out of range.
     pub fn piece_range(&self, k: usize) -> std::ops::Range<usize> {

@@ -36,10 +36,10 @@
 //! changed vehicle path by its pieces with the samples of those that only moved in time kept
 //! ([`crate::output::patch::PathChange`]). An edit usually changes a small part of the scene:
 //! the whole scene of a 200-knot design is about 540 kB, the patch of a one-bar edit about
-//! 16 kB, of which the re-flown path 98 kB whole. The viewer applies it to its scene ([`ScenePatch::apply`]). Every other
-//! viewer gets the whole [`ServerMsg::Scene`]: one that just connected or resumed from an older
-//! revision, one that skipped revisions because it was slow, and every viewer after an
-//! [`ServerMsg::Invalid`] or [`ServerMsg::Deleted`]. A viewer whose patch does not fit its
+//! 16 kB (its re-flown path alone would be 98 kB whole). The viewer applies it to its scene
+//! ([`ScenePatch::apply`]). Every other viewer gets the whole [`ServerMsg::Scene`]: one that
+//! just connected or resumed from an older revision, one that skipped revisions because it was
+//! slow, and every viewer after an [`ServerMsg::Invalid`] or [`ServerMsg::Deleted`]. A viewer whose patch does not fit its
 //! scene (it should not happen) reconnects without `since` to get the whole scene.
 
 use serde::de::DeserializeOwned;
