@@ -88,14 +88,50 @@ enum Row {
     Rope(usize),
 }
 
-impl Row {
-    /// How many (point, gradient) pairs the row has.
-    fn points(self) -> usize {
-        if matches!(self, Row::Normal | Row::Axial) {
-            1
-        } else {
-            2
+/// How a row of the system acts on its one or two points.
+#[derive(Debug, Clone, Copy)]
+struct Eq {
+    /// Its points in rope order: `[i, i + 1]`, or `[i, i]` for a one-point row (whose second
+    /// is unused).
+    points: [usize; 2],
+    /// How many of `points` it has: 1 or 2.
+    count: usize,
+    /// Its gradient at each point.
+    grad: [Vector3<f64>; 2],
+    /// The direction it pushes each point: its gradient, but `n − tilt` for a normal row
+    /// (kinetic friction).
+    push: [Vector3<f64>; 2],
+    /// Each point's inverse mass in the solve.
+    w: [f64; 2],
+    /// Its compliance term `α̃ = compliance · L / Δt²` on the diagonal (a segment's; 0 for
+    /// the rest).
+    soft: f64,
+}
+
+impl Eq {
+    /// The row's entry in the system against row `j`: Σ over their shared points of
+    /// `w_p (this row's gradient) · (row j's push)`, or with `j`'s gradient for its push
+    /// when nothing is `tilted`. Cost: at most four comparisons.
+    #[inline(always)]
+    fn coupling(&self, j: &Eq, tilted: bool) -> f64 {
+        let dirs = if tilted { &j.push } else { &j.grad };
+        let (k2, j2) = (self.count > 1, j.count > 1);
+        // A two-point row's points are `i` and `i + 1`, so which points the rows share
+        // follows from how far apart their first points are. The sum keeps the order of
+        // the pairs (0, 0), (0, 1), (1, 0), (1, 1).
+        let mut sum = 0.0;
+        match self.points[0].wrapping_sub(j.points[0]) {
+            0 => {
+                sum += self.w[0] * self.grad[0].dot(&dirs[0]);
+                if k2 && j2 {
+                    sum += self.w[1] * self.grad[1].dot(&dirs[1]);
+                }
+            }
+            1 if j2 => sum += self.w[0] * self.grad[0].dot(&dirs[1]),
+            usize::MAX if k2 => sum += self.w[1] * self.grad[1].dot(&dirs[0]),
+            _ => {}
         }
+        sum
     }
 }
 
@@ -114,8 +150,8 @@ pub(crate) struct ChainWork {
     /// Positions after the last solve.
     solved: Vec<Vector3<f64>>,
     rows: Vec<Row>,
-    /// Per row: up to two (point, gradient) pairs.
-    grads: Vec<[(usize, Vector3<f64>); 2]>,
+    /// Per row: its points and how it acts on them.
+    eqs: Vec<Eq>,
     /// Band storage: `band[k][BAND − d]` is the entry of row `k`, column `k − d`.
     band: Vec<[f64; BAND + 1]>,
     /// With kinetic friction the system is not symmetric: `upper[k][BAND − d]` is the entry
@@ -542,41 +578,64 @@ fn factor_and_solve(
     work: &mut ChainWork,
 ) {
     let n = body.len();
-    let (rows, grads, rhs) = (&mut work.rows, &mut work.grads, &mut work.lambda);
+    let (rows, eqs, rhs) = (&mut work.rows, &mut work.eqs, &mut work.lambda);
     rows.clear();
-    grads.clear();
+    eqs.clear();
     rhs.clear();
     work.normal_row.clear();
     work.normal_row.resize(n, None);
     work.segment_row.clear();
     work.segment_row.resize(n, None);
     let zero = Vector3::zeros();
+    let w = &work.w;
+    // A one-point row at point `i` with gradient `g`, pushing along `push`.
+    let single = |i: usize, g: Vector3<f64>, push: Vector3<f64>| Eq {
+        points: [i, i],
+        count: 1,
+        grad: [g, zero],
+        push: [push, zero],
+        w: [w[i], 0.0],
+        soft: 0.0,
+    };
+    // A two-point row at points `i`, `i + 1`, pushing along its gradient.
+    let pair = |i: usize, g: [Vector3<f64>; 2], soft: f64| Eq {
+        points: [i, i + 1],
+        count: 2,
+        grad: g,
+        push: g,
+        w: [w[i], w[i + 1]],
+        soft,
+    };
+    // Whether any normal row is tilted by kinetic friction.
+    let mut tilted = false;
     // The next rope contact to place (`ropes` is sorted by segment).
     let mut next_rope = 0;
     for i in 0..n {
         // A sliding point off the surface has no row: contacts only push. The rope's centre
         // line lies at `reach` from the axis (the bar's radius plus the rope's).
-        if work.w[i] > 0.0
+        if w[i] > 0.0
             && let Some(c) = work.contacts[i]
             && let Some(gap) = bars
                 .get(c.bar)
                 .map(|bar| bar.reach - bar.radial(&body.x[i]).0)
             && (c.pressed || gap > 0.0)
         {
+            let tilt = work.tilt[i];
+            tilted |= tilt != zero;
             work.normal_row[i] = Some(rows.len());
             rows.push(Row::Normal);
-            grads.push([(i, c.normal), (i, zero)]);
+            eqs.push(single(i, c.normal, c.normal - tilt));
             rhs.push(gap);
         }
         // A sliding point whose run holds along the bar keeps its place along it.
-        if work.w[i] > 0.0
+        if w[i] > 0.0
             && let Some(c) = work.contacts[i]
             && c.sliding
             && c.axial
             && let Some(bar) = bars.get(c.bar)
         {
             rows.push(Row::Axial);
-            grads.push([(i, bar.dir), (i, zero)]);
+            eqs.push(single(i, bar.dir, bar.dir));
             rhs.push(-(body.x[i] - body.prev[i]).dot(&bar.dir));
         }
         // The segment's rope contacts.
@@ -588,86 +647,63 @@ fn factor_and_solve(
                 if r.seg != i {
                     break;
                 }
-                if work.rope_dropped[k] || (work.w[i] == 0.0 && work.w[i + 1] == 0.0) {
+                if work.rope_dropped[k] || (w[i] == 0.0 && w[i + 1] == 0.0) {
                     continue;
                 }
                 let p = body.x[i].lerp(&body.x[i + 1], r.s);
                 rows.push(Row::Rope(k));
-                grads.push([(i, r.normal * (1.0 - r.s)), (i + 1, r.normal * r.s)]);
+                eqs.push(pair(i, [r.normal * (1.0 - r.s), r.normal * r.s], 0.0));
                 rhs.push(r.reach - p.dot(&r.normal));
             }
         }
         // A segment between two fixed points has nothing to move; a slack one is free.
-        if i + 1 < n && !work.slack[i] && (work.w[i] > 0.0 || work.w[i + 1] > 0.0) {
+        if i + 1 < n && !work.slack[i] && (w[i] > 0.0 || w[i + 1] > 0.0) {
             let d = body.x[i + 1] - body.x[i];
             let len = d.norm();
             let dir = if len > 0.0 { d / len } else { Vector3::z() };
+            let tilde = compliance * body.rest[i] / (dt * dt);
             work.segment_row[i] = Some(rows.len());
             rows.push(Row::Segment(i));
-            grads.push([(i, -dir), (i + 1, dir)]);
-            let tilde = compliance * body.rest[i] / (dt * dt);
+            eqs.push(pair(i, [-dir, dir], tilde));
             rhs.push(-(len - body.rest[i]) - tilde * body.lambda[i]);
         }
     }
     // The system's profile: row `k` couples only the rows back to `lo[k]`, the first that
-    // shares a point with it (rows are in point order), one or two rows back for most.
+    // shares a point with it (rows are in point order), one or two rows back for most. Entry
+    // (k, j) is row k's coupling with row j; with kinetic friction the system is not
+    // symmetric, and only a normal row's push differs from its gradient.
     work.lo.clear();
+    work.band.clear();
+    work.upper.clear();
     let mut first = 0;
-    for k in 0..rows.len() {
-        let low = grads[k][0].0;
-        while first < k && grads[first][rows[first].points() - 1].0 < low {
+    for (k, (row, ek)) in rows.iter().zip(eqs.iter()).enumerate() {
+        let low = ek.points[0];
+        while let Some(ef) = eqs.get(first)
+            && first < k
+            && ef.points[ef.count.min(2) - 1] < low
+        {
             first += 1;
         }
-        work.lo.push(first.max(k.saturating_sub(BAND)));
-    }
-    // A normal row pushes its point along `n − tilt` (kinetic friction), every other row
-    // along its gradient.
-    let tilt = &work.tilt;
-    let force = |k: usize, e: usize| -> Vector3<f64> {
-        let (p, g) = grads[k][e];
-        match rows[k] {
-            Row::Normal => g - tilt[p],
-            _ => g,
-        }
-    };
-    let tilted = work
-        .normal_row
-        .iter()
-        .zip(tilt)
-        .any(|(row, t)| row.is_some() && *t != zero);
-    work.band.clear();
-    work.band.resize(rows.len(), [0.0; BAND + 1]);
-    work.upper.clear();
-    if tilted {
-        work.upper.resize(rows.len(), [0.0; BAND + 1]);
-    }
-    // Entry (k, j): Σ over their shared points of w_p (row k's gradient) · (row j's push).
-    let entry = |k: usize, j: usize| -> f64 {
-        let mut sum = 0.0;
-        for &(p, g) in grads[k].iter().take(rows[k].points()) {
-            for (b, &(q, h)) in grads[j].iter().enumerate().take(rows[j].points()) {
-                if p == q {
-                    // Untilted, a row pushes along its gradient.
-                    let push = if tilted { force(j, b) } else { h };
-                    sum += work.w[p] * g.dot(&push);
-                }
-            }
-        }
-        sum
-    };
-    for (k, row) in rows.iter().enumerate() {
-        for d in 0..k - work.lo[k] + 1 {
-            let j = k - d;
-            let lower = entry(k, j);
-            work.band[k][BAND - d] = lower;
+        let lo = first.max(k.saturating_sub(BAND));
+        work.lo.push(lo);
+        let (mut lower, mut upper) = ([0.0; BAND + 1], [0.0; BAND + 1]);
+        for (d, (rj, ej)) in rows[lo..=k].iter().zip(&eqs[lo..=k]).rev().enumerate() {
+            lower[BAND - d] = ek.coupling(ej, tilted);
             if tilted && d > 0 {
-                // Only a normal row's push differs from its gradient.
-                let normal = matches!(row, Row::Normal) || matches!(rows[j], Row::Normal);
-                work.upper[k][BAND - d] = if normal { entry(j, k) } else { lower };
+                let normal = matches!(row, Row::Normal) || matches!(rj, Row::Normal);
+                upper[BAND - d] = if normal {
+                    ej.coupling(ek, true)
+                } else {
+                    lower[BAND - d]
+                };
             }
         }
-        if let Row::Segment(i) = *row {
-            work.band[k][BAND] += compliance * body.rest[i] / (dt * dt);
+        if matches!(row, Row::Segment(_)) {
+            lower[BAND] += ek.soft;
+        }
+        work.band.push(lower);
+        if tilted {
+            work.upper.push(upper);
         }
     }
     if tilted {
@@ -677,10 +713,11 @@ fn factor_and_solve(
     }
     work.solved.clear();
     work.solved.extend_from_slice(&body.x);
-    for k in 0..rows.len() {
-        let step = rhs[k];
-        for (e, &(p, _)) in grads[k].iter().enumerate().take(rows[k].points()) {
-            work.solved[p] += force(k, e) * (work.w[p] * step);
+    for (e, step) in eqs.iter().zip(rhs.iter()) {
+        for a in 0..e.count.min(2) {
+            if let Some(x) = work.solved.get_mut(e.points[a]) {
+                *x += e.push[a] * (e.w[a] * step);
+            }
         }
     }
 }
@@ -753,7 +790,8 @@ fn ldlt_solve(band: &mut [[f64; BAND + 1]], lo: &[usize], rhs: &mut [f64]) {
             let j = k - d;
             // L_kj = (A_kj − Σ_{i<j} L_ki L_ji D_i) / D_j over both rows' profiles.
             let mut sum = band[k][BAND - d];
-            for e in (d + 1)..(k - lo[k].max(lo[j]) + 1) {
+            let reach = k - lo[k].max(lo[j]);
+            for e in (d + 1)..=reach {
                 let i = k - e;
                 sum -= band[k][BAND - e] * band[j][BAND - (j - i)] * band[i][BAND];
             }
