@@ -269,7 +269,7 @@ struct Watch {
     /// When its first cross arc starts (s): its rope is read from then on.
     from: f64,
     tied_at: f64,
-    tied: Option<(Grip, f64)>,
+    tied: Option<Grip>,
     /// Its readings while it is laid and settles (absent for a knot without P-data).
     progress: Option<progress::Tracker>,
 }
@@ -380,8 +380,7 @@ pub fn simulate_until(
                 continue;
             };
             if w.tied.is_none() && t >= w.tied_at {
-                w.tied = report::grip(body, &w.bar, w.born, physics.diameter)
-                    .map(|g| (g, body.material(g.first)));
+                w.tied = report::grip(body, &w.bar, w.born, physics.diameter);
             }
             if look
                 && t >= w.from
@@ -570,11 +569,7 @@ fn outcome(
         let want = design.knots.get(k).and_then(knot_pdata);
         let formed = pdata.is_some() && pdata == want;
         let slip_m = match (grip, w.tied) {
-            (Some(g), Some((t, material))) => Some(
-                (g.along - t.along)
-                    .abs()
-                    .max((body.material(g.first) - material).abs()),
-            ),
+            (Some(g), Some(t)) => Some((g.along - t.along).abs().max((g.enters - t.enters).abs())),
             _ => None,
         };
         if !formed {

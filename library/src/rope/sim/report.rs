@@ -11,13 +11,18 @@ use crate::plan::KnotPlan;
 /// How near the bar's surface a point counts as part of the knot on it, in rope diameters.
 const KNOT_TOUCH_DIAMETERS: f64 = 1.0;
 
-/// Where a knot's rope touches its bar: the first and last points (material order) and the
-/// mean position along the bar (m from the axis start).
+/// Where a knot's rope touches its bar: the first and last points (material order), the
+/// mean position along the bar (m from the axis start), and the material coordinate where
+/// the rope comes onto the bar (m from the anchor).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Grip {
     pub(crate) first: usize,
     pub(crate) last: usize,
     pub(crate) along: f64,
+    /// Interpolated along the segment that comes within the touching distance, so that
+    /// rope let through the knot reads continuously, not in whole segments: a lift-off
+    /// point that moves by a millimetre can change which point is `first`.
+    pub(crate) enters: f64,
 }
 
 /// The points of `body` born in `born` (s, half-open) that touch `bar` (within a rope
@@ -41,6 +46,7 @@ pub(crate) fn grip(body: &Body, bar: &BarShape, born: (f64, f64), diameter: f64)
                 first: i,
                 last: i,
                 along: 0.0,
+                enters: enters(body, bar, i, bar.reach + KNOT_TOUCH_DIAMETERS * diameter),
             },
             Some(g) => Grip { last: i, ..g },
         });
@@ -49,6 +55,28 @@ pub(crate) fn grip(body: &Body, bar: &BarShape, born: (f64, f64), diameter: f64)
         along: sum / count,
         ..g
     })
+}
+
+/// The material coordinate (m from the anchor) where the rope, coming from point
+/// `first − 1`, comes within `touch` (m) of `bar`'s axis before point `first`: linear in the
+/// two points' distances. Point `first`'s own coordinate if the point before it is within
+/// `touch` too or there is none. Cost: O(first).
+fn enters(body: &Body, bar: &BarShape, first: usize, touch: f64) -> f64 {
+    let at = body.material(first);
+    let Some(before) = first.checked_sub(1) else {
+        return at;
+    };
+    let (Some(a), Some(b), Some(rest)) =
+        (body.x.get(before), body.x.get(first), body.rest.get(before))
+    else {
+        return at;
+    };
+    let (out, inside) = (bar.radial(a).0 - touch, touch - bar.radial(b).0);
+    if out > 0.0 && inside >= 0.0 {
+        at - rest * inside / (out + inside)
+    } else {
+        at
+    }
 }
 
 /// The point of `body` born in `born` (s, half-open) nearest `bar`'s axis: where the rope of
@@ -124,4 +152,42 @@ pub(crate) fn tension(body: &Body, j: usize, dt: f64) -> f64 {
     body.lambda
         .get(j)
         .map_or(0.0, |l| (-l).max(0.0) / (dt * dt))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A straight rope coming straight down onto a bar along y at the origin (radius 2 cm,
+    /// rope 4 mm), its first point `0.1 − shift` (m) above the bar's top: 2 cm segments.
+    fn rope_onto_bar(shift: f64) -> (Body, BarShape) {
+        let bar = BarShape::new(
+            Vector3::new(0.0, -1.0, 0.0),
+            Vector3::new(0.0, 1.0, 0.0),
+            0.02,
+            0.002,
+        );
+        let points: Vec<Vector3<f64>> = (0..7)
+            .map(|i| Vector3::new(0.0, 0.0, bar.reach + 0.1 - shift - i as f64 * 0.02))
+            .collect();
+        (Body::new(&points, 0.012, true, 0.02), bar)
+    }
+
+    #[test]
+    fn rope_comes_onto_a_bar_where_it_crosses_the_touching_distance_not_at_a_point() {
+        let born = (f64::NEG_INFINITY, f64::INFINITY);
+        let enters = |shift: f64| {
+            let (body, bar) = rope_onto_bar(shift);
+            grip(&body, &bar, born, 0.004).expect("touches").enters
+        };
+        // The rope comes within a diameter of the surface 4 mm above it: 0.096 m from the
+        // anchor with no shift, and as much less as the rope is moved down.
+        assert!((enters(0.0) - 0.096).abs() < 1e-9, "{}", enters(0.0));
+        // Moved by less than a segment, the point that first touches changes, yet the entry
+        // moves by as much as the rope did, not by a whole segment.
+        for shift in [0.005, 0.011, 0.017] {
+            let moved = enters(0.0) - enters(shift);
+            assert!((moved - shift).abs() < 1e-9, "shift {shift}: entry moved {moved}");
+        }
+    }
 }
