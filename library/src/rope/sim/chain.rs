@@ -48,6 +48,19 @@ const MAX_SOLVES: usize = 8;
 /// resting on a bar is held, not lost to rounding at each substep.
 const TOUCH_DIAMETERS: f64 = 0.25;
 
+/// How near its bar's surface (m) a sliding point counts as on it, and gets its normal row:
+/// a point placed on the surface lies there within rounding, and without its row the solve
+/// drew it inside (by 16 µm at a canopy anchor), caught it there and solved again.
+const ON_SURFACE_M: f64 = 1e-9;
+
+/// Least compression (N) that makes a segment slack: a rope does not push, but a segment the
+/// solve leaves pushing with rounding's worth of force (1e-14 N), or with the 1e-8 N a rope's
+/// compliance leaves below its anchor, is not compressed. A thousandth of the weight of a
+/// 2 cm segment of a light rope (12 g/m: 2.4 mN). Without it such segments near a rope's
+/// anchor went slack, were stretched a fraction of a micrometre by the next solve and went
+/// taut again: a third of the munter's solves again, more of the canopy's.
+const SLACK_FORCE_N: f64 = 1e-6;
+
 /// Slowest slide over a bar that is still kinetic friction (m/s): a point slower starts its
 /// substep held.
 const STICK_SPEED: f64 = 1e-2;
@@ -219,7 +232,7 @@ pub(crate) fn solve(
         let mut changed = release_runs(body, bars, friction, dt, work);
         changed |= free_pulled(work);
         changed |= catch_penetrating(body, bars, work);
-        changed |= update_slack(body, work);
+        changed |= update_slack(body, dt, work);
         if !changed {
             break;
         }
@@ -495,14 +508,17 @@ fn catch_penetrating(body: &Body, bars: &[BarShape], work: &mut ChainWork) -> bo
     caught
 }
 
-/// Rope does not push: a segment the last solve compressed goes slack (no row), and a slack
+/// Rope does not push: a segment the last solve compressed (past [`SLACK_FORCE_N`]) goes slack (no row), and a slack
 /// one the solve stretched past its length gets its row back. Returns whether any changed.
-fn update_slack(body: &Body, work: &mut ChainWork) -> bool {
+fn update_slack(body: &Body, dt: f64, work: &mut ChainWork) -> bool {
     let mut changed = false;
     for j in 0..body.len().saturating_sub(1) {
         let flips = match work.segment_row[j] {
             // Compressed: it goes slack.
-            Some(k) => work.lambda.get(k).is_some_and(|l| *l > 0.0),
+            Some(k) => work
+                .lambda
+                .get(k)
+                .is_some_and(|l| *l > SLACK_FORCE_N * dt * dt),
             // Slack and stretched: it is taut again.
             None => work.slack[j] && (work.solved[j + 1] - work.solved[j]).norm() > body.rest[j],
         };
@@ -618,7 +634,7 @@ fn factor_and_solve(
             && let Some(gap) = bars
                 .get(c.bar)
                 .map(|bar| bar.reach - bar.radial(&body.x[i]).0)
-            && (c.pressed || gap > 0.0)
+            && (c.pressed || gap > -ON_SURFACE_M)
         {
             let tilt = work.tilt[i];
             tilted |= tilt != zero;

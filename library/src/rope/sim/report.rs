@@ -187,7 +187,10 @@ mod tests {
         // moves by as much as the rope did, not by a whole segment.
         for shift in [0.005, 0.011, 0.017] {
             let moved = enters(0.0) - enters(shift);
-            assert!((moved - shift).abs() < 1e-9, "shift {shift}: entry moved {moved}");
+            assert!(
+                (moved - shift).abs() < 1e-9,
+                "shift {shift}: entry moved {moved}"
+            );
         }
     }
 }
