@@ -379,7 +379,13 @@ fn release_runs(
             * dt
             * dt;
         let theta = turning(body, first, last);
-        let slips = hi > lo * (friction.stat * theta).exp() + friction.stat * own;
+        // A run next to a fixed point (the anchor) is held by it, whatever friction says:
+        // the rope cannot slide past it. The tension between the two is not read either: a
+        // segment between two fixed points has no row, so it read as slack, and the run
+        // slipped and was solved again at every substep.
+        let fixed = |j: Option<usize>| j.and_then(|j| body.w.get(j)).is_some_and(|w| *w == 0.0);
+        let anchored = fixed(first.checked_sub(1)) || fixed(Some(last + 1));
+        let slips = !anchored && hi > lo * (friction.stat * theta).exp() + friction.stat * own;
         let pull = first
             .checked_sub(1)
             .map_or(Vector3::zeros(), |j| direction(body, j) * -t_in)
@@ -400,7 +406,7 @@ fn release_runs(
             .and_then(|c| bars.get(c.bar))
             .map_or(Vector3::zeros(), |b| b.dir);
         let normal_force = (t_in + t_out) / 2.0 * theta + own;
-        let along = pull.dot(&axis).abs() > friction.stat * normal_force;
+        let along = !anchored && pull.dot(&axis).abs() > friction.stat * normal_force;
         if along {
             for c in work.contacts[first..=last].iter_mut().flatten() {
                 c.axial = false;
