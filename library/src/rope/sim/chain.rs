@@ -58,7 +58,8 @@ const ON_SURFACE_M: f64 = 1e-9;
 /// compliance leaves below its anchor, is not compressed. A thousandth of the weight of a
 /// 2 cm segment of a light rope (12 g/m: 2.4 mN). Without it such segments near a rope's
 /// anchor went slack, were stretched a fraction of a micrometre by the next solve and went
-/// taut again: a third of the munter's solves again, more of the canopy's.
+/// taut again, each time solving the chain again: a third of the munter's repeated solves,
+/// nearly half of the canopy's.
 const SLACK_FORCE_N: f64 = 1e-6;
 
 /// Slowest slide over a bar that is still kinetic friction (m/s): a point slower starts its
@@ -514,8 +515,9 @@ fn catch_penetrating(body: &Body, bars: &[BarShape], work: &mut ChainWork) -> bo
     caught
 }
 
-/// Rope does not push: a segment the last solve compressed (past [`SLACK_FORCE_N`]) goes slack (no row), and a slack
-/// one the solve stretched past its length gets its row back. Returns whether any changed.
+/// Rope does not push: a segment the last solve compressed (past [`SLACK_FORCE_N`]) goes
+/// slack (no row), and a slack one the solve stretched past its length gets its row back.
+/// Returns whether any changed.
 fn update_slack(body: &Body, dt: f64, work: &mut ChainWork) -> bool {
     let mut changed = false;
     for j in 0..body.len().saturating_sub(1) {
@@ -633,8 +635,9 @@ fn factor_and_solve(
     // The next rope contact to place (`ropes` is sorted by segment).
     let mut next_rope = 0;
     for i in 0..n {
-        // A sliding point off the surface has no row: contacts only push. The rope's centre
-        // line lies at `reach` from the axis (the bar's radius plus the rope's).
+        // A sliding point off the surface (by more than ON_SURFACE_M) has no row: contacts
+        // only push. The rope's centre line lies at `reach` from the axis (the bar's radius
+        // plus the rope's).
         if w[i] > 0.0
             && let Some(c) = work.contacts[i]
             && let Some(gap) = bars
