@@ -181,6 +181,9 @@ pub(crate) struct ChainWork {
     /// The row of each point's normal and of each segment, if it has one.
     normal_row: Vec<Option<usize>>,
     segment_row: Vec<Option<usize>>,
+    /// How many times the chain was solved: a test's measure of how often a pass solves again.
+    #[cfg(test)]
+    pub(crate) solves: u64,
 }
 
 /// One solver pass over `body`: its lengths (compliance `compliance`, 1/EA in 1/N) and its
@@ -601,6 +604,10 @@ fn factor_and_solve(
     (compliance, dt): (f64, f64),
     work: &mut ChainWork,
 ) {
+    #[cfg(test)]
+    {
+        work.solves += 1;
+    }
     let n = body.len();
     let (rows, eqs, rhs) = (&mut work.rows, &mut work.eqs, &mut work.lambda);
     rows.clear();

@@ -119,6 +119,42 @@ fn capstan_slide(mu: f64, m1: f64, m2: f64, seconds: f64) -> f64 {
 }
 
 #[test]
+fn a_rope_resting_on_a_bar_from_its_anchor_is_solved_once_a_pass() {
+    // Anchored on top of a horizontal bar, over its far side and 0.5 m down, with 10 g on
+    // its end. The anchor holds the rope on the bar whatever friction could: the run next
+    // to it is held, and once the rope has come to rest no pass solves the chain twice.
+    let r = 0.02;
+    let bar = BarShape::new(
+        Vector3::new(0.0, -1.0, 2.0),
+        Vector3::new(0.0, 1.0, 2.0),
+        r,
+        0.002,
+    );
+    let points: Vec<Vector3<f64>> = over_the_bar(r + 0.002, 0.02)
+        .into_iter()
+        .skip_while(|p| p.x < 0.0)
+        .collect();
+    let mut body = Body::new(&points, 0.012 / GRAVITY, true, 0.02);
+    body.load_ends(0.0, 0.010);
+    let p = physics(0.004, 0.35, 2.0);
+    let mut world = World::new(vec![bar], p);
+    world.bodies.push(body);
+    let mut step = 0;
+    let mut run = |world: &mut World, seconds: f64| {
+        for _ in 0..(seconds / p.dt).round() as usize {
+            world.substep(step as f64 * p.dt);
+            step += 1;
+        }
+    };
+    run(&mut world, 1.0);
+    let before = world.solves();
+    run(&mut world, 0.5);
+    let passes = (0.5 / p.dt).round() as u64 * p.iterations as u64;
+    assert_eq!(world.solves() - before, passes, "solves in 0.5 s of rest");
+    assert!(world.kinetic_energy() < 1e-9, "{}", world.kinetic_energy());
+}
+
+#[test]
 fn a_rope_over_a_frictionless_bar_slides_as_atwoods_machine() {
     let (m1, m2) = (0.010, 0.012);
     let slide = capstan_slide(0.0, m1, m2, 1.0);

@@ -154,6 +154,12 @@ impl World {
         }
     }
 
+    /// How many times the chain has been solved, over every body and pass.
+    #[cfg(test)]
+    pub(crate) fn solves(&self) -> u64 {
+        self.chain.solves
+    }
+
     /// Kinetic energy of every rope (J).
     #[cfg(test)]
     pub(crate) fn kinetic_energy(&self) -> f64 {
