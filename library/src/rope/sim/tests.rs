@@ -73,6 +73,20 @@ fn a_rope_hanging_from_two_points_settles_on_the_catenary() {
     );
 }
 
+/// The bar [`over_the_bar`] lays rope over: along y at height 2 m, 2 m long, of radius 2 cm
+/// (`BAR_RADIUS`), for a 4 mm rope.
+fn the_bar() -> BarShape {
+    BarShape::new(
+        Vector3::new(0.0, -1.0, 2.0),
+        Vector3::new(0.0, 1.0, 2.0),
+        BAR_RADIUS,
+        0.002,
+    )
+}
+
+/// Radius of [`the_bar`] (m).
+const BAR_RADIUS: f64 = 0.02;
+
 /// A rope over the bar along y at height 2 m: up the left side (0.5 m), half round the top at
 /// `radius` (m) from the axis, down the right side, a point about every `step` (m).
 fn over_the_bar(radius: f64, step: f64) -> Vec<Vector3<f64>> {
@@ -97,15 +111,9 @@ fn over_the_bar(radius: f64, step: f64) -> Vec<Vector3<f64>> {
 /// A rope over a horizontal bar with weights `m1` and `m2` (kg) on its ends: how far the
 /// heavier end has moved after `seconds` (s, at most 1; m).
 fn capstan_slide(mu: f64, m1: f64, m2: f64, seconds: f64) -> f64 {
-    let r = 0.02;
-    let bar = BarShape::new(
-        Vector3::new(0.0, -1.0, 2.0),
-        Vector3::new(0.0, 1.0, 2.0),
-        r,
-        0.002,
-    );
+    let bar = the_bar();
     // A point every centimetre, on the bar's surface.
-    let points = over_the_bar(r + 0.002, 0.01);
+    let points = over_the_bar(BAR_RADIUS + 0.002, 0.01);
     let weight = 0.012;
     let mut body = Body::new(&points, weight / GRAVITY, false, 0.02);
     body.load_ends(m1, m2);
@@ -123,14 +131,8 @@ fn a_rope_resting_on_a_bar_from_its_anchor_is_solved_once_a_pass() {
     // Anchored on top of a horizontal bar, over its far side and 0.5 m down, with 10 g on
     // its end. The anchor holds the rope on the bar whatever friction could: the run next
     // to it is held, and once the rope has come to rest no pass solves the chain twice.
-    let r = 0.02;
-    let bar = BarShape::new(
-        Vector3::new(0.0, -1.0, 2.0),
-        Vector3::new(0.0, 1.0, 2.0),
-        r,
-        0.002,
-    );
-    let points: Vec<Vector3<f64>> = over_the_bar(r + 0.002, 0.02)
+    let bar = the_bar();
+    let points: Vec<Vector3<f64>> = over_the_bar(BAR_RADIUS + 0.002, 0.02)
         .into_iter()
         .skip_while(|p| p.x < 0.0)
         .collect();
@@ -439,13 +441,8 @@ fn a_rope_falling_fast_across_another_does_not_pass_through_it() {
 /// end it still does.)
 #[test]
 fn a_rope_pulled_hard_over_a_bar_stays_on_it() {
-    let reach = 0.022;
-    let bar = BarShape::new(
-        Vector3::new(0.0, -1.0, 2.0),
-        Vector3::new(0.0, 1.0, 2.0),
-        0.02,
-        0.002,
-    );
+    let reach = BAR_RADIUS + 0.002;
+    let bar = the_bar();
     // Laid 4 mm clear of the bar, a point every 2 cm: it falls onto it.
     let points = over_the_bar(reach + 0.004, 0.02);
     let mut body = Body::new(&points, 0.012 / GRAVITY, false, 0.02);
