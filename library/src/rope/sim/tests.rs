@@ -157,6 +157,39 @@ fn a_rope_resting_on_a_bar_from_its_anchor_is_solved_once_a_pass() {
 }
 
 #[test]
+fn each_rope_keeps_its_own_bar_contacts_between_passes() {
+    // Two ropes of as many points: one at rest over the bar (its points on it held), one
+    // falling freely 3 m away. Each pass's contacts are the rope's own: the falling rope falls
+    // as a free body, g t²/2, whatever the other rope touches (a contact state shared by the
+    // two froze the falling rope's points where the resting one's touch the bar).
+    let resting = over_the_bar(BAR_RADIUS + 0.002, 0.02);
+    let n = resting.len() - 1;
+    let falling = straight(Vector3::new(3.0, -0.5, 2.0), Vector3::new(3.0, 0.5, 2.0), n);
+    let p = physics(0.004, 0.35, 0.0);
+    let mut world = World::new(vec![the_bar()], p);
+    world
+        .bodies
+        .push(Body::new(&resting, 0.012 / GRAVITY, false, 0.02));
+    world
+        .bodies
+        .push(Body::new(&falling, 0.012 / GRAVITY, false, 0.02));
+    let steps = 300;
+    for k in 0..steps {
+        world.substep(k as f64 * p.dt);
+    }
+    let t = steps as f64 * p.dt;
+    // Semi-implicit Euler's fall after `steps` substeps: g dt² (1 + 2 + … + steps).
+    let want = GRAVITY * p.dt * p.dt * (steps * (steps + 1)) as f64 / 2.0;
+    for (i, (x, x0)) in world.bodies[1].x.iter().zip(&falling).enumerate() {
+        let fell = x0.z - x.z;
+        assert!(
+            (fell - want).abs() < 1e-9,
+            "point {i} fell {fell} m in {t} s, not {want} m"
+        );
+    }
+}
+
+#[test]
 fn a_rope_over_a_frictionless_bar_slides_as_atwoods_machine() {
     let (m1, m2) = (0.010, 0.012);
     let slide = capstan_slide(0.0, m1, m2, 1.0);

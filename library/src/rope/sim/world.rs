@@ -43,7 +43,9 @@ pub(crate) struct World {
     pub(crate) physics: Physics,
     pairs: Pairs,
     ropes: Vec<RopeContact>,
-    chain: ChainWork,
+    /// Each body's solver state, by body: its contacts and their modes last from one pass to
+    /// the next (shared, one rope's pass read the other's).
+    chains: Vec<ChainWork>,
 }
 
 impl World {
@@ -55,7 +57,7 @@ impl World {
             physics,
             pairs: Pairs::default(),
             ropes: Vec::new(),
-            chain: ChainWork::default(),
+            chains: Vec::new(),
         }
     }
 
@@ -102,16 +104,19 @@ impl World {
         }
         // Boxes grown by the rope's radius plus its diameter of motion during the passes.
         self.pairs.find(&self.bodies, 3.0 * p.diameter);
+        self.chains
+            .resize_with(self.bodies.len(), ChainWork::default);
         for pass in 0..p.iterations {
             for b in 0..self.bodies.len() {
                 // Rope on rope: each body's contacts against the other rope where it is now.
                 self.pairs
                     .contacts_of(&self.bodies, b, p.diameter, &mut self.ropes);
-                let Some(body) = self.bodies.get_mut(b) else {
+                let (Some(body), Some(work)) = (self.bodies.get_mut(b), self.chains.get_mut(b))
+                else {
                     continue;
                 };
                 let material = (p.friction, p.diameter);
-                let (ropes, work) = (&self.ropes, &mut self.chain);
+                let ropes = &self.ropes;
                 chain::solve(
                     body,
                     &self.bars,
@@ -157,7 +162,7 @@ impl World {
     /// How many times the chain has been solved, over every body and pass.
     #[cfg(test)]
     pub(crate) fn solves(&self) -> u64 {
-        self.chain.solves
+        self.chains.iter().map(|c| c.solves).sum()
     }
 
     /// Kinetic energy of every rope (J).
