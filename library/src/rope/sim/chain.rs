@@ -105,8 +105,8 @@ enum Row {
 /// How a row of the system acts on its one or two points.
 #[derive(Debug, Clone, Copy)]
 struct Eq {
-    /// Its points in rope order: `[i, i + 1]`, or `[i, i]` for a one-point row (whose second
-    /// is unused).
+    /// Its points in rope order: `[i, i + 1]`, or `[i, i]` for a one-point row: its last
+    /// point is always `points[1]`.
     points: [usize; 2],
     /// How many of `points` it has: 1 or 2.
     count: usize,
@@ -712,7 +712,7 @@ fn factor_and_solve(
         let low = ek.points[0];
         while let Some(ef) = eqs.get(first)
             && first < k
-            && ef.points[ef.count.min(2) - 1] < low
+            && ef.points[1] < low
         {
             first += 1;
         }

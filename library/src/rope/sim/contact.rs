@@ -98,7 +98,7 @@ struct SegRef {
 /// The pairs of rope segments that may touch during a substep, found by sweep and prune.
 #[derive(Debug, Default, Clone)]
 pub(crate) struct Pairs {
-    /// Segments in the sweep's order (kept from substep to substep: nearly sorted).
+    /// Segments by where their intervals along the sweep axis start.
     order: Vec<(f64, f64, SegRef)>,
     boxes: Vec<[Vector3<f64>; 2]>,
     pairs: Vec<[SegRef; 2]>,
@@ -106,9 +106,12 @@ pub(crate) struct Pairs {
 
 impl Pairs {
     /// Finds the segment pairs whose boxes, grown by `reach` (m), overlap; skips pairs on one
-    /// rope less than `2 reach` of rope apart (they are neighbours, not a crossing). Cost: O(n log n) at worst, O(n + pairs)
-    /// for the nearly sorted order of consecutive substeps.
+    /// rope less than `2 reach` of rope apart (they are neighbours, not a crossing). Sweeps
+    /// along the axis the ropes spread furthest along: a link hanging across the sweep axis
+    /// has all its segments' intervals overlapping, every pair of them a candidate. Cost:
+    /// O(n log n + candidates).
     pub(crate) fn find(&mut self, bodies: &[Body], reach: f64) {
+        let axis = spread_axis(bodies);
         self.order.clear();
         for (b, body) in bodies.iter().enumerate() {
             for (i, w) in body.x.windows(2).enumerate() {
@@ -116,8 +119,8 @@ impl Pairs {
                     continue;
                 };
                 self.order.push((
-                    p.x.min(q.x) - reach,
-                    p.x.max(q.x) + reach,
+                    p[axis].min(q[axis]) - reach,
+                    p[axis].max(q[axis]) + reach,
                     SegRef {
                         body: b as u32,
                         seg: i as u32,
@@ -142,11 +145,11 @@ impl Pairs {
                 if lo > hi {
                     break;
                 }
-                if a.body == b.body && near_along(&bodies[a.body as usize], a.seg, b.seg, reach) {
-                    continue;
-                }
                 let [blo, bhi] = self.boxes[j];
-                if (1..3).all(|k| alo[k] <= bhi[k] && blo[k] <= ahi[k]) {
+                if (0..3).all(|k| alo[k] <= bhi[k] && blo[k] <= ahi[k])
+                    && !(a.body == b.body
+                        && near_along(&bodies[a.body as usize], a.seg, b.seg, reach))
+                {
                     self.pairs.push([a, b]);
                 }
             }
@@ -240,6 +243,17 @@ pub(crate) struct RopeContact {
     pub(crate) reach: f64,
 }
 
+/// The axis (0, 1, 2 for x, y, z) along which the points of `bodies` spread furthest.
+/// Cost: O(points).
+fn spread_axis(bodies: &[Body]) -> usize {
+    let mut points = bodies.iter().flat_map(|b| b.x.iter());
+    let Some(first) = points.next() else {
+        return 0;
+    };
+    let (lo, hi) = points.fold((*first, *first), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
+    (hi - lo).imax()
+}
+
 /// Whether segments `i` and `j` of `body` are less than `2 reach` of rope apart.
 fn near_along(body: &Body, i: u32, j: u32, reach: f64) -> bool {
     let (lo, hi) = (i.min(j) as usize, i.max(j) as usize);
@@ -267,4 +281,59 @@ fn seg_state(bodies: &[Body], r: SegRef) -> Option<SegState> {
         x: [*body.x.get(i)?, *body.x.get(i + 1)?],
         prev: [*body.prev.get(i)?, *body.prev.get(i + 1)?],
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rope::sim::world::GRAVITY;
+
+    fn rope(points: &[[f64; 3]]) -> Body {
+        let points: Vec<Vector3<f64>> = points.iter().map(|p| Vector3::from(*p)).collect();
+        Body::new(&points, 0.012 / GRAVITY, false, 0.02)
+    }
+
+    /// The pairs found, as sorted (body, segment) pairs, each pair's lower segment first.
+    fn found(bodies: &[Body]) -> Vec<[(u32, u32); 2]> {
+        let mut pairs = Pairs::default();
+        pairs.find(bodies, 0.006);
+        let mut out: Vec<[(u32, u32); 2]> = pairs
+            .pairs
+            .iter()
+            .map(|[a, b]| {
+                let (a, b) = ((a.body, a.seg), (b.body, b.seg));
+                [a.min(b), a.max(b)]
+            })
+            .collect();
+        out.sort();
+        out
+    }
+
+    #[test]
+    fn the_same_pairs_are_found_whatever_axis_the_ropes_lie_along() {
+        // A rope along y, looped back over itself, and a second one crossing it along z: the
+        // sweep runs along y, then (turned) along x and along z, and finds the same pairs.
+        let loop_back: Vec<[f64; 3]> = (0..=20)
+            .map(|k| {
+                let s = k as f64 * 0.02;
+                let (y, z) = if s < 0.2 { (s, 0.0) } else { (0.4 - s, 0.003) };
+                [0.001 * k as f64, y, z]
+            })
+            .collect();
+        let across: Vec<[f64; 3]> = (0..=10)
+            .map(|k| [0.0, 0.1, -0.1 + 0.02 * k as f64])
+            .collect();
+        let turns: [fn([f64; 3]) -> [f64; 3]; 3] =
+            [|p| p, |[x, y, z]| [y, -x, z], |[x, y, z]| [x, -z, y]];
+        let want = found(&[rope(&loop_back), rope(&across)]);
+        assert!(want.len() > 10, "{want:?}");
+        assert!(
+            want.iter().any(|[a, b]| a.0 != b.0),
+            "the crossing: {want:?}"
+        );
+        for turn in turns {
+            let turned = |p: &[[f64; 3]]| rope(&p.iter().map(|p| turn(*p)).collect::<Vec<_>>());
+            assert_eq!(found(&[turned(&loop_back), turned(&across)]), want);
+        }
+    }
 }
