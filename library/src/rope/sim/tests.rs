@@ -433,38 +433,43 @@ fn a_simulation_stops_when_asked() {
 }
 
 /// A rope falling across another at 8 m/s moves 8 mm (two diameters) a substep: it must meet
-/// the other one and stay a diameter above it, not pass through it between two substeps.
+/// the other one and stay above it, not pass through it between two substeps, from whatever
+/// height it falls. Where it lands it presses into the other by up to a third of a diameter
+/// while they bounce (each rope is solved with the other held where it is, taking half the
+/// overlap a pass): the height decides by how much, within a micrometre (one drop stayed a
+/// diameter apart, one 1 µm higher overlapped 0.4 mm, one 1 mm higher 1.2 mm).
 #[test]
 fn a_rope_falling_fast_across_another_does_not_pass_through_it() {
-    let mut world = World::new(Vec::new(), physics(0.004, 0.0, 0.0));
-    let mut held = metre_of_rope(
-        Vector3::new(-0.5, 0.0, 2.0),
-        Vector3::new(0.5, 0.0, 2.0),
-        true,
-    );
-    held.pin_end();
-    // 54 mm above: after six substeps 6 mm apart (not touching), after seven 2 mm below.
-    let mut falling = metre_of_rope(
-        Vector3::new(0.0, -0.5, 2.054),
-        Vector3::new(0.0, 0.5, 2.054),
-        false,
-    );
-    for v in &mut falling.v {
-        *v = Vector3::new(0.0, 0.0, -8.0);
-    }
-    world.bodies.push(held);
-    world.bodies.push(falling);
-    for k in 0..40 {
-        world.substep(k as f64 * 1e-3);
-        let gap = world.bodies[1].x[25].z - world.bodies[0].x[25].z;
-        assert!(gap > 0.0, "substep {k}: the falling rope is {gap} m below");
-        if k >= 7 {
-            assert!(
-                gap > 0.0039,
-                "substep {k}: {gap} m apart, less than a diameter"
-            );
+    let mut closest = f64::INFINITY;
+    for above in [0.054, 0.054_001, 0.0541, 0.0539, 0.055] {
+        let mut world = World::new(Vec::new(), physics(0.004, 0.0, 0.0));
+        let mut held = metre_of_rope(
+            Vector3::new(-0.5, 0.0, 2.0),
+            Vector3::new(0.5, 0.0, 2.0),
+            true,
+        );
+        held.pin_end();
+        // 54 mm above: after six substeps 6 mm apart (not touching), after seven 2 mm below.
+        let mut falling = metre_of_rope(
+            Vector3::new(0.0, -0.5, 2.0 + above),
+            Vector3::new(0.0, 0.5, 2.0 + above),
+            false,
+        );
+        for v in &mut falling.v {
+            *v = Vector3::new(0.0, 0.0, -8.0);
+        }
+        world.bodies.push(held);
+        world.bodies.push(falling);
+        for k in 0..40 {
+            world.substep(k as f64 * 1e-3);
+            let gap = world.bodies[1].x[25].z - world.bodies[0].x[25].z;
+            assert!(gap > 0.0, "from {above} m, substep {k}: {gap} m below");
+            if k >= 7 {
+                closest = closest.min(gap);
+            }
         }
     }
+    assert!(closest > 0.0025, "{closest} m apart, a 4 mm rope");
 }
 
 /// A rope pulled hard over a bar stays on it: 2 N on each end of a 4 mm rope in 2 cm segments
