@@ -62,6 +62,14 @@ const ON_SURFACE_M: f64 = 1e-9;
 /// nearly half of the canopy's.
 const SLACK_FORCE_N: f64 = 1e-6;
 
+/// Largest error (m) a pass may leave in a row for the next pass to be skipped: a
+/// thousandth of what 1 N stretches a 2 cm segment of the stiff rope (1 µm), and over a
+/// 1 ms substep a velocity of 1 µm/s, a thousandth of the settling speed. A solve's
+/// linearisation error shrinks quadratically from pass to pass (on the munter about 10⁻⁴,
+/// 10⁻⁷ and 10⁻¹¹ m after the first three), so a rope at rest or moving smoothly needs two
+/// or three of its four.
+const RESIDUAL_M: f64 = 1e-9;
+
 /// Slowest slide over a bar that is still kinetic friction (m/s): a point slower starts its
 /// substep held.
 const STICK_SPEED: f64 = 1e-2;
@@ -181,6 +189,9 @@ pub(crate) struct ChainWork {
     /// The row of each point's normal and of each segment, if it has one.
     normal_row: Vec<Option<usize>>,
     segment_row: Vec<Option<usize>>,
+    /// Whether the last pass left its active set consistent and every row within
+    /// [`RESIDUAL_M`] of its target: a further pass would move nothing.
+    settled: bool,
     /// How many times the chain was solved: a test's measure of how often a pass solves again.
     #[cfg(test)]
     pub(crate) solves: u64,
@@ -190,8 +201,9 @@ pub(crate) struct ChainWork {
 /// contacts with `bars` (rope diameter `diameter`, m) under `friction`, over a substep of
 /// `dt` (s). `fresh` starts the substep's contacts anew (the first pass); later passes keep
 /// the contacts and their modes. Moves the points and accumulates the segments' multipliers
-/// in `body.lambda`. Cost: O(n) per solve, at most [`MAX_SOLVES`] solves; no allocation once
-/// `work` has grown.
+/// in `body.lambda`. A later pass after one that left every row within [`RESIDUAL_M`] of its
+/// target, with no new contact, is skipped: it would move nothing. Cost: O(n) per solve, at
+/// most [`MAX_SOLVES`] solves, none for a skipped pass; no allocation once `work` has grown.
 pub(crate) fn solve(
     body: &mut Body,
     bars: &[BarShape],
@@ -228,8 +240,13 @@ pub(crate) fn solve(
             c.normal = normal;
         }
     }
-    touch(body, bars, (TOUCH_DIAMETERS * diameter, dt), work);
+    let touched = touch(body, bars, (TOUCH_DIAMETERS * diameter, dt), work);
     group_runs(work);
+    // A pass after one that left nothing to do, with no new contact, would move nothing.
+    if !fresh && !touched && work.settled && ropes_apart(body, ropes) {
+        return;
+    }
+    let mut consistent = false;
     for _ in 0..MAX_SOLVES {
         place(body, bars, work);
         factor_and_solve(body, bars, ropes, (compliance, dt), work);
@@ -238,6 +255,7 @@ pub(crate) fn solve(
         changed |= catch_penetrating(body, bars, work);
         changed |= update_slack(body, dt, work);
         if !changed {
+            consistent = true;
             break;
         }
         group_runs(work);
@@ -264,12 +282,52 @@ pub(crate) fn solve(
             *l += step;
         }
     }
+    work.settled = consistent && !again && residual(body, bars, work) < RESIDUAL_M;
+}
+
+/// Whether every rope contact of the pass is met within [`RESIDUAL_M`] already (each is
+/// listed because the ropes are closer than a diameter). Cost: O(contacts).
+fn ropes_apart(body: &Body, ropes: &[RopeContact]) -> bool {
+    ropes
+        .iter()
+        .all(|r| match (body.x.get(r.seg), body.x.get(r.seg + 1)) {
+            (Some(a), Some(b)) => r.reach - a.lerp(b, r.s).dot(&r.normal) < RESIDUAL_M,
+            _ => true,
+        })
+}
+
+/// The largest error (m) the last solve's rows have at the positions it gave: a segment's
+/// `|len − L + α̃ λ|` (its length off what its tension stretches it to), a pressed point's
+/// distance off its bar's surface. Axial and rope rows are linear, and met. Cost: O(rows).
+fn residual(body: &Body, bars: &[BarShape], work: &ChainWork) -> f64 {
+    let x = &work.solved;
+    let mut worst: f64 = 0.0;
+    for (row, e) in work.rows.iter().zip(&work.eqs) {
+        let error = match *row {
+            Row::Segment(i) => match (x.get(i), x.get(i + 1), body.rest.get(i), body.lambda.get(i))
+            {
+                (Some(a), Some(b), Some(rest), Some(l)) => (b - a).norm() - rest + e.soft * l,
+                _ => 0.0,
+            },
+            Row::Normal => match (work.contacts.get(e.points[0]), x.get(e.points[0])) {
+                (Some(Some(c)), Some(p)) => bars
+                    .get(c.bar)
+                    .map_or(0.0, |bar| bar.reach - bar.radial(p).0),
+                _ => 0.0,
+            },
+            Row::Axial | Row::Rope(_) => 0.0,
+        };
+        worst = worst.max(error.abs());
+    }
+    worst
 }
 
 /// New contacts: each moving point within `touch` (m) of a bar's surface (the deepest bar)
 /// that has none yet, over a substep of `dt` (s). A new contact slides if a neighbour does, or
-/// if the point was already sliding over the bar faster than [`STICK_SPEED`].
-fn touch(body: &Body, bars: &[BarShape], (touch, dt): (f64, f64), work: &mut ChainWork) {
+/// if the point was already sliding over the bar faster than [`STICK_SPEED`]. Returns whether
+/// any point got one.
+fn touch(body: &Body, bars: &[BarShape], (touch, dt): (f64, f64), work: &mut ChainWork) -> bool {
+    let mut touched = false;
     let gravity = Vector3::new(0.0, 0.0, -GRAVITY * dt);
     for i in 0..body.len() {
         if body.w[i] == 0.0 || work.contacts[i].is_some() {
@@ -289,8 +347,10 @@ fn touch(body: &Body, bars: &[BarShape], (touch, dt): (f64, f64), work: &mut Cha
                 axial: true,
                 pressed: false,
             });
+            touched = true;
         }
     }
+    touched
 }
 
 /// The runs of consecutive points touching one bar; a run slides if any of its points does,

@@ -127,10 +127,11 @@ fn capstan_slide(mu: f64, m1: f64, m2: f64, seconds: f64) -> f64 {
 }
 
 #[test]
-fn a_rope_resting_on_a_bar_from_its_anchor_is_solved_once_a_pass() {
+fn a_rope_resting_on_a_bar_from_its_anchor_is_solved_once_a_substep() {
     // Anchored on top of a horizontal bar, over its far side and 0.5 m down, with 10 g on
     // its end. The anchor holds the rope on the bar whatever friction could: the run next
-    // to it is held, and once the rope has come to rest no pass solves the chain twice.
+    // to it is held, and once the rope has come to rest no pass solves the chain twice. Nor
+    // do the later passes solve it at all: the first leaves nothing for them to do.
     let bar = the_bar();
     let points: Vec<Vector3<f64>> = over_the_bar(BAR_RADIUS + 0.002, 0.02)
         .into_iter()
@@ -151,8 +152,8 @@ fn a_rope_resting_on_a_bar_from_its_anchor_is_solved_once_a_pass() {
     run(&mut world, 1.0);
     let before = world.solves();
     run(&mut world, 0.5);
-    let passes = (0.5 / p.dt).round() as u64 * p.iterations as u64;
-    assert_eq!(world.solves() - before, passes, "solves in 0.5 s of rest");
+    let substeps = (0.5 / p.dt).round() as u64;
+    assert_eq!(world.solves() - before, substeps, "solves in 0.5 s of rest");
     assert!(world.kinetic_energy() < 1e-9, "{}", world.kinetic_energy());
 }
 
