@@ -72,7 +72,7 @@ pub struct SimParams {
     pub segment_m: f64,
     /// Substep (s); at most 0.001.
     pub substep_s: f64,
-    /// Solver passes per substep.
+    /// Most solver passes per substep (a pass after one that left nothing to do is skipped).
     pub passes: usize,
     /// Axial stiffness EA of the rope (N).
     pub stiffness_n: f64,
