@@ -158,8 +158,10 @@ impl Pairs {
 
     /// The rope-on-rope contacts of body `b`: for every found pair with one segment in it
     /// closer than `diameter` (m), where that segment is touched and by what, the other
-    /// segment held where it is. Each side of a pair takes half the overlap; a segment keeps
-    /// its [`MAX_ROPE_CONTACTS`] deepest. Sorted by segment. Cost: O(pairs).
+    /// segment held where it is. Each side of a pair on one rope takes half the overlap; a
+    /// rope touched by one solved before it in the pass (a lower index) takes all of what is
+    /// left, by one solved after it half. A segment keeps its [`MAX_ROPE_CONTACTS`] deepest.
+    /// Sorted by segment. Cost: O(pairs).
     pub(crate) fn contacts_of(
         &self,
         bodies: &[Body],
@@ -193,12 +195,19 @@ impl Pairs {
                     _ => d / dist,
                 };
                 let sep = d.dot(&normal);
+                // Each side of a crossing takes half the overlap; another rope solved before
+                // this one in the pass has taken its half already, so this one takes up what
+                // is left (with half, each pass closed only half of it).
                 out.push(RopeContact {
                     seg: mine.seg as usize,
                     s,
                     other: pb,
                     normal,
-                    reach: pb.dot(&normal) + (sep + diameter) / 2.0,
+                    reach: if (other.body as usize) < b {
+                        pb.dot(&normal) + diameter
+                    } else {
+                        pb.dot(&normal) + (sep + diameter) / 2.0
+                    },
                 });
             }
         }

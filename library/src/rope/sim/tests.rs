@@ -434,13 +434,13 @@ fn a_simulation_stops_when_asked() {
 }
 
 /// A rope falling across another at 8 m/s moves 8 mm (two diameters) a substep: it must meet
-/// the other one and stop on it, not pass through it between two substeps, from whatever
-/// height it falls (forty heights across one substep's fall). It lands in its seventh
-/// substep; for the next three it stays above, though pressing in by up to 2.3 mm, more than
-/// half a diameter (each rope is solved with the other held where it is, taking half the
-/// overlap a pass).
-/// Later, bouncing on the taut rope, it does pass through from 23 of the 40 heights within
-/// 0.2 s (see `docs/physics.md`, "Not yet right"): this asserts only the landing.
+/// the other one and stop on it a diameter above, not pass through it between two substeps,
+/// from whatever height it falls (forty heights across one substep's fall). It lands in its
+/// seventh substep; this follows it for three more. The rope solved second takes up all the
+/// overlap the first left: with each taking half (the first already having moved) they
+/// closed only half of it a pass, and the landing rope pressed in by up to 2.3 mm of its
+/// 4 mm. Later, bouncing on the taut rope, it still passes through from 20 of the 40
+/// heights within 0.2 s (see `docs/physics.md`, "Not yet right"): this asserts the landing.
 #[test]
 fn a_rope_falling_fast_across_another_does_not_pass_through_it() {
     let mut closest = f64::INFINITY;
@@ -473,7 +473,7 @@ fn a_rope_falling_fast_across_another_does_not_pass_through_it() {
             }
         }
     }
-    assert!(closest > 0.0015, "{closest} m apart, a 4 mm rope");
+    assert!(closest > 0.0039, "{closest} m apart, a 4 mm rope");
 }
 
 /// A rope pulled hard over a bar stays on it: 2 N on each end of a 4 mm rope in 2 cm segments
