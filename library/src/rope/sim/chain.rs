@@ -189,9 +189,10 @@ pub(crate) struct ChainWork {
     /// The row of each point's normal and of each segment, if it has one.
     normal_row: Vec<Option<usize>>,
     segment_row: Vec<Option<usize>>,
-    /// Whether the last pass left its active set consistent and every row within
-    /// [`RESIDUAL_M`] of its target: a further pass would move nothing.
-    settled: bool,
+    /// Whether the last pass's solves ended with its active set consistent (nothing left to
+    /// release, free, catch, slacken or stick): with every row within [`RESIDUAL_M`] of its
+    /// target too, a further pass would move nothing.
+    consistent: bool,
     /// How many times the chain was solved: a test's measure of how often a pass solves again.
     #[cfg(test)]
     pub(crate) solves: u64,
@@ -242,8 +243,15 @@ pub(crate) fn solve(
     }
     let touched = touch(body, bars, (TOUCH_DIAMETERS * diameter, dt), work);
     group_runs(work);
-    // A pass after one that left nothing to do, with no new contact, would move nothing.
-    if !fresh && !touched && work.settled && ropes_apart(body, ropes) {
+    // A pass after one that left nothing to do, with no new contact, would move nothing. The
+    // last pass's rows and positions are still in `work` (this rope's own), so its residual
+    // is read here, only when a pass may be skipped, not after every pass.
+    if !fresh
+        && !touched
+        && work.consistent
+        && residual(body, bars, work) < RESIDUAL_M
+        && ropes_apart(body, ropes)
+    {
         return;
     }
     let mut consistent = false;
@@ -282,7 +290,7 @@ pub(crate) fn solve(
             *l += step;
         }
     }
-    work.settled = consistent && !again && residual(body, bars, work) < RESIDUAL_M;
+    work.consistent = consistent && !again;
 }
 
 /// Whether every rope contact of the pass is met within [`RESIDUAL_M`] already (each is
@@ -296,9 +304,10 @@ fn ropes_apart(body: &Body, ropes: &[RopeContact]) -> bool {
         })
 }
 
-/// The largest error (m) the last solve's rows have at the positions it gave: a segment's
-/// `|len − L + α̃ λ|` (its length off what its tension stretches it to), a pressed point's
-/// distance off its bar's surface. Axial and rope rows are linear, and met. Cost: O(rows).
+/// The largest error (m) the last solve's rows have at the positions it gave (`work.solved`,
+/// which the pass copied into `body.x`): a segment's `|len − L + α̃ λ|` (its length off what
+/// its tension stretches it to), a pressed point's distance off its bar's surface. Axial and
+/// rope rows are linear, and met. Cost: O(rows).
 fn residual(body: &Body, bars: &[BarShape], work: &ChainWork) -> f64 {
     let x = &work.solved;
     let mut worst: f64 = 0.0;
