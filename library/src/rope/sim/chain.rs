@@ -799,9 +799,8 @@ fn factor_and_solve(
                 };
             }
         }
-        if matches!(row, Row::Segment(_)) {
-            lower[BAND] += ek.soft;
-        }
+        // A segment's compliance on its diagonal (0 for the other rows).
+        lower[BAND] += ek.soft;
         work.band.push(lower);
         if tilted {
             work.upper.push(upper);
