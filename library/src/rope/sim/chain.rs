@@ -26,10 +26,14 @@
 //! against its slide sticks instead (Coulomb friction stops a slide, never reverses it).
 //! Over a substep `Δt` a multiplier over `Δt²` is a force.
 
+use std::ops::Range;
+
 use nalgebra::Vector3;
 
 use super::body::Body;
-use super::contact::{BarShape, Friction, MAX_ROPE_CONTACTS, RopeContact, deepest_bar};
+use super::contact::{
+    BarShape, Friction, MAX_ROPE_CONTACTS, RopeContact, SelfContact, deepest_bar,
+};
 use super::world::GRAVITY;
 
 /// Half-bandwidth of the system: between segment `i − 1` and segment `i` lie at most the
@@ -157,6 +161,57 @@ impl Eq {
     }
 }
 
+/// A row moving two segments far apart along the rope (where it touches itself): outside the
+/// band, solved with it through a Schur complement.
+#[derive(Debug, Clone)]
+struct Far {
+    /// Which of the pass's [`SelfContact`]s it is.
+    contact: usize,
+    /// The first segment's two points, then the second's.
+    points: [usize; 4],
+    grad: [Vector3<f64>; 4],
+    w: [f64; 4],
+    /// The rows of the band that share a point with it: two ranges, in order, not
+    /// overlapping.
+    near: [Range<usize>; 2],
+    /// The blocks of the band its column reaches (see [`cuts`]): the second empty, or after
+    /// the first.
+    span: [Range<usize>; 2],
+    /// What the substep's earlier passes pushed with (their multipliers' sum): a pass's
+    /// multiplier is a Newton step's, and a contact pulls only when the sum does.
+    before: f64,
+}
+
+impl Far {
+    /// Its entry against band row `e` (`dirs` the band row's push, or its gradient), or the
+    /// band row's against it (`dirs` the band row's gradient: a far row pushes along its
+    /// gradient). Cost: at most eight comparisons.
+    fn coupling(&self, e: &Eq, dirs: &[Vector3<f64>; 2]) -> f64 {
+        let mut sum = 0.0;
+        for (q, p) in self.points.iter().enumerate() {
+            for (point, dir) in e.points.iter().zip(dirs).take(e.count) {
+                if point == p {
+                    sum += self.w[q] * self.grad[q].dot(dir);
+                }
+            }
+        }
+        sum
+    }
+
+    /// Its entry against another far row.
+    fn coupling_far(&self, g: &Far) -> f64 {
+        let mut sum = 0.0;
+        for (q, p) in self.points.iter().enumerate() {
+            for (r, o) in g.points.iter().enumerate() {
+                if o == p {
+                    sum += self.w[q] * self.grad[q].dot(&g.grad[r]);
+                }
+            }
+        }
+        sum
+    }
+}
+
 /// Reusable buffers for [`solve`].
 #[derive(Debug, Default, Clone)]
 pub(crate) struct ChainWork {
@@ -184,6 +239,28 @@ pub(crate) struct ChainWork {
     lambda: Vec<f64>,
     /// Rope contacts the active set dropped (they pulled).
     rope_dropped: Vec<bool>,
+    /// Contacts of the rope with itself the active set dropped (they pulled).
+    own_dropped: Vec<bool>,
+    /// What each contact of the rope with itself has pushed with over the substep's passes so
+    /// far (the sum of its multipliers), by its two segments, sorted.
+    own_pushed: Vec<([usize; 2], f64)>,
+    /// The segment pairs of `own_pushed`: the contacts the next pass lists however far
+    /// apart (see [`super::contact::Pairs::contacts_of`]).
+    own_kept: Vec<[usize; 2]>,
+    /// This solve's rows outside the band, their right-hand sides, then their multiplier
+    /// steps.
+    far: Vec<Far>,
+    far_lambda: Vec<f64>,
+    /// Per far row, the band's solve of its column (`far.len()` columns of `rows.len()`).
+    cols: Vec<f64>,
+    /// The Schur complement of the band in the whole system, `far.len()` squared, row-major.
+    schur: Vec<f64>,
+    /// Each far row's diagonal before the band is eliminated: its pivot's scale.
+    far_scale: Vec<f64>,
+    /// Where the band splits into blocks solved apart (see [`cuts`]).
+    cuts: Vec<usize>,
+    /// The first row each point's rows start at (rows are in point order), and the count.
+    row_start: Vec<usize>,
     /// Segments the last solve found slack (a rope does not push): they get no row.
     slack: Vec<bool>,
     /// The row of each point's normal and of each segment, if it has one.
@@ -198,6 +275,14 @@ pub(crate) struct ChainWork {
     pub(crate) solves: u64,
 }
 
+impl ChainWork {
+    /// The rope's contacts with itself that have pushed over the substep's passes so far, by
+    /// their two segments, sorted: the next pass keeps them in its system.
+    pub(crate) fn kept_contacts(&self) -> &[[usize; 2]] {
+        &self.own_kept
+    }
+}
+
 /// One solver pass over `body`: its lengths (compliance `compliance`, 1/EA in 1/N) and its
 /// contacts with `bars` (rope diameter `diameter`, m) under `friction`, over a substep of
 /// `dt` (s). `fresh` starts the substep's contacts anew (the first pass); later passes keep
@@ -208,7 +293,7 @@ pub(crate) struct ChainWork {
 pub(crate) fn solve(
     body: &mut Body,
     bars: &[BarShape],
-    ropes: &[RopeContact],
+    (ropes, own): (&[RopeContact], &[SelfContact]),
     (friction, diameter): (Friction, f64),
     (compliance, dt): (f64, f64),
     fresh: bool,
@@ -232,6 +317,11 @@ pub(crate) fn solve(
     work.slack.resize(n, false);
     work.rope_dropped.clear();
     work.rope_dropped.resize(ropes.len(), false);
+    work.own_dropped.clear();
+    work.own_dropped.resize(own.len(), false);
+    if fresh {
+        work.own_pushed.clear();
+    }
     // Contacts kept from the last pass face the axis where their points are now: a point
     // the last pass carried round the bar, pushed along its old normal, would be left inside.
     for (c, x) in work.contacts.iter_mut().zip(&body.x) {
@@ -250,14 +340,14 @@ pub(crate) fn solve(
         && !touched
         && work.consistent
         && residual(body, bars, work) < RESIDUAL_M
-        && ropes_apart(body, ropes)
+        && ropes_apart(body, (ropes, own), diameter)
     {
         return;
     }
     let mut consistent = false;
     for _ in 0..MAX_SOLVES {
         place(body, bars, work);
-        factor_and_solve(body, bars, ropes, (compliance, dt), work);
+        factor_and_solve(body, bars, (ropes, own, diameter), (compliance, dt), work);
         let mut changed = release_runs(body, bars, friction, dt, work);
         changed |= free_pulled(work);
         changed |= catch_penetrating(body, bars, work);
@@ -275,7 +365,7 @@ pub(crate) fn solve(
     for _ in 0..MAX_SOLVES {
         if again {
             place(body, bars, work);
-            factor_and_solve(body, bars, ropes, (compliance, dt), work);
+            factor_and_solve(body, bars, (ropes, own, diameter), (compliance, dt), work);
         }
         again = stick_reversed(body, work);
         if !again {
@@ -283,6 +373,17 @@ pub(crate) fn solve(
         }
     }
     body.x.copy_from_slice(&work.solved);
+    work.own_pushed.clear();
+    for (f, step) in work.far.iter().zip(&work.far_lambda) {
+        if let Some(c) = own.get(f.contact)
+            && f.before + step > 0.0
+        {
+            work.own_pushed.push((c.segs, f.before + step));
+        }
+    }
+    work.own_pushed.sort_by_key(|p| p.0);
+    work.own_kept.clear();
+    work.own_kept.extend(work.own_pushed.iter().map(|p| p.0));
     for (k, row) in work.rows.iter().enumerate() {
         if let Row::Segment(i) = *row
             && let (Some(l), Some(step)) = (body.lambda.get_mut(i), work.lambda.get(k))
@@ -293,15 +394,20 @@ pub(crate) fn solve(
     work.consistent = consistent && !again;
 }
 
-/// Whether every rope contact of the pass is met within [`RESIDUAL_M`] already (each is
-/// listed because the ropes are closer than a diameter). Cost: O(contacts).
-fn ropes_apart(body: &Body, ropes: &[RopeContact]) -> bool {
+/// Whether every rope contact of the pass, with other rope and with itself (`diameter` m
+/// apart), is met within [`RESIDUAL_M`] already (each is listed because the ropes are closer
+/// than a diameter). Cost: O(contacts).
+fn ropes_apart(body: &Body, (ropes, own): (&[RopeContact], &[SelfContact]), diameter: f64) -> bool {
+    let at = |seg: usize, s: f64| Some(body.x.get(seg)?.lerp(body.x.get(seg + 1)?, s));
     ropes
         .iter()
-        .all(|r| match (body.x.get(r.seg), body.x.get(r.seg + 1)) {
-            (Some(a), Some(b)) => r.reach - a.lerp(b, r.s).dot(&r.normal) < RESIDUAL_M,
-            _ => true,
-        })
+        .all(|r| at(r.seg, r.s).is_none_or(|p| r.reach - p.dot(&r.normal) < RESIDUAL_M))
+        && own
+            .iter()
+            .all(|c| match (at(c.segs[0], c.at[0]), at(c.segs[1], c.at[1])) {
+                (Some(a), Some(b)) => diameter - (a - b).dot(&c.normal) < RESIDUAL_M,
+                _ => true,
+            })
 }
 
 /// The largest error (m) the last solve's rows have at the positions it gave (`work.solved`,
@@ -526,6 +632,14 @@ fn turning(body: &Body, first: usize, last: usize) -> f64 {
 /// pull. Returns whether any was freed.
 fn free_pulled(work: &mut ChainWork) -> bool {
     let mut freed = false;
+    for (f, l) in work.far.iter().zip(&work.far_lambda) {
+        if f.before + l < 0.0
+            && let Some(d) = work.own_dropped.get_mut(f.contact)
+        {
+            *d = true;
+            freed = true;
+        }
+    }
     for (row, l) in work.rows.iter().zip(&work.lambda) {
         if let Row::Rope(k) = *row
             && *l < 0.0
@@ -664,12 +778,13 @@ fn stick_reversed(body: &Body, work: &mut ChainWork) -> bool {
     any
 }
 
-/// Builds the rows at the placed positions, factors the banded system, leaves the multiplier
-/// steps in `work.lambda` and the positions they give in `work.solved`.
+/// Builds the rows at the placed positions (with the rope's contacts with itself, `diameter`
+/// m apart, outside the band), factors the banded system, leaves the multiplier steps in
+/// `work.lambda` and `work.far_lambda` and the positions they give in `work.solved`.
 fn factor_and_solve(
     body: &Body,
     bars: &[BarShape],
-    ropes: &[RopeContact],
+    (ropes, own, diameter): (&[RopeContact], &[SelfContact], f64),
     (compliance, dt): (f64, f64),
     work: &mut ChainWork,
 ) {
@@ -686,6 +801,7 @@ fn factor_and_solve(
     work.normal_row.resize(n, None);
     work.segment_row.clear();
     work.segment_row.resize(n, None);
+    work.row_start.clear();
     let zero = Vector3::zeros();
     let w = &work.w;
     // A one-point row at point `i` with gradient `g`, pushing along `push`.
@@ -711,6 +827,7 @@ fn factor_and_solve(
     // The next rope contact to place (`ropes` is sorted by segment).
     let mut next_rope = 0;
     for i in 0..n {
+        work.row_start.push(rows.len());
         // A sliding point off the surface (by more than ON_SURFACE_M) has no row: contacts
         // only push. The rope's centre line lies at `reach` from the axis (the bar's radius
         // plus the rope's).
@@ -769,6 +886,7 @@ fn factor_and_solve(
             rhs.push(-(len - body.rest[i]) - tilde * body.lambda[i]);
         }
     }
+    work.row_start.push(rows.len());
     // The system's profile: row `k` couples only the rows back to `lo[k]`, the first that
     // shares a point with it (rows are in point order), one or two rows back for most. Entry
     // (k, j) is row k's coupling with row j; with kinetic friction the system is not
@@ -806,34 +924,312 @@ fn factor_and_solve(
             work.upper.push(upper);
         }
     }
-    if tilted {
-        lu_solve(&mut work.band, &mut work.upper, &work.lo, rhs);
-    } else {
-        ldlt_solve(&mut work.band, &work.lo, rhs);
+    far_rows(body, (own, diameter), work);
+    if !work.far.is_empty() {
+        cuts(tilted, (&work.band, &work.upper), &mut work.cuts);
+    }
+    factor(tilted, &mut work.band, &mut work.upper, &work.lo);
+    apply(
+        tilted,
+        (&work.band, &work.upper, &work.lo),
+        (&mut work.lambda, 0),
+    );
+    if !work.far.is_empty() {
+        solve_far(tilted, work);
     }
     work.solved.clear();
     work.solved.extend_from_slice(&body.x);
-    for (e, step) in eqs.iter().zip(rhs.iter()) {
+    for (e, step) in work.eqs.iter().zip(&work.lambda) {
         for a in 0..e.count.min(2) {
             if let Some(x) = work.solved.get_mut(e.points[a]) {
                 *x += e.push[a] * (e.w[a] * step);
             }
         }
     }
+    for (f, step) in work.far.iter().zip(&work.far_lambda) {
+        for (q, p) in f.points.iter().enumerate() {
+            if let Some(x) = work.solved.get_mut(*p) {
+                *x += f.grad[q] * (f.w[q] * step);
+            }
+        }
+    }
 }
 
-/// Solves the banded system of lower part `lower` (as [`ChainWork::band`], its diagonal
-/// too) and upper part `upper` (see [`ChainWork::upper`]) for `rhs` in place, by an LU
-/// factorisation without pivoting (Doolittle) within its profile `lo` (as [`ldlt_solve`]'s):
-/// `lower` becomes L (unit diagonal, not stored) and U's diagonal, `upper` the rest of U. A
-/// row with no positive pivot gets a zero step. Cost: O(Σ (k − lo[k])²).
-fn lu_solve(
+/// The rows of the rope's contacts with itself (`own`, each pair of points `diameter` m apart
+/// along its normal) that the active set keeps and that can move, at the placed positions,
+/// in `work.far`, their right-hand sides in `work.far_lambda`. Cost: O(contacts).
+fn far_rows(body: &Body, (own, diameter): (&[SelfContact], f64), work: &mut ChainWork) {
+    work.far.clear();
+    work.far_lambda.clear();
+    let n = body.len();
+    // The band rows that share a point with segment `i`: those of points `i − 1` to `i + 1`
+    // (a row at point `j` moves `j` and maybe `j + 1`).
+    let start = |j: usize| work.row_start.get(j.min(n)).copied().unwrap_or(0);
+    let near = |i: usize| start(i.saturating_sub(1))..start(i + 2);
+    for (k, c) in own.iter().enumerate() {
+        let [a, b] = c.segs;
+        let [s, t] = c.at;
+        let points = [a, a + 1, b, b + 1];
+        let (Some(x), Some(w)) = (
+            points
+                .map(|p| body.x.get(p).copied())
+                .into_iter()
+                .collect::<Option<Vec<_>>>(),
+            points
+                .map(|p| work.w.get(p).copied())
+                .into_iter()
+                .collect::<Option<Vec<_>>>(),
+        ) else {
+            continue;
+        };
+        if work.own_dropped.get(k).copied().unwrap_or(true) || w.iter().all(|w| *w == 0.0) {
+            continue;
+        }
+        let n_ = c.normal;
+        let gap = (x[0].lerp(&x[1], s) - x[2].lerp(&x[3], t)).dot(&n_);
+        // The two ranges of band rows in order, the second cut where it overlaps the first.
+        let (r0, r1) = (near(a.min(b)), near(a.max(b)));
+        let r1 = r1.start.max(r0.end)..r1.end.max(r0.end);
+        work.far.push(Far {
+            contact: k,
+            points,
+            grad: [n_ * (1.0 - s), n_ * s, -n_ * (1.0 - t), -n_ * t],
+            w: [w[0], w[1], w[2], w[3]],
+            near: [r0, r1],
+            span: [0..0, 0..0],
+            before: work
+                .own_pushed
+                .binary_search_by(|p| p.0.cmp(&c.segs))
+                .ok()
+                .and_then(|i| work.own_pushed.get(i))
+                .map_or(0.0, |p| p.1),
+        });
+        work.far_lambda.push(diameter - gap);
+    }
+}
+
+/// Solves the whole system, the band (factored, its solve for its own right-hand side in
+/// `work.lambda`) with the far rows (right-hand sides in `work.far_lambda`), through the
+/// Schur complement of the band: `S = A_ff − A_fb A_bb⁻¹ A_bf`, `S λ_f = r_f − A_fb z`,
+/// `λ_b = z − A_bb⁻¹ A_bf λ_f`. A far row that nothing moves independently of the rows before
+/// it gets a zero step. Cost: per far row, a banded solve of the blocks of the band it
+/// reaches (a held point splits the band, see [`cuts`]); O(far rows³) for S.
+fn solve_far(tilted: bool, work: &mut ChainWork) {
+    let ChainWork {
+        band,
+        upper,
+        lo,
+        eqs,
+        lambda,
+        far,
+        far_lambda,
+        cols,
+        schur,
+        far_scale,
+        cuts,
+        ..
+    } = work;
+    let k = far.len();
+    // Each far row's column A_bb⁻¹ A_bf, stored over the blocks it reaches one after the other.
+    cols.clear();
+    for f in far.iter_mut() {
+        let first = block(cuts, &f.near[0]);
+        f.span = if f.near[1].is_empty() {
+            [first, 0..0]
+        } else {
+            let second = block(cuts, &f.near[1]);
+            if second.start < first.end {
+                [first.start..second.end.max(first.end), 0..0]
+            } else {
+                [first, second]
+            }
+        };
+        for rows in f.span.clone() {
+            let at = cols.len();
+            cols.extend(rows.clone().map(|b| {
+                let e = eqs.get(b).filter(|_| f.near.iter().any(|r| r.contains(&b)));
+                e.map_or(0.0, |e| f.coupling(e, &e.grad))
+            }));
+            if let Some(col) = cols.get_mut(at..) {
+                apply(tilted, (band, upper, lo), (col, rows.start));
+            }
+        }
+    }
+    // Where each column starts in `cols`, and its entry at band row `b` (zero outside).
+    let starts: Vec<usize> = far
+        .iter()
+        .scan(0, |at, f| {
+            let here = *at;
+            *at += f.span[0].len() + f.span[1].len();
+            Some(here)
+        })
+        .collect();
+    let entry = |c: usize, b: usize| -> f64 {
+        let (Some(f), Some(at)) = (far.get(c), starts.get(c)) else {
+            return 0.0;
+        };
+        let [s0, s1] = &f.span;
+        let offset = if s0.contains(&b) {
+            b - s0.start
+        } else if s1.contains(&b) {
+            s0.len() + b - s1.start
+        } else {
+            return 0.0;
+        };
+        cols.get(at + offset).copied().unwrap_or(0.0)
+    };
+    schur.clear();
+    schur.resize(k * k, 0.0);
+    far_scale.clear();
+    for (c, (f, row)) in far.iter().zip(schur.chunks_exact_mut(k)).enumerate() {
+        for (g, entry) in far.iter().zip(row.iter_mut()) {
+            *entry = f.coupling_far(g);
+        }
+        far_scale.push(row.get(c).copied().unwrap_or(0.0));
+        for b in f.near.iter().flat_map(|r| r.clone()) {
+            let Some(e) = eqs.get(b) else { continue };
+            let a = f.coupling(e, &e.push);
+            if a == 0.0 {
+                continue;
+            }
+            for (d, x) in row.iter_mut().enumerate() {
+                *x -= a * entry(d, b);
+            }
+            if let (Some(r), Some(z)) = (far_lambda.get_mut(c), lambda.get(b)) {
+                *r -= a * z;
+            }
+        }
+    }
+    dense_solve(schur, (k, far_scale), far_lambda);
+    for ((f, at), step) in far.iter().zip(&starts).zip(far_lambda.iter()) {
+        let mut at = *at;
+        for rows in &f.span {
+            let col = cols.get(at..at + rows.len()).unwrap_or(&[]);
+            for (l, y) in lambda
+                .get_mut(rows.clone())
+                .unwrap_or(&mut [])
+                .iter_mut()
+                .zip(col)
+            {
+                *l -= y * step;
+            }
+            at += rows.len();
+        }
+    }
+}
+
+/// Solves the dense `k × k` system `a` (row-major, overwritten) for `rhs` in place by
+/// Gaussian elimination without pivoting; a row whose pivot falls below [`PIVOT`] times
+/// `scale` (its diagonal before the band was eliminated: it constrains nothing the other
+/// rows do not) gets a zero step. Cost: O(k³).
+fn dense_solve(a: &mut [f64], (k, scale): (usize, &[f64]), rhs: &mut [f64]) {
+    if a.len() < k * k || rhs.len() < k || scale.len() < k {
+        return;
+    }
+    for j in 0..k {
+        let pivot = a[j * k + j];
+        if pivot <= PIVOT * scale[j] {
+            // A removed row: a zero pivot, and no elimination below it.
+            a[j * k + j] = 0.0;
+            continue;
+        }
+        for i in j + 1..k {
+            let f = a[i * k + j] / pivot;
+            if f == 0.0 {
+                continue;
+            }
+            for l in j..k {
+                a[i * k + l] -= f * a[j * k + l];
+            }
+            rhs[i] -= f * rhs[j];
+        }
+    }
+    for j in (0..k).rev() {
+        if a[j * k + j] == 0.0 {
+            rhs[j] = 0.0;
+            continue;
+        }
+        let mut x = rhs[j];
+        for l in j + 1..k {
+            x -= a[j * k + l] * rhs[l];
+        }
+        rhs[j] = x / a[j * k + j];
+    }
+}
+
+/// Factors the band in place: LDLᵀ ([`ldlt_factor`]), or LU ([`lu_factor`]) when kinetic
+/// friction `tilted` it.
+fn factor(
+    tilted: bool,
     lower: &mut [[f64; BAND + 1]],
     upper: &mut [[f64; BAND + 1]],
     lo: &[usize],
-    rhs: &mut [f64],
 ) {
-    let n = lower.len().min(upper.len()).min(rhs.len()).min(lo.len());
+    if tilted {
+        lu_factor(lower, upper, lo);
+    } else {
+        ldlt_factor(lower, lo);
+    }
+}
+
+/// Solves the factored band (see [`factor`]) for `rhs` in place, the right-hand side of its
+/// rows from `start` on (see [`ldlt_apply`]).
+fn apply(
+    tilted: bool,
+    (lower, upper, lo): (&[[f64; BAND + 1]], &[[f64; BAND + 1]], &[usize]),
+    rhs: (&mut [f64], usize),
+) {
+    if tilted {
+        lu_apply(lower, upper, lo, rhs);
+    } else {
+        ldlt_apply(lower, lo, rhs);
+    }
+}
+
+/// The rows the band splits at, in order, 0 and its size among them: row `k` is one when no
+/// row from `k` on couples with a row before it (a point that cannot move, the anchor or a
+/// held run, decouples the rows on either side), so the blocks between are solved apart.
+/// Read before factoring (`upper` too when `tilted`). Cost: O(rows · BAND).
+fn cuts(
+    tilted: bool,
+    (lower, upper): (&[[f64; BAND + 1]], &[[f64; BAND + 1]]),
+    out: &mut Vec<usize>,
+) {
+    out.clear();
+    let m = lower.len();
+    // Walking back, the least column any row from `k` on reaches.
+    let mut reach = m;
+    for k in (0..m).rev() {
+        for d in (1..=BAND.min(k)).rev() {
+            let entry = |rows: &[[f64; BAND + 1]]| rows.get(k).is_some_and(|r| r[BAND - d] != 0.0);
+            if entry(lower) || (tilted && entry(upper)) {
+                reach = reach.min(k - d);
+                break;
+            }
+        }
+        if reach >= k {
+            out.push(k);
+        }
+    }
+    out.reverse();
+    out.push(m);
+}
+
+/// The block of the band (between two of `cuts`) that holds the rows `rows`, or the blocks
+/// from the first's to the last's.
+fn block(cuts: &[usize], rows: &Range<usize>) -> Range<usize> {
+    let start = cuts.partition_point(|c| *c <= rows.start).saturating_sub(1);
+    let end = cuts.partition_point(|c| *c < rows.end);
+    cuts.get(start).copied().unwrap_or(0)..cuts.get(end).copied().unwrap_or(rows.end)
+}
+
+/// Factors the banded system of lower part `lower` (as [`ChainWork::band`], its diagonal
+/// too) and upper part `upper` (see [`ChainWork::upper`]) in place, by an LU factorisation
+/// without pivoting (Doolittle) within its profile `lo` (as [`ldlt_factor`]'s): `lower`
+/// becomes L (unit diagonal, not stored) and U's diagonal, `upper` the rest of U. A row with
+/// no positive pivot gets a zero pivot. Cost: O(Σ (k − lo[k])²).
+fn lu_factor(lower: &mut [[f64; BAND + 1]], upper: &mut [[f64; BAND + 1]], lo: &[usize]) {
+    let n = lower.len().min(upper.len()).min(lo.len());
     for k in 0..n {
         let width = k - lo[k];
         for d in (1..width + 1).rev() {
@@ -859,14 +1255,29 @@ fn lu_solve(
             0.0
         };
     }
+}
+
+/// Solves the system [`lu_factor`] factored for `rhs` in place, the rows from `start` on (as
+/// [`ldlt_apply`]). A row with a zero pivot gets a zero step. Cost: O(Σ (k − lo[k])) over the
+/// block.
+fn lu_apply(
+    lower: &[[f64; BAND + 1]],
+    upper: &[[f64; BAND + 1]],
+    lo: &[usize],
+    (rhs, start): (&mut [f64], usize),
+) {
+    let len = rhs.len();
+    let (lower, upper) = (block_of(lower, start, len), block_of(upper, start, len));
+    let lo = block_of(lo, start, len);
+    let n = lower.len().min(upper.len()).min(lo.len());
     for k in 0..n {
-        for d in 1..k - lo[k] + 1 {
+        for d in 1..k + start - lo[k].max(start) + 1 {
             rhs[k] -= lower[k][BAND - d] * rhs[k - d];
         }
     }
     for k in (0..n).rev() {
         for d in 1..BAND.min(n - 1 - k) + 1 {
-            if lo[k + d] > k {
+            if lo[k + d] > k + start {
                 break;
             }
             rhs[k] -= upper[k + d][BAND - d] * rhs[k + d];
@@ -876,13 +1287,13 @@ fn lu_solve(
     }
 }
 
-/// Solves the symmetric banded system in `band` (see [`ChainWork::band`]) for `rhs` in place,
-/// by an LDLᵀ factorisation (overwriting `band`), within its profile: row `k` has no entry
-/// left of column `lo[k]` (nondecreasing, at most [`BAND`] back), and no fill-in leaves the
-/// profile. A row with no positive pivot (nothing in it can move) gets a zero step. Cost:
-/// O(Σ (k − lo[k])²), O(n) for the chain's one or two rows of coupling, O(n · BAND²) at most.
-fn ldlt_solve(band: &mut [[f64; BAND + 1]], lo: &[usize], rhs: &mut [f64]) {
-    let n = band.len().min(rhs.len()).min(lo.len());
+/// Factors the symmetric banded system in `band` (see [`ChainWork::band`]) in place, by
+/// LDLᵀ within its profile: row `k` has no entry left of column `lo[k]` (nondecreasing, at
+/// most [`BAND`] back), and no fill-in leaves the profile. A row with no positive pivot
+/// (nothing in it can move) gets a zero pivot. Cost: O(Σ (k − lo[k])²), O(n) for the
+/// chain's one or two rows of coupling, O(n · BAND²) at most.
+fn ldlt_factor(band: &mut [[f64; BAND + 1]], lo: &[usize]) {
+    let n = band.len().min(lo.len());
     // Factor: band[k][BAND] becomes D_k, band[k][BAND − d] becomes L_{k, k−d}.
     for k in 0..n {
         let width = k - lo[k];
@@ -910,8 +1321,20 @@ fn ldlt_solve(band: &mut [[f64; BAND + 1]], lo: &[usize], rhs: &mut [f64]) {
             0.0
         };
     }
+}
+
+/// Solves the system [`ldlt_factor`] factored for `rhs` in place, the right-hand side of the
+/// rows from `start` on as many as it has: a block of the system that no row outside couples
+/// with (see [`cuts`]), or all of it. A row with a zero pivot gets a zero step. Cost:
+/// O(Σ (k − lo[k])) over the block.
+fn ldlt_apply(band: &[[f64; BAND + 1]], lo: &[usize], (rhs, start): (&mut [f64], usize)) {
+    let (band, lo) = (
+        block_of(band, start, rhs.len()),
+        block_of(lo, start, rhs.len()),
+    );
+    let n = band.len().min(lo.len());
     for k in 0..n {
-        for d in 1..k - lo[k] + 1 {
+        for d in 1..k + start - lo[k].max(start) + 1 {
             rhs[k] -= band[k][BAND - d] * rhs[k - d];
         }
     }
@@ -922,12 +1345,17 @@ fn ldlt_solve(band: &mut [[f64; BAND + 1]], lo: &[usize], rhs: &mut [f64]) {
     // Back: the rows below `k` that reach back to it, a run (the profile is nondecreasing).
     for k in (0..n).rev() {
         for d in 1..BAND.min(n - 1 - k) + 1 {
-            if lo[k + d] > k {
+            if lo[k + d] > k + start {
                 break;
             }
             rhs[k] -= band[k + d][BAND - d] * rhs[k + d];
         }
     }
+}
+
+/// The `len` entries of `rows` from `start` (fewer where it ends).
+fn block_of<T>(rows: &[T], start: usize, len: usize) -> &[T] {
+    rows.get(start..).map_or(&[], |r| r.get(..len).unwrap_or(r))
 }
 
 #[cfg(test)]
@@ -988,7 +1416,8 @@ mod tests {
                 }
             }
         }
-        assert_solves_like(&dense, |x| lu_solve(&mut lower, &mut upper, &lo, x));
+        lu_factor(&mut lower, &mut upper, &lo);
+        assert_solves_like(&dense, |x| lu_apply(&lower, &upper, &lo, (x, 0)));
     }
 
     #[test]
@@ -1008,6 +1437,7 @@ mod tests {
                 }
             }
         }
-        assert_solves_like(&dense, |x| ldlt_solve(&mut band, &lo, x));
+        ldlt_factor(&mut band, &lo);
+        assert_solves_like(&dense, |x| ldlt_apply(&band, &lo, (x, 0)));
     }
 }

@@ -156,23 +156,29 @@ impl Pairs {
         }
     }
 
-    /// The rope-on-rope contacts of body `b`: for every found pair with one segment in it
-    /// closer than `diameter` (m), where that segment is touched and by what, the other
-    /// segment held where it is. Each side of a pair on one rope takes half the overlap; a
-    /// rope touched by one solved before it in the pass (a lower index) takes all of what is
-    /// left, by one solved after it half. A segment keeps its [`MAX_ROPE_CONTACTS`] deepest.
-    /// Sorted by segment. Cost: O(pairs).
+    /// The rope-on-rope contacts of body `b` closer than `diameter` (m): in `out`, where a
+    /// segment of it is touched by another rope, that rope held where it is (a rope touched
+    /// by one solved before it in the pass, a lower index, takes up all the overlap, by one
+    /// solved after it half), each segment keeping its [`MAX_ROPE_CONTACTS`] deepest, sorted
+    /// by segment; in `own`, where it touches itself, one contact moving both segments, its
+    /// [`MAX_SELF_CONTACTS`] deepest, and those of `kept` (pairs of its segments, sorted,
+    /// that pushed in the substep's earlier passes) however far apart they are now: a contact
+    /// that has pushed stays in the substep's system while its multipliers' sum pushes (a
+    /// contact met exactly would be listed or not by rounding, and the solve would rattle
+    /// between the two). Cost: O(pairs · log kept).
     pub(crate) fn contacts_of(
         &self,
         bodies: &[Body],
-        b: usize,
+        (b, kept): (usize, &[[usize; 2]]),
         diameter: f64,
-        out: &mut Vec<RopeContact>,
+        (out, own): (&mut Vec<RopeContact>, &mut Vec<SelfContact>),
     ) {
         out.clear();
+        own.clear();
         for &[p, q] in &self.pairs {
+            let one_rope = p.body == q.body;
             for (mine, other) in [(p, q), (q, p)] {
-                if mine.body as usize != b {
+                if mine.body as usize != b || (one_rope && mine != p) {
                     continue;
                 }
                 let (Some(sa), Some(sb)) = (seg_state(bodies, mine), seg_state(bodies, other))
@@ -189,12 +195,25 @@ impl Pairs {
                 // rope never passes through rope, however fast it moves.
                 let before = sa.prev[0].lerp(&sa.prev[1], s) - sb.prev[0].lerp(&sb.prev[1], t);
                 let through = d.dot(&before) < 0.0 && dist < PASS_THROUGH_DIAMETERS * diameter;
+                let held = one_rope
+                    && kept
+                        .binary_search(&[mine.seg as usize, other.seg as usize])
+                        .is_ok();
                 let normal = match before.try_normalize(0.0) {
                     Some(side) if through => side,
-                    _ if dist >= diameter || dist == 0.0 => continue,
+                    _ if dist == 0.0 || (dist >= diameter && !held) => continue,
                     _ => d / dist,
                 };
                 let sep = d.dot(&normal);
+                if one_rope {
+                    own.push(SelfContact {
+                        segs: [mine.seg as usize, other.seg as usize],
+                        at: [s, t],
+                        normal,
+                        overlap: diameter - sep,
+                    });
+                    continue;
+                }
                 // Each side of a crossing takes half the overlap; another rope solved before
                 // this one in the pass has taken its half already, so this one takes up what
                 // is left (with half, each pass closed only half of it).
@@ -226,6 +245,10 @@ impl Pairs {
             };
             run.1 <= MAX_ROPE_CONTACTS
         });
+        if own.len() > MAX_SELF_CONTACTS {
+            own.sort_by(|x, y| y.overlap.total_cmp(&x.overlap));
+            own.truncate(MAX_SELF_CONTACTS);
+        }
     }
 }
 
@@ -250,6 +273,25 @@ pub(crate) struct RopeContact {
     /// Where along `normal` the touched point must reach: its projection plus half the
     /// overlap.
     pub(crate) reach: f64,
+}
+
+/// Most contacts of a rope with itself in one solve: each costs a banded solve of the chain
+/// (a knot's crossings on themselves are a few tens).
+pub(crate) const MAX_SELF_CONTACTS: usize = 48;
+
+/// A rope touching itself: segment `segs[0]` at parameter `at[0]` and segment `segs[1]` at
+/// `at[1]`, far apart along the rope, closer than its diameter. One row of the chain's
+/// system moves both segments, each by its own mobility, until the two points are a diameter
+/// apart along `normal`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SelfContact {
+    pub(crate) segs: [usize; 2],
+    pub(crate) at: [f64; 2],
+    /// Unit direction from the second segment to the first, held for the solve.
+    pub(crate) normal: Vector3<f64>,
+    /// By how much they are closer than a diameter along `normal` (m) when found: the
+    /// deepest are kept.
+    pub(crate) overlap: f64,
 }
 
 /// The axis (0, 1, 2 for x, y, z) along which the points of `bodies` spread furthest.

@@ -576,3 +576,91 @@ fn a_rope_over_a_fixed_rope_slides_as_atwoods_machine() {
         "slid {slide} m, Atwood {want} m"
     );
 }
+
+/// Seen from above, where rope `b` crosses rope `a`: the least height of `b` over `a` at
+/// their crossings (negative when `b` passes under `a` somewhere), and how many crossings.
+fn above_at_crossings(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> (f64, usize) {
+    let mut least = f64::INFINITY;
+    let mut count = 0;
+    for i in 0..a.len() - 1 {
+        for j in 0..b.len() - 1 {
+            let (p, r) = (a[i], a[i + 1] - a[i]);
+            let (q, u) = (b[j], b[j + 1] - b[j]);
+            let den = r.x * u.y - r.y * u.x;
+            if den.abs() < 1e-15 {
+                continue;
+            }
+            let w = q - p;
+            let s = (w.x * u.y - w.y * u.x) / den;
+            let t = (w.x * r.y - w.y * r.x) / den;
+            let dz = (q.z + t * u.z) - (p.z + s * r.z);
+            if (0.0..1.0).contains(&s) && (0.0..1.0).contains(&t) && dz.abs() < 0.01 {
+                count += 1;
+                least = least.min(dz);
+            }
+        }
+    }
+    (least, count)
+}
+
+/// A rope falling at 2 m/s across itself (a loop: its held first metre, then up and round to a
+/// last metre crossing above it) lands on itself and stays above it for 0.2 s from each of 20
+/// heights. Its contacts with itself are solved jointly with its chain: before, one row at a
+/// time after the chain, it passed through itself from 4 of 40 heights at 2 m/s, 33 at 4 m/s.
+#[test]
+fn a_rope_falling_across_itself_does_not_pass_through_itself() {
+    let mut closest = f64::INFINITY;
+    for h in 0..20 {
+        let top = 2.054 + 0.0004 * h as f64;
+        let mut points = straight(
+            Vector3::new(-0.5, 0.0, 2.0),
+            Vector3::new(0.5, 0.0, 2.0),
+            50,
+        );
+        let legs = [
+            (
+                Vector3::new(0.5, 0.0, 2.0),
+                Vector3::new(0.5, -0.5, 2.5),
+                36,
+            ),
+            (
+                Vector3::new(0.5, -0.5, 2.5),
+                Vector3::new(0.0, -0.5, 2.5),
+                25,
+            ),
+            (
+                Vector3::new(0.0, -0.5, 2.5),
+                Vector3::new(0.0, -0.5, top),
+                22,
+            ),
+            (
+                Vector3::new(0.0, -0.5, top),
+                Vector3::new(0.0, 0.5, top),
+                50,
+            ),
+        ];
+        for (a, b, n) in legs {
+            points.extend(straight(a, b, n).into_iter().skip(1));
+        }
+        let mut body = Body::new(&points, 0.012 / GRAVITY, true, 0.02);
+        body.w[50] = 0.0;
+        let last_metre = points.len() - 51;
+        for v in body.v.iter_mut().skip(last_metre) {
+            *v = Vector3::new(0.0, 0.0, -2.0);
+        }
+        let mut world = World::new(Vec::new(), physics(0.004, 0.0, 0.0));
+        world.bodies.push(body);
+        for k in 0..200 {
+            world.substep(k as f64 * 1e-3);
+            let x = &world.bodies[0].x;
+            let (above, crossings) = above_at_crossings(&x[..51], &x[last_metre..]);
+            assert!(above > 0.0, "from {top} m, substep {k}: {above} m below");
+            if crossings > 0 {
+                closest = closest.min(above);
+            }
+        }
+    }
+    // Measured: 2.2 mm apart at the deepest, landing (the held (s, t, normal) of a row goes
+    // stale as kinked segments turn within a pass; see `docs/physics.md`).
+    assert!(closest > 0.0015, "{closest} m apart, a 4 mm rope");
+}

@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 
 use super::body::{Body, End, PAYOUT_GAP, REEL_GAP, TENSION_SMOOTHING_S};
 use super::chain::{self, ChainWork};
-use super::contact::{BarShape, Friction, Pairs, RopeContact, deepest_bar};
+use super::contact::{BarShape, Friction, Pairs, RopeContact, SelfContact, deepest_bar};
 
 /// Fastest a rope point moves in one substep (m/s): several times a vehicle's top speed.
 pub(crate) const MAX_SPEED: f64 = 10.0;
@@ -43,6 +43,8 @@ pub(crate) struct World {
     pub(crate) physics: Physics,
     pairs: Pairs,
     ropes: Vec<RopeContact>,
+    /// The solved rope's contacts with itself.
+    own: Vec<SelfContact>,
     /// Each body's solver state, by body: its contacts and their modes last from one pass to
     /// the next (shared, one rope's pass read the other's).
     chains: Vec<ChainWork>,
@@ -57,6 +59,7 @@ impl World {
             physics,
             pairs: Pairs::default(),
             ropes: Vec::new(),
+            own: Vec::new(),
             chains: Vec::new(),
         }
     }
@@ -109,14 +112,23 @@ impl World {
         for pass in 0..p.iterations {
             for b in 0..self.bodies.len() {
                 // Rope on rope: each body's contacts against the other rope where it is now.
-                self.pairs
-                    .contacts_of(&self.bodies, b, p.diameter, &mut self.ropes);
+                // Its contacts with itself that pushed in this substep's earlier passes.
+                let kept = match self.chains.get(b) {
+                    Some(work) if pass > 0 => work.kept_contacts(),
+                    _ => &[],
+                };
+                self.pairs.contacts_of(
+                    &self.bodies,
+                    (b, kept),
+                    p.diameter,
+                    (&mut self.ropes, &mut self.own),
+                );
                 let (Some(body), Some(work)) = (self.bodies.get_mut(b), self.chains.get_mut(b))
                 else {
                     continue;
                 };
                 let material = (p.friction, p.diameter);
-                let ropes = &self.ropes;
+                let ropes = (self.ropes.as_slice(), self.own.as_slice());
                 chain::solve(
                     body,
                     &self.bars,
