@@ -31,19 +31,13 @@ use std::ops::Range;
 use nalgebra::Vector3;
 
 use super::body::Body;
-use super::contact::{
-    BarShape, Friction, MAX_ROPE_CONTACTS, RopeContact, SelfContact, deepest_bar,
-};
+use super::contact::{BarShape, Friction, RopeContact, SelfContact, deepest_bar};
 use super::world::GRAVITY;
+use band::{BAND, Band};
+use crossing::{Far, far_rows, solve_far};
 
-/// Half-bandwidth of the system: between segment `i − 1` and segment `i` lie at most the
-/// bar contact rows of point `i` (normal, along the bar) and [`MAX_ROPE_CONTACTS`] rope
-/// contact rows of segment `i`.
-const BAND: usize = 3 + MAX_ROPE_CONTACTS;
-
-/// Smallest pivot, relative to its row's diagonal: a row that constrains nothing the rows
-/// before it do not gets no step.
-const PIVOT: f64 = 1e-10;
+mod band;
+mod crossing;
 
 /// Most solves of one pass's active set.
 const MAX_SOLVES: usize = 8;
@@ -161,57 +155,6 @@ impl Eq {
     }
 }
 
-/// A row moving two segments far apart along the rope (where it touches itself): outside the
-/// band, solved with it through a Schur complement.
-#[derive(Debug, Clone)]
-struct Far {
-    /// Which of the pass's [`SelfContact`]s it is.
-    contact: usize,
-    /// The first segment's two points, then the second's.
-    points: [usize; 4],
-    grad: [Vector3<f64>; 4],
-    w: [f64; 4],
-    /// The rows of the band that share a point with it: two ranges, in order, not
-    /// overlapping.
-    near: [Range<usize>; 2],
-    /// The blocks of the band its column reaches (see [`cuts`]): the second empty, or after
-    /// the first.
-    span: [Range<usize>; 2],
-    /// What the substep's earlier passes pushed with (their multipliers' sum): a pass's
-    /// multiplier is a Newton step's, and a contact pulls only when the sum does.
-    before: f64,
-}
-
-impl Far {
-    /// Its entry against band row `e` (`dirs` the band row's push, or its gradient), or the
-    /// band row's against it (`dirs` the band row's gradient: a far row pushes along its
-    /// gradient). Cost: at most eight comparisons.
-    fn coupling(&self, e: &Eq, dirs: &[Vector3<f64>; 2]) -> f64 {
-        let mut sum = 0.0;
-        for (q, p) in self.points.iter().enumerate() {
-            for (point, dir) in e.points.iter().zip(dirs).take(e.count) {
-                if point == p {
-                    sum += self.w[q] * self.grad[q].dot(dir);
-                }
-            }
-        }
-        sum
-    }
-
-    /// Its entry against another far row.
-    fn coupling_far(&self, g: &Far) -> f64 {
-        let mut sum = 0.0;
-        for (q, p) in self.points.iter().enumerate() {
-            for (r, o) in g.points.iter().enumerate() {
-                if o == p {
-                    sum += self.w[q] * self.grad[q].dot(&g.grad[r]);
-                }
-            }
-        }
-        sum
-    }
-}
-
 /// Reusable buffers for [`solve`].
 #[derive(Debug, Default, Clone)]
 pub(crate) struct ChainWork {
@@ -229,13 +172,8 @@ pub(crate) struct ChainWork {
     rows: Vec<Row>,
     /// Per row: its points and how it acts on them.
     eqs: Vec<Eq>,
-    /// Band storage: `band[k][BAND − d]` is the entry of row `k`, column `k − d`.
-    band: Vec<[f64; BAND + 1]>,
-    /// With kinetic friction the system is not symmetric: `upper[k][BAND − d]` is the entry
-    /// of row `k − d`, column `k`.
-    upper: Vec<[f64; BAND + 1]>,
-    /// The profile: row `k`'s first column that may be nonzero.
-    lo: Vec<usize>,
+    /// The system of the rows, then its factors.
+    system: Band,
     lambda: Vec<f64>,
     /// Rope contacts the active set dropped (they pulled).
     rope_dropped: Vec<bool>,
@@ -251,14 +189,20 @@ pub(crate) struct ChainWork {
     /// steps.
     far: Vec<Far>,
     far_lambda: Vec<f64>,
-    /// Per far row, the band's solve of its column (`far.len()` columns of `rows.len()`).
+    /// Per far row, its column and its row of coupling with the band over its pieces, then
+    /// their halves (see [`crossing`]), one far row after the other.
     cols: Vec<f64>,
+    lefts: Vec<f64>,
     /// The Schur complement of the band in the whole system, `far.len()` squared, row-major.
     schur: Vec<f64>,
     /// Each far row's diagonal before the band is eliminated: its pivot's scale.
     far_scale: Vec<f64>,
-    /// Where the band splits into blocks solved apart (see [`cuts`]).
+    /// Where the band splits into blocks solved apart (see [`Band::cuts`]), and the blocks
+    /// the far rows reach.
     cuts: Vec<usize>,
+    blocks: Vec<Range<usize>>,
+    /// A right-hand side over the band.
+    scratch: Vec<f64>,
     /// The first row each point's rows start at (rows are in point order), and the count.
     row_start: Vec<usize>,
     /// Segments the last solve found slack (a rope does not push): they get no row.
@@ -891,9 +835,7 @@ fn factor_and_solve(
     // shares a point with it (rows are in point order), one or two rows back for most. Entry
     // (k, j) is row k's coupling with row j; with kinetic friction the system is not
     // symmetric, and only a normal row's push differs from its gradient.
-    work.lo.clear();
-    work.band.clear();
-    work.upper.clear();
+    work.system.clear(tilted);
     let mut first = 0;
     for (k, (row, ek)) in rows.iter().zip(eqs.iter()).enumerate() {
         let low = ek.points[0];
@@ -904,7 +846,7 @@ fn factor_and_solve(
             first += 1;
         }
         let lo = first.max(k.saturating_sub(BAND));
-        work.lo.push(lo);
+        work.system.lo.push(lo);
         let (mut lower, mut upper) = ([0.0; BAND + 1], [0.0; BAND + 1]);
         for (d, (rj, ej)) in rows[lo..=k].iter().zip(&eqs[lo..=k]).rev().enumerate() {
             lower[BAND - d] = ek.coupling(ej, tilted);
@@ -919,23 +861,19 @@ fn factor_and_solve(
         }
         // A segment's compliance on its diagonal (0 for the other rows).
         lower[BAND] += ek.soft;
-        work.band.push(lower);
+        work.system.lower.push(lower);
         if tilted {
-            work.upper.push(upper);
+            work.system.upper.push(upper);
         }
     }
     far_rows(body, (own, diameter), work);
     if !work.far.is_empty() {
-        cuts(tilted, (&work.band, &work.upper), &mut work.cuts);
+        work.system.cuts(&mut work.cuts);
     }
-    factor(tilted, &mut work.band, &mut work.upper, &work.lo);
-    apply(
-        tilted,
-        (&work.band, &work.upper, &work.lo),
-        (&mut work.lambda, 0),
-    );
+    work.system.factor();
+    work.system.solve((&mut work.lambda, 0));
     if !work.far.is_empty() {
-        solve_far(tilted, work);
+        solve_far(work);
     }
     work.solved.clear();
     work.solved.extend_from_slice(&body.x);
@@ -952,492 +890,5 @@ fn factor_and_solve(
                 *x += f.grad[q] * (f.w[q] * step);
             }
         }
-    }
-}
-
-/// The rows of the rope's contacts with itself (`own`, each pair of points `diameter` m apart
-/// along its normal) that the active set keeps and that can move, at the placed positions,
-/// in `work.far`, their right-hand sides in `work.far_lambda`. Cost: O(contacts).
-fn far_rows(body: &Body, (own, diameter): (&[SelfContact], f64), work: &mut ChainWork) {
-    work.far.clear();
-    work.far_lambda.clear();
-    let n = body.len();
-    // The band rows that share a point with segment `i`: those of points `i − 1` to `i + 1`
-    // (a row at point `j` moves `j` and maybe `j + 1`).
-    let start = |j: usize| work.row_start.get(j.min(n)).copied().unwrap_or(0);
-    let near = |i: usize| start(i.saturating_sub(1))..start(i + 2);
-    for (k, c) in own.iter().enumerate() {
-        let [a, b] = c.segs;
-        let [s, t] = c.at;
-        let points = [a, a + 1, b, b + 1];
-        let (Some(x), Some(w)) = (
-            points
-                .map(|p| body.x.get(p).copied())
-                .into_iter()
-                .collect::<Option<Vec<_>>>(),
-            points
-                .map(|p| work.w.get(p).copied())
-                .into_iter()
-                .collect::<Option<Vec<_>>>(),
-        ) else {
-            continue;
-        };
-        if work.own_dropped.get(k).copied().unwrap_or(true) || w.iter().all(|w| *w == 0.0) {
-            continue;
-        }
-        let n_ = c.normal;
-        let gap = (x[0].lerp(&x[1], s) - x[2].lerp(&x[3], t)).dot(&n_);
-        // The two ranges of band rows in order, the second cut where it overlaps the first.
-        let (r0, r1) = (near(a.min(b)), near(a.max(b)));
-        let r1 = r1.start.max(r0.end)..r1.end.max(r0.end);
-        work.far.push(Far {
-            contact: k,
-            points,
-            grad: [n_ * (1.0 - s), n_ * s, -n_ * (1.0 - t), -n_ * t],
-            w: [w[0], w[1], w[2], w[3]],
-            near: [r0, r1],
-            span: [0..0, 0..0],
-            before: work
-                .own_pushed
-                .binary_search_by(|p| p.0.cmp(&c.segs))
-                .ok()
-                .and_then(|i| work.own_pushed.get(i))
-                .map_or(0.0, |p| p.1),
-        });
-        work.far_lambda.push(diameter - gap);
-    }
-}
-
-/// Solves the whole system, the band (factored, its solve for its own right-hand side in
-/// `work.lambda`) with the far rows (right-hand sides in `work.far_lambda`), through the
-/// Schur complement of the band: `S = A_ff − A_fb A_bb⁻¹ A_bf`, `S λ_f = r_f − A_fb z`,
-/// `λ_b = z − A_bb⁻¹ A_bf λ_f`. A far row that nothing moves independently of the rows before
-/// it gets a zero step. Cost: per far row, a banded solve of the blocks of the band it
-/// reaches (a held point splits the band, see [`cuts`]); O(far rows³) for S.
-fn solve_far(tilted: bool, work: &mut ChainWork) {
-    let ChainWork {
-        band,
-        upper,
-        lo,
-        eqs,
-        lambda,
-        far,
-        far_lambda,
-        cols,
-        schur,
-        far_scale,
-        cuts,
-        ..
-    } = work;
-    let k = far.len();
-    // Each far row's column A_bb⁻¹ A_bf, stored over the blocks it reaches one after the other.
-    cols.clear();
-    for f in far.iter_mut() {
-        let first = block(cuts, &f.near[0]);
-        f.span = if f.near[1].is_empty() {
-            [first, 0..0]
-        } else {
-            let second = block(cuts, &f.near[1]);
-            if second.start < first.end {
-                [first.start..second.end.max(first.end), 0..0]
-            } else {
-                [first, second]
-            }
-        };
-        for rows in f.span.clone() {
-            let at = cols.len();
-            cols.extend(rows.clone().map(|b| {
-                let e = eqs.get(b).filter(|_| f.near.iter().any(|r| r.contains(&b)));
-                e.map_or(0.0, |e| f.coupling(e, &e.grad))
-            }));
-            if let Some(col) = cols.get_mut(at..) {
-                apply(tilted, (band, upper, lo), (col, rows.start));
-            }
-        }
-    }
-    // Where each column starts in `cols`, and its entry at band row `b` (zero outside).
-    let starts: Vec<usize> = far
-        .iter()
-        .scan(0, |at, f| {
-            let here = *at;
-            *at += f.span[0].len() + f.span[1].len();
-            Some(here)
-        })
-        .collect();
-    let entry = |c: usize, b: usize| -> f64 {
-        let (Some(f), Some(at)) = (far.get(c), starts.get(c)) else {
-            return 0.0;
-        };
-        let [s0, s1] = &f.span;
-        let offset = if s0.contains(&b) {
-            b - s0.start
-        } else if s1.contains(&b) {
-            s0.len() + b - s1.start
-        } else {
-            return 0.0;
-        };
-        cols.get(at + offset).copied().unwrap_or(0.0)
-    };
-    schur.clear();
-    schur.resize(k * k, 0.0);
-    far_scale.clear();
-    for (c, (f, row)) in far.iter().zip(schur.chunks_exact_mut(k)).enumerate() {
-        for (g, entry) in far.iter().zip(row.iter_mut()) {
-            *entry = f.coupling_far(g);
-        }
-        far_scale.push(row.get(c).copied().unwrap_or(0.0));
-        for b in f.near.iter().flat_map(|r| r.clone()) {
-            let Some(e) = eqs.get(b) else { continue };
-            let a = f.coupling(e, &e.push);
-            if a == 0.0 {
-                continue;
-            }
-            for (d, x) in row.iter_mut().enumerate() {
-                *x -= a * entry(d, b);
-            }
-            if let (Some(r), Some(z)) = (far_lambda.get_mut(c), lambda.get(b)) {
-                *r -= a * z;
-            }
-        }
-    }
-    dense_solve(schur, (k, far_scale), far_lambda);
-    for ((f, at), step) in far.iter().zip(&starts).zip(far_lambda.iter()) {
-        let mut at = *at;
-        for rows in &f.span {
-            let col = cols.get(at..at + rows.len()).unwrap_or(&[]);
-            for (l, y) in lambda
-                .get_mut(rows.clone())
-                .unwrap_or(&mut [])
-                .iter_mut()
-                .zip(col)
-            {
-                *l -= y * step;
-            }
-            at += rows.len();
-        }
-    }
-}
-
-/// Solves the dense `k × k` system `a` (row-major, overwritten) for `rhs` in place by
-/// Gaussian elimination without pivoting; a row whose pivot falls below [`PIVOT`] times
-/// `scale` (its diagonal before the band was eliminated: it constrains nothing the other
-/// rows do not) gets a zero step. Cost: O(k³).
-fn dense_solve(a: &mut [f64], (k, scale): (usize, &[f64]), rhs: &mut [f64]) {
-    if a.len() < k * k || rhs.len() < k || scale.len() < k {
-        return;
-    }
-    for j in 0..k {
-        let pivot = a[j * k + j];
-        if pivot <= PIVOT * scale[j] {
-            // A removed row: a zero pivot, and no elimination below it.
-            a[j * k + j] = 0.0;
-            continue;
-        }
-        for i in j + 1..k {
-            let f = a[i * k + j] / pivot;
-            if f == 0.0 {
-                continue;
-            }
-            for l in j..k {
-                a[i * k + l] -= f * a[j * k + l];
-            }
-            rhs[i] -= f * rhs[j];
-        }
-    }
-    for j in (0..k).rev() {
-        if a[j * k + j] == 0.0 {
-            rhs[j] = 0.0;
-            continue;
-        }
-        let mut x = rhs[j];
-        for l in j + 1..k {
-            x -= a[j * k + l] * rhs[l];
-        }
-        rhs[j] = x / a[j * k + j];
-    }
-}
-
-/// Factors the band in place: LDLᵀ ([`ldlt_factor`]), or LU ([`lu_factor`]) when kinetic
-/// friction `tilted` it.
-fn factor(
-    tilted: bool,
-    lower: &mut [[f64; BAND + 1]],
-    upper: &mut [[f64; BAND + 1]],
-    lo: &[usize],
-) {
-    if tilted {
-        lu_factor(lower, upper, lo);
-    } else {
-        ldlt_factor(lower, lo);
-    }
-}
-
-/// Solves the factored band (see [`factor`]) for `rhs` in place, the right-hand side of its
-/// rows from `start` on (see [`ldlt_apply`]).
-fn apply(
-    tilted: bool,
-    (lower, upper, lo): (&[[f64; BAND + 1]], &[[f64; BAND + 1]], &[usize]),
-    rhs: (&mut [f64], usize),
-) {
-    if tilted {
-        lu_apply(lower, upper, lo, rhs);
-    } else {
-        ldlt_apply(lower, lo, rhs);
-    }
-}
-
-/// The rows the band splits at, in order, 0 and its size among them: row `k` is one when no
-/// row from `k` on couples with a row before it (a point that cannot move, the anchor or a
-/// held run, decouples the rows on either side), so the blocks between are solved apart.
-/// Read before factoring (`upper` too when `tilted`). Cost: O(rows · BAND).
-fn cuts(
-    tilted: bool,
-    (lower, upper): (&[[f64; BAND + 1]], &[[f64; BAND + 1]]),
-    out: &mut Vec<usize>,
-) {
-    out.clear();
-    let m = lower.len();
-    // Walking back, the least column any row from `k` on reaches.
-    let mut reach = m;
-    for k in (0..m).rev() {
-        for d in (1..=BAND.min(k)).rev() {
-            let entry = |rows: &[[f64; BAND + 1]]| rows.get(k).is_some_and(|r| r[BAND - d] != 0.0);
-            if entry(lower) || (tilted && entry(upper)) {
-                reach = reach.min(k - d);
-                break;
-            }
-        }
-        if reach >= k {
-            out.push(k);
-        }
-    }
-    out.reverse();
-    out.push(m);
-}
-
-/// The block of the band (between two of `cuts`) that holds the rows `rows`, or the blocks
-/// from the first's to the last's.
-fn block(cuts: &[usize], rows: &Range<usize>) -> Range<usize> {
-    let start = cuts.partition_point(|c| *c <= rows.start).saturating_sub(1);
-    let end = cuts.partition_point(|c| *c < rows.end);
-    cuts.get(start).copied().unwrap_or(0)..cuts.get(end).copied().unwrap_or(rows.end)
-}
-
-/// Factors the banded system of lower part `lower` (as [`ChainWork::band`], its diagonal
-/// too) and upper part `upper` (see [`ChainWork::upper`]) in place, by an LU factorisation
-/// without pivoting (Doolittle) within its profile `lo` (as [`ldlt_factor`]'s): `lower`
-/// becomes L (unit diagonal, not stored) and U's diagonal, `upper` the rest of U. A row with
-/// no positive pivot gets a zero pivot. Cost: O(Σ (k − lo[k])²).
-fn lu_factor(lower: &mut [[f64; BAND + 1]], upper: &mut [[f64; BAND + 1]], lo: &[usize]) {
-    let n = lower.len().min(upper.len()).min(lo.len());
-    for k in 0..n {
-        let width = k - lo[k];
-        for d in (1..width + 1).rev() {
-            let j = k - d;
-            let first = lo[k].max(lo[j]);
-            // L_kj = (A_kj − Σ_i L_ki U_ij) / U_jj and U_jk = A_jk − Σ_i L_ji U_ik, i < j.
-            let (mut l, mut u) = (lower[k][BAND - d], upper[k][BAND - d]);
-            for i in first..j {
-                l -= lower[k][BAND - (k - i)] * upper[j][BAND - (j - i)];
-                u -= lower[j][BAND - (j - i)] * upper[k][BAND - (k - i)];
-            }
-            let ujj = lower[j][BAND];
-            lower[k][BAND - d] = if ujj != 0.0 { l / ujj } else { 0.0 };
-            upper[k][BAND - d] = if ujj != 0.0 { u } else { 0.0 };
-        }
-        let mut ukk = lower[k][BAND];
-        for i in lo[k]..k {
-            ukk -= lower[k][BAND - (k - i)] * upper[k][BAND - (k - i)];
-        }
-        lower[k][BAND] = if ukk > PIVOT * lower[k][BAND].abs() {
-            ukk
-        } else {
-            0.0
-        };
-    }
-}
-
-/// Solves the system [`lu_factor`] factored for `rhs` in place, the rows from `start` on (as
-/// [`ldlt_apply`]). A row with a zero pivot gets a zero step. Cost: O(Σ (k − lo[k])) over the
-/// block.
-fn lu_apply(
-    lower: &[[f64; BAND + 1]],
-    upper: &[[f64; BAND + 1]],
-    lo: &[usize],
-    (rhs, start): (&mut [f64], usize),
-) {
-    let len = rhs.len();
-    let (lower, upper) = (block_of(lower, start, len), block_of(upper, start, len));
-    let lo = block_of(lo, start, len);
-    let n = lower.len().min(upper.len()).min(lo.len());
-    for k in 0..n {
-        for d in 1..k + start - lo[k].max(start) + 1 {
-            rhs[k] -= lower[k][BAND - d] * rhs[k - d];
-        }
-    }
-    for k in (0..n).rev() {
-        for d in 1..BAND.min(n - 1 - k) + 1 {
-            if lo[k + d] > k + start {
-                break;
-            }
-            rhs[k] -= upper[k + d][BAND - d] * rhs[k + d];
-        }
-        let ukk = lower[k][BAND];
-        rhs[k] = if ukk != 0.0 { rhs[k] / ukk } else { 0.0 };
-    }
-}
-
-/// Factors the symmetric banded system in `band` (see [`ChainWork::band`]) in place, by
-/// LDLᵀ within its profile: row `k` has no entry left of column `lo[k]` (nondecreasing, at
-/// most [`BAND`] back), and no fill-in leaves the profile. A row with no positive pivot
-/// (nothing in it can move) gets a zero pivot. Cost: O(Σ (k − lo[k])²), O(n) for the
-/// chain's one or two rows of coupling, O(n · BAND²) at most.
-fn ldlt_factor(band: &mut [[f64; BAND + 1]], lo: &[usize]) {
-    let n = band.len().min(lo.len());
-    // Factor: band[k][BAND] becomes D_k, band[k][BAND − d] becomes L_{k, k−d}.
-    for k in 0..n {
-        let width = k - lo[k];
-        for d in (1..width + 1).rev() {
-            let j = k - d;
-            // L_kj = (A_kj − Σ_{i<j} L_ki L_ji D_i) / D_j over both rows' profiles.
-            let mut sum = band[k][BAND - d];
-            let reach = k - lo[k].max(lo[j]);
-            for e in (d + 1)..=reach {
-                let i = k - e;
-                sum -= band[k][BAND - e] * band[j][BAND - (j - i)] * band[i][BAND];
-            }
-            let dj = band[j][BAND];
-            band[k][BAND - d] = if dj > 0.0 { sum / dj } else { 0.0 };
-        }
-        let mut dk = band[k][BAND];
-        for d in 1..width + 1 {
-            let l = band[k][BAND - d];
-            dk -= l * l * band[k - d][BAND];
-        }
-        // A removed row keeps a zero pivot: its L entries are zero and its step is zero.
-        band[k][BAND] = if dk > PIVOT * band[k][BAND].abs() {
-            dk
-        } else {
-            0.0
-        };
-    }
-}
-
-/// Solves the system [`ldlt_factor`] factored for `rhs` in place, the right-hand side of the
-/// rows from `start` on as many as it has: a block of the system that no row outside couples
-/// with (see [`cuts`]), or all of it. A row with a zero pivot gets a zero step. Cost:
-/// O(Σ (k − lo[k])) over the block.
-fn ldlt_apply(band: &[[f64; BAND + 1]], lo: &[usize], (rhs, start): (&mut [f64], usize)) {
-    let (band, lo) = (
-        block_of(band, start, rhs.len()),
-        block_of(lo, start, rhs.len()),
-    );
-    let n = band.len().min(lo.len());
-    for k in 0..n {
-        for d in 1..k + start - lo[k].max(start) + 1 {
-            rhs[k] -= band[k][BAND - d] * rhs[k - d];
-        }
-    }
-    for k in 0..n {
-        let dk = band[k][BAND];
-        rhs[k] = if dk > 0.0 { rhs[k] / dk } else { 0.0 };
-    }
-    // Back: the rows below `k` that reach back to it, a run (the profile is nondecreasing).
-    for k in (0..n).rev() {
-        for d in 1..BAND.min(n - 1 - k) + 1 {
-            if lo[k + d] > k + start {
-                break;
-            }
-            rhs[k] -= band[k + d][BAND - d] * rhs[k + d];
-        }
-    }
-}
-
-/// The `len` entries of `rows` from `start` (fewer where it ends).
-fn block_of<T>(rows: &[T], start: usize, len: usize) -> &[T] {
-    rows.get(start..).map_or(&[], |r| r.get(..len).unwrap_or(r))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// How many columns back row `k` of the test matrices reaches: 0, 1 or 2.
-    fn width(k: usize) -> usize {
-        ((k * 7) % 3).min(k)
-    }
-
-    /// An n × n matrix whose row k reaches back [`width`]`(k)` columns, entries
-    /// random-looking, shifted by `tilt(i, j)`.
-    fn banded(n: usize, tilt: impl Fn(usize, usize) -> f64) -> nalgebra::DMatrix<f64> {
-        let mut b = nalgebra::DMatrix::<f64>::zeros(n, n);
-        for i in 0..n {
-            for j in i - width(i)..=i {
-                b[(i, j)] = ((i * 7 + j * 13) % 11) as f64 / 5.0 - 1.0 + 0.05 + tilt(i, j);
-            }
-        }
-        b
-    }
-
-    /// What `solve` makes of a fixed right-hand side is the dense solve of `dense`, to 1e-9.
-    fn assert_solves_like(dense: &nalgebra::DMatrix<f64>, solve: impl FnOnce(&mut [f64])) {
-        let rhs: Vec<f64> = (0..dense.nrows())
-            .map(|i| (i as f64 * 0.37).sin())
-            .collect();
-        let mut x = rhs.clone();
-        solve(&mut x);
-        let want = dense
-            .clone()
-            .lu()
-            .solve(&nalgebra::DVector::from_vec(rhs))
-            .expect("regular");
-        for (i, (got, want)) in x.iter().zip(want.iter()).enumerate() {
-            assert!((got - want).abs() < 1e-9, "{i}: {got} vs {want}");
-        }
-    }
-
-    #[test]
-    fn the_banded_lu_solves_like_a_dense_solve() {
-        // Nonsymmetric, of varying profile: B Cᵀ + 2 I, with C like B but tilted; row k
-        // reaches back to lo[k] = k − w_k, and column k up to row lo[k].
-        let n = 23;
-        let (b, c) = (
-            banded(n, |_, _| 0.0),
-            banded(n, |i, j| ((i * 3 + j) % 5) as f64 / 20.0),
-        );
-        let dense = &b * c.transpose() + nalgebra::DMatrix::identity(n, n) * 2.0;
-        let lo: Vec<usize> = (0..n).map(|k| k - width(k)).collect();
-        let (mut lower, mut upper) = (vec![[0.0; BAND + 1]; n], vec![[0.0; BAND + 1]; n]);
-        for k in 0..n {
-            for d in 0..=BAND.min(k) {
-                lower[k][BAND - d] = dense[(k, k - d)];
-                if d > 0 {
-                    upper[k][BAND - d] = dense[(k - d, k)];
-                }
-            }
-        }
-        lu_factor(&mut lower, &mut upper, &lo);
-        assert_solves_like(&dense, |x| lu_apply(&lower, &upper, &lo, (x, 0)));
-    }
-
-    #[test]
-    fn the_banded_ldlt_solves_like_a_dense_solve() {
-        // Symmetric positive definite, of varying profile: B Bᵀ + I/2, row k reaching back to
-        // lo[k] = k − w_k.
-        let n = 23;
-        let b = banded(n, |_, _| 0.0);
-        let dense = &b * b.transpose() + nalgebra::DMatrix::identity(n, n) * 0.5;
-        let lo: Vec<usize> = (0..n).map(|k| k - width(k)).collect();
-        let mut band = vec![[0.0; BAND + 1]; n];
-        for k in 0..n {
-            for d in 0..=BAND.min(k) {
-                band[k][BAND - d] = dense[(k, k - d)];
-                if k - d < lo[k] {
-                    assert_eq!(dense[(k, k - d)], 0.0, "outside the profile");
-                }
-            }
-        }
-        ldlt_factor(&mut band, &lo);
-        assert_solves_like(&dense, |x| ldlt_apply(&band, &lo, (x, 0)));
     }
 }
