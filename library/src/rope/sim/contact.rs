@@ -161,8 +161,8 @@ impl Pairs {
     /// by one solved before it in the pass, a lower index, takes up all the overlap, by one
     /// solved after it half), each segment keeping its [`MAX_ROPE_CONTACTS`] deepest, sorted
     /// by segment; in `own`, where it touches itself, one contact moving both segments, its
-    /// [`MAX_SELF_CONTACTS`] deepest, and those of `kept` (pairs of its segments, sorted,
-    /// that pushed in the substep's earlier passes) however far apart they are now: a contact
+    /// [`MAX_SELF_CONTACTS`] deepest, counting those of `kept` (pairs of its segments,
+    /// sorted, that pushed in the substep's earlier passes) however far apart they are now: a contact
     /// that has pushed stays in the substep's system while its multipliers' sum pushes (a
     /// contact met exactly would be listed or not by rounding, and the solve would rattle
     /// between the two). Cost: O(pairs · log kept).
@@ -257,7 +257,7 @@ impl Pairs {
 /// ([`super::world::MAX_SPEED`] 10 m/s over 1 ms is 2.5 diameters of a 4 mm rope).
 const PASS_THROUGH_DIAMETERS: f64 = 4.0;
 
-/// Most rope-on-rope contacts one segment takes in a solve (the system's band allows two).
+/// Most rope-on-rope contacts one segment takes in a solve (each widens the chain's band).
 pub(crate) const MAX_ROPE_CONTACTS: usize = 3;
 
 /// A segment touched by another piece of rope: at parameter `s` along segment `seg`, pushed

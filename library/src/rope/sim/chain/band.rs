@@ -10,10 +10,12 @@ use std::ops::Range;
 
 use super::super::contact::MAX_ROPE_CONTACTS;
 
-/// Half-bandwidth of the system: between segment `i − 1` and segment `i` lie at most the
-/// bar contact rows of point `i` (normal, along the bar) and [`MAX_ROPE_CONTACTS`] rope
-/// contact rows of segment `i`.
-pub(super) const BAND: usize = 3 + MAX_ROPE_CONTACTS;
+/// Half-bandwidth of the system. Rows come in point order, point `i`'s bar rows (normal,
+/// along the bar), then segment `i`'s rope contacts (at most [`MAX_ROPE_CONTACTS`]), then
+/// its length: segment `i`'s row shares point `i` with the first rope contact of segment
+/// `i − 1`, and between them lie that segment's other contacts and length, point `i`'s two
+/// bar rows and segment `i`'s contacts: `2 · MAX_ROPE_CONTACTS + 3` rows back.
+pub(super) const BAND: usize = 3 + 2 * MAX_ROPE_CONTACTS;
 
 /// Smallest pivot, relative to its row's diagonal: a row that constrains nothing the rows
 /// before it do not gets no step.

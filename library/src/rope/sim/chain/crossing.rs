@@ -152,6 +152,9 @@ pub(super) fn solve_far(work: &mut ChainWork) {
         ..
     } = work;
     let k = far.len();
+    if k == 0 {
+        return;
+    }
     // Each far row's column (A_bf) and row (A_fb) over its pieces, then their halves.
     cols.clear();
     lefts.clear();

@@ -845,6 +845,8 @@ fn factor_and_solve(
         {
             first += 1;
         }
+        // Within the band by its width's count (see [`BAND`]); the bound only guards it.
+        debug_assert!(first + BAND >= k, "row {k} reaches back to {first}");
         let lo = first.max(k.saturating_sub(BAND));
         work.system.lo.push(lo);
         let (mut lower, mut upper) = ([0.0; BAND + 1], [0.0; BAND + 1]);
