@@ -115,14 +115,15 @@ impl Band {
     /// The rows the system splits at, in order, 0 and its size among them: row `k` is one
     /// when no row from `k` on couples with a row before it (a point that cannot move, the
     /// anchor or a held run, decouples the rows on either side), so the blocks between are
-    /// solved apart. Read before factoring. Cost: O(rows · BAND).
+    /// solved apart. Read before factoring. Cost: O(Σ (k − lo[k])).
     pub(super) fn cuts(&self, out: &mut Vec<usize>) {
         out.clear();
         let m = self.lower.len();
-        // Walking back, the least column any row from `k` on reaches.
+        // Walking back, the least column any row from `k` on reaches (within its profile).
         let mut reach = m;
         for k in (0..m).rev() {
-            for d in (1..=BAND.min(k)).rev() {
+            let width = self.lo.get(k).map_or(0, |lo| k.saturating_sub(*lo));
+            for d in (1..=width.min(BAND)).rev() {
                 let entry = |rows: &[BandRow]| rows.get(k).is_some_and(|r| r[BAND - d] != 0.0);
                 if entry(&self.lower) || (self.tilted && entry(&self.upper)) {
                     reach = reach.min(k - d);
