@@ -162,14 +162,15 @@ impl Pairs {
     /// solved after it half), each segment keeping its [`MAX_ROPE_CONTACTS`] deepest, sorted
     /// by segment; in `own`, where it touches itself, one contact moving both segments, its
     /// [`MAX_SELF_CONTACTS`] deepest, counting those of `kept` (pairs of its segments,
-    /// sorted, that pushed in the substep's earlier passes) however far apart they are now: a contact
+    /// sorted, that pushed in the substep's earlier passes, with what they pushed) however
+    /// far apart they are now: a contact
     /// that has pushed stays in the substep's system while its multipliers' sum pushes (a
     /// contact met exactly would be listed or not by rounding, and the solve would rattle
     /// between the two). Cost: O(pairs · log kept).
     pub(crate) fn contacts_of(
         &self,
         bodies: &[Body],
-        (b, kept): (usize, &[[usize; 2]]),
+        (b, kept): (usize, &[([usize; 2], f64)]),
         diameter: f64,
         (out, own): (&mut Vec<RopeContact>, &mut Vec<SelfContact>),
     ) {
@@ -195,13 +196,15 @@ impl Pairs {
                 // rope never passes through rope, however fast it moves.
                 let before = sa.prev[0].lerp(&sa.prev[1], s) - sb.prev[0].lerp(&sb.prev[1], t);
                 let through = d.dot(&before) < 0.0 && dist < PASS_THROUGH_DIAMETERS * diameter;
-                let held = one_rope
-                    && kept
-                        .binary_search(&[mine.seg as usize, other.seg as usize])
-                        .is_ok();
+                let held = || {
+                    one_rope
+                        && kept
+                            .binary_search_by_key(&[mine.seg as usize, other.seg as usize], |k| k.0)
+                            .is_ok()
+                };
                 let normal = match before.try_normalize(0.0) {
                     Some(side) if through => side,
-                    _ if dist == 0.0 || (dist >= diameter && !held) => continue,
+                    _ if dist == 0.0 || (dist >= diameter && !held()) => continue,
                     _ => d / dist,
                 };
                 let sep = d.dot(&normal);
@@ -275,8 +278,9 @@ pub(crate) struct RopeContact {
     pub(crate) reach: f64,
 }
 
-/// Most contacts of a rope with itself in one solve: each costs a banded solve of the chain
-/// (a knot's crossings on themselves are a few tens).
+/// Most contacts of a rope with itself in one solve: each costs two half solves of the
+/// chain's band and a row of its Schur complement (a knot's crossings on themselves are a
+/// few tens).
 pub(crate) const MAX_SELF_CONTACTS: usize = 48;
 
 /// A rope touching itself: segment `segs[0]` at parameter `at[0]` and segment `segs[1]` at

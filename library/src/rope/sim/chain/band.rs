@@ -60,20 +60,17 @@ impl Band {
     /// `start` on, as many as it has, a block of the system that no row outside couples with
     /// (see [`Band::cuts`]), or all of it. Cost: O(Σ (k − lo[k])) over the block.
     pub(super) fn solve(&self, (rhs, start): (&mut [f64], usize)) {
-        forward(&self.lower, &self.lo, (rhs, start));
+        forward(&self.lower, &self.lo, (rhs, start), |_| Some(1.0));
         let len = rhs.len();
-        let lo = block_of(&self.lo, start, len);
+        let (lower, lo) = (
+            block_of(&self.lower, start, len),
+            block_of(&self.lo, start, len),
+        );
         if self.tilted {
-            let (lower, upper) = (
-                block_of(&self.lower, start, len),
-                block_of(&self.upper, start, len),
-            );
+            let upper = block_of(&self.upper, start, len);
             backward(upper, lo, (rhs, start), |k| lower.get(k).map(|r| r[BAND]));
         } else {
-            let lower = block_of(&self.lower, start, len);
-            for (x, row) in rhs.iter_mut().zip(lower) {
-                *x = if row[BAND] > 0.0 { *x / row[BAND] } else { 0.0 };
-            }
+            divide_by_pivots(lower, rhs);
             backward(lower, lo, (rhs, start), |_| Some(1.0));
         }
     }
@@ -84,31 +81,16 @@ impl Band {
     /// that `r · A⁻¹ a` is the dot product of the two. Cost: O(Σ (k − lo[k])) from `start`
     /// to the block's end.
     pub(super) fn halves(&self, (a, r): (&mut [f64], &mut [f64]), start: usize) {
-        forward(&self.lower, &self.lo, (a, start));
-        let len = r.len();
-        let pivot = |k: usize| {
-            block_of(&self.lower, start, len)
-                .get(k)
-                .map_or(0.0, |row| row[BAND])
-        };
+        forward(&self.lower, &self.lo, (a, start), |_| Some(1.0));
+        let lower = block_of(&self.lower, start, r.len());
         if self.tilted {
             // Uᵀ is lower triangular: (Uᵀ)_{k, k−d} = U_{k−d, k} = upper[k][BAND − d].
-            let upper = block_of(&self.upper, start, len);
-            let lo = block_of(&self.lo, start, len);
-            for k in 0..upper.len().min(lo.len()).min(len) {
-                let mut x = r[k];
-                for d in 1..k + start - lo[k].max(start) + 1 {
-                    x -= upper[k][BAND - d] * r[k - d];
-                }
-                let ukk = pivot(k);
-                r[k] = if ukk != 0.0 { x / ukk } else { 0.0 };
-            }
+            forward(&self.upper, &self.lo, (r, start), |k| {
+                lower.get(k).map(|row| row[BAND])
+            });
         } else {
-            forward(&self.lower, &self.lo, (r, start));
-            for (k, x) in r.iter_mut().enumerate() {
-                let dk = pivot(k);
-                *x = if dk > 0.0 { *x / dk } else { 0.0 };
-            }
+            forward(&self.lower, &self.lo, (r, start), |_| Some(1.0));
+            divide_by_pivots(lower, r);
         }
     }
 
@@ -252,9 +234,16 @@ fn ldlt_factor(band: &mut [BandRow], lo: &[usize]) {
     }
 }
 
-/// `v ← L⁻¹ v` for the unit lower factor in `lower`, `v` the rows from `start` on (zero
-/// before). Cost: O(Σ (k − lo[k])) over `v`.
-fn forward(lower: &[BandRow], lo: &[usize], (v, start): (&mut [f64], usize)) {
+/// `v ← L⁻¹ v` for the lower triangular factor whose entry `d` left of the diagonal in row
+/// `k` is `lower[k][BAND − d]` and whose diagonal is `pivot(k)` (1 for a unit factor; a zero
+/// pivot, a zero step), `v` the rows from `start` on (zero before). Cost: O(Σ (k − lo[k]))
+/// over `v`.
+fn forward(
+    lower: &[BandRow],
+    lo: &[usize],
+    (v, start): (&mut [f64], usize),
+    pivot: impl Fn(usize) -> Option<f64>,
+) {
     let len = v.len();
     let (lower, lo) = (block_of(lower, start, len), block_of(lo, start, len));
     for k in 0..lower.len().min(lo.len()).min(len) {
@@ -262,7 +251,17 @@ fn forward(lower: &[BandRow], lo: &[usize], (v, start): (&mut [f64], usize)) {
         for d in 1..k + start - lo[k].max(start) + 1 {
             x -= lower[k][BAND - d] * v[k - d];
         }
-        v[k] = x;
+        v[k] = match pivot(k) {
+            Some(p) if p != 0.0 => x / p,
+            _ => 0.0,
+        };
+    }
+}
+
+/// `v ← D⁻¹ v` for the pivots D of an LDLᵀ factor `lower` (a zero pivot, a zero step).
+fn divide_by_pivots(lower: &[BandRow], v: &mut [f64]) {
+    for (x, row) in v.iter_mut().zip(lower) {
+        *x = if row[BAND] > 0.0 { *x / row[BAND] } else { 0.0 };
     }
 }
 

@@ -155,10 +155,11 @@ pub(super) fn solve_far(work: &mut ChainWork) {
     if k == 0 {
         return;
     }
-    // Each far row's column (A_bf) and row (A_fb) over its pieces, then their halves.
+    // Each far row's column (A_bf) and row (A_fb) over its pieces, its right-hand side
+    // r_f − A_fb z, then the halves of its column and row.
     cols.clear();
     lefts.clear();
-    for f in far.iter_mut() {
+    for (f, r) in far.iter_mut().zip(far_lambda.iter_mut()) {
         let first = block(cuts, &f.near[0]);
         let second = block(cuts, &f.near[1]);
         f.pieces = if f.near[1].is_empty() || second.start < first.end {
@@ -169,34 +170,37 @@ pub(super) fn solve_far(work: &mut ChainWork) {
         for piece in f.pieces.clone() {
             let at = cols.len();
             for b in piece.clone() {
-                let e = eqs.get(b).filter(|_| f.near.iter().any(|r| r.contains(&b)));
-                cols.push(e.map_or(0.0, |e| f.coupling(e, &e.grad)));
-                lefts.push(e.map_or(0.0, |e| f.coupling(e, &e.push)));
+                let (mut col, mut left) = (0.0, 0.0);
+                if let Some(e) = eqs.get(b).filter(|_| f.near.iter().any(|r| r.contains(&b))) {
+                    (col, left) = (f.coupling(e, &e.grad), f.coupling(e, &e.push));
+                    if let Some(z) = lambda.get(b) {
+                        *r -= left * z;
+                    }
+                }
+                cols.push(col);
+                lefts.push(left);
             }
             if let (Some(a), Some(r)) = (cols.get_mut(at..), lefts.get_mut(at..)) {
                 system.halves((a, r), piece.start);
             }
         }
     }
-    // S = A_ff − A_fb A_bb⁻¹ A_bf, and the right-hand side r_f − A_fb z.
+    // S = A_ff − A_fb A_bb⁻¹ A_bf, and each row's diagonal in A_ff: its pivot's scale.
     schur.clear();
     schur.resize(k * k, 0.0);
     far_scale.clear();
     let mut at_i = 0;
     for (i, (f, row)) in far.iter().zip(schur.chunks_exact_mut(k)).enumerate() {
         let mut at_j = 0;
-        for (g, entry) in far.iter().zip(row.iter_mut()) {
-            *entry = f.coupling_far(g) - dot(f, at_i, (g, at_j), (lefts, cols));
+        for (j, (g, entry)) in far.iter().zip(row.iter_mut()).enumerate() {
+            let own = f.coupling_far(g);
+            if j == i {
+                far_scale.push(own);
+            }
+            *entry = own - dot(f, at_i, (g, at_j), (lefts, cols));
             at_j += g.len();
         }
         at_i += f.len();
-        far_scale.push(f.coupling_far(f));
-        for b in f.near.iter().flat_map(|r| r.clone()) {
-            if let (Some(e), Some(r), Some(z)) = (eqs.get(b), far_lambda.get_mut(i), lambda.get(b))
-            {
-                *r -= f.coupling(e, &e.push) * z;
-            }
-        }
     }
     dense_solve(schur, (k, far_scale), far_lambda);
     // λ_b = z − A_bb⁻¹ (A_bf λ_f), solved over the blocks the far rows reach.

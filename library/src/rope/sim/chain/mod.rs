@@ -182,9 +182,6 @@ pub(crate) struct ChainWork {
     /// What each contact of the rope with itself has pushed with over the substep's passes so
     /// far (the sum of its multipliers), by its two segments, sorted.
     own_pushed: Vec<([usize; 2], f64)>,
-    /// The segment pairs of `own_pushed`: the contacts the next pass lists however far
-    /// apart (see [`super::contact::Pairs::contacts_of`]).
-    own_kept: Vec<[usize; 2]>,
     /// This solve's rows outside the band, their right-hand sides, then their multiplier
     /// steps.
     far: Vec<Far>,
@@ -221,9 +218,10 @@ pub(crate) struct ChainWork {
 
 impl ChainWork {
     /// The rope's contacts with itself that have pushed over the substep's passes so far, by
-    /// their two segments, sorted: the next pass keeps them in its system.
-    pub(crate) fn kept_contacts(&self) -> &[[usize; 2]] {
-        &self.own_kept
+    /// their two segments, sorted, with what they pushed: the next pass keeps them in its
+    /// system (see [`super::contact::Pairs::contacts_of`]).
+    pub(crate) fn kept_contacts(&self) -> &[([usize; 2], f64)] {
+        &self.own_pushed
     }
 }
 
@@ -326,8 +324,6 @@ pub(crate) fn solve(
         }
     }
     work.own_pushed.sort_by_key(|p| p.0);
-    work.own_kept.clear();
-    work.own_kept.extend(work.own_pushed.iter().map(|p| p.0));
     for (k, row) in work.rows.iter().enumerate() {
         if let Row::Segment(i) = *row
             && let (Some(l), Some(step)) = (body.lambda.get_mut(i), work.lambda.get(k))
