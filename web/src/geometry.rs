@@ -220,7 +220,7 @@ pub fn mesh(scene: &Scene, look: &Look<'_>) -> Mesh {
         }
     }
     for k in &scene.knots {
-        let Some(p) = knot_pos(scene, &k.id) else {
+        let Some(p) = k.plane.map(|p| p.origin) else {
             continue;
         };
         let color = if selected(Selection::Knot(k.id.clone())) {
@@ -236,7 +236,12 @@ pub fn mesh(scene: &Scene, look: &Look<'_>) -> Mesh {
         knot_plane(&mut m, scene, id, &ext);
     }
     for (vi, v) in scene.vehicles.iter().enumerate() {
-        path_lines(&mut m, v);
+        // Coarse, a path keeps the samples it needs to stay within a pixel.
+        let tolerance = match look.detail {
+            Detail::Full => 0.0,
+            Detail::Coarse => size.rope / 2.0,
+        };
+        path_lines(&mut m, v, tolerance);
         if let Some(t) = look.t {
             let ctx = Ctx {
                 scene,
@@ -295,7 +300,7 @@ fn knot_plane(m: &mut Mesh, scene: &Scene, id: &str, ext: &Extent) {
     m.polyline(&visits, palette::PLANE_EDGE);
 }
 
-fn path_lines(m: &mut Mesh, v: &ScenePath) {
+fn path_lines(m: &mut Mesh, v: &ScenePath, tolerance: f32) {
     let n = v.samples();
     for (i, piece) in v.pieces.iter().enumerate() {
         let start = piece.first_sample as usize;
@@ -310,7 +315,7 @@ fn path_lines(m: &mut Mesh, v: &ScenePath) {
             } else {
                 palette::PATH_BAD
             };
-            m.polyline(pts, color);
+            m.polyline_within(pts, tolerance, color);
         }
     }
 }

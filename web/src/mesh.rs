@@ -62,6 +62,49 @@ pub struct Mesh {
     pub lines: Vec<Vertex>,
 }
 
+/// The indices of the points of the polyline `points` (packed `x y z`) that keep it within
+/// `tolerance` (m) of every point left out (Douglas–Peucker), in order, its ends always.
+/// Cost: O(n log n) typically, O(n²) at worst.
+pub fn simplified(points: &[f32], tolerance: f32) -> Vec<usize> {
+    let n = points.len() / 3;
+    let at = |i: usize| {
+        points
+            .get(3 * i..3 * i + 3)
+            .map_or(Vector3::zeros(), |c| Vector3::new(c[0], c[1], c[2]))
+    };
+    if n < 3 {
+        return (0..n).collect();
+    }
+    let mut keep = vec![false; n];
+    keep[0] = true;
+    keep[n - 1] = true;
+    let mut spans = vec![(0, n - 1)];
+    while let Some((a, b)) = spans.pop() {
+        let (pa, pb) = (at(a), at(b));
+        let chord = pb - pa;
+        let len2 = chord.norm_squared();
+        let distance = |p: Vector3<f32>| {
+            let t = if len2 > 0.0 {
+                ((p - pa).dot(&chord) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p - (pa + chord * t)).norm()
+        };
+        let far = (a + 1..b)
+            .map(|i| (i, distance(at(i))))
+            .max_by(|x, y| x.1.total_cmp(&y.1));
+        if let Some((i, d)) = far
+            && d > tolerance
+        {
+            keep[i] = true;
+            spans.push((a, i));
+            spans.push((i, b));
+        }
+    }
+    (0..n).filter(|i| keep[*i]).collect()
+}
+
 fn v3(p: [f32; 3]) -> Vector3<f32> {
     Vector3::new(p[0], p[1], p[2])
 }
@@ -114,6 +157,20 @@ impl Mesh {
 
     /// A polyline through `points` (packed `x y z`).
     pub fn polyline(&mut self, points: &[f32], color: [u8; 4]) {
+        self.polyline_within(points, 0.0, color);
+    }
+
+    /// [`Mesh::polyline`] through only the points it needs to stay within `tolerance` (m) of
+    /// the line (all of them for 0). Cost: O(points · log points) typically.
+    pub fn polyline_within(&mut self, points: &[f32], tolerance: f32, color: [u8; 4]) {
+        if tolerance > 0.0 {
+            let kept = simplified(points, tolerance);
+            let mut pts = Vec::with_capacity(3 * kept.len());
+            for i in kept {
+                pts.extend(points.get(3 * i..3 * i + 3).unwrap_or_default());
+            }
+            return self.polyline_within(&pts, 0.0, color);
+        }
         let n = points.len() / 3;
         self.lines.reserve(2 * n.saturating_sub(1));
         let point = |i: usize| points.get(3 * i..3 * i + 3).map(|c| [c[0], c[1], c[2]]);
@@ -164,11 +221,22 @@ impl Mesh {
         }
     }
 
-    /// A tube of `radius` along `points` (packed `x y z`), one colour per point.
+    /// A tube of `radius` along `points` (packed `x y z`), one colour per point. Coarse,
+    /// it keeps only the points it needs to stay within half its radius of the line (under a
+    /// pixel at that size: a catenary of 33 points keeps about a third).
     pub fn tube(&mut self, points: &[f32], radius: f32, colors: &[[u8; 4]], detail: Detail) {
         match detail {
             Detail::Full => self.tube_of::<TUBE_SIDES>(points, radius, colors),
-            Detail::Coarse => self.tube_of::<COARSE_TUBE_SIDES>(points, radius, colors),
+            Detail::Coarse => {
+                let kept = simplified(points, radius / 2.0);
+                let mut pts = Vec::with_capacity(3 * kept.len());
+                let mut cols = Vec::with_capacity(kept.len());
+                for i in kept {
+                    pts.extend(points.get(3 * i..3 * i + 3).unwrap_or_default());
+                    cols.extend(colors.get(i).or(colors.last()));
+                }
+                self.tube_of::<COARSE_TUBE_SIDES>(&pts, radius, &cols);
+            }
         }
     }
 
@@ -328,8 +396,58 @@ mod tests {
         assert!(m.tri_vertices.is_empty() && m.tri_indices.is_empty());
     }
 
+    /// How far point `p` lies from the polyline `line` (packed `x y z`).
+    fn off_line(p: Vector3<f32>, line: &[f32]) -> f32 {
+        let pts: Vec<Vector3<f32>> = line
+            .chunks_exact(3)
+            .map(|c| Vector3::new(c[0], c[1], c[2]))
+            .collect();
+        pts.windows(2)
+            .map(|w| {
+                let d = w[1] - w[0];
+                let t = ((p - w[0]).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
+                (p - (w[0] + d * t)).norm()
+            })
+            .fold(f32::INFINITY, f32::min)
+    }
+
+    #[test]
+    fn a_simplified_polyline_keeps_its_ends_and_stays_within_its_tolerance() {
+        // A straight line keeps its two ends.
+        let straight: Vec<f32> = (0..20).flat_map(|i| [i as f32 * 0.1, 0.0, 1.0]).collect();
+        assert_eq!(simplified(&straight, 1e-4), vec![0, 19]);
+        // A sagging curve keeps more points the tighter the tolerance, and every point left
+        // out lies within the tolerance of what is kept.
+        let sag: Vec<f32> = (0..33)
+            .flat_map(|i| {
+                let x = i as f32 / 32.0 * 10.0;
+                [x, 0.0, 0.02 * (x - 5.0) * (x - 5.0)]
+            })
+            .collect();
+        let mut counts = Vec::new();
+        for tolerance in [0.1, 0.01, 0.001] {
+            let kept = simplified(&sag, tolerance);
+            assert_eq!((kept.first(), kept.last()), (Some(&0), Some(&32)));
+            assert!(kept.windows(2).all(|w| w[0] < w[1]));
+            let line: Vec<f32> = kept
+                .iter()
+                .flat_map(|&i| sag[3 * i..3 * i + 3].to_vec())
+                .collect();
+            for p in sag.chunks_exact(3) {
+                let d = off_line(Vector3::new(p[0], p[1], p[2]), &line);
+                assert!(d <= tolerance * 1.0001, "{d} > {tolerance}");
+            }
+            counts.push(kept.len());
+        }
+        assert!(counts[0] < counts[1] && counts[1] < counts[2], "{counts:?}");
+        // Two points or fewer are kept as they are.
+        assert_eq!(simplified(&[0.0, 0.0, 0.0, 1.0, 1.0, 1.0], 1.0), vec![0, 1]);
+        assert!(simplified(&[], 1.0).is_empty());
+    }
+
     #[test]
     fn coarse_tubes_have_half_the_vertices_and_the_detail_changes_with_hysteresis() {
+        // A bend far larger than the tube: coarse keeps all three points.
         let points = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, -0.5];
         let count = |detail| {
             let mut m = Mesh::default();
