@@ -52,7 +52,8 @@ struct Probe {
     scene: Option<std::sync::Arc<flyknot::output::scene::Scene>>,
     /// Where the ropes and bars were drawn.
     anchors: crate::view::Anchors,
-    /// The links' part, worked out once per scene revision.
+    /// The links' part, worked out once per scene revision when the probe is read (not on
+    /// the frame that shows a new revision: at a thousand links it costs that frame).
     links: Option<(String, serde_json::Value)>,
 }
 
@@ -64,7 +65,14 @@ thread_local! {
 #[wasm_bindgen]
 pub fn probe() -> String {
     PROBE.with(|p| {
-        let p = p.borrow();
+        let mut p = p.borrow_mut();
+        let revision = p.scene.as_ref().map(|s| &s.revision);
+        if p.links.as_ref().map(|(r, _)| r) != revision {
+            p.links = p
+                .scene
+                .as_ref()
+                .map(|s| (s.revision.clone(), links_probe(s)));
+        }
         let mut json = p.fields.clone();
         let pos = |q: &egui::Pos2| serde_json::json!([q.x, q.y]);
         // Anchors are kept by index into the scene's lists; the probe names them.
@@ -281,13 +289,6 @@ impl WebApp {
             }
             p.scene = ed.scene.clone();
             p.anchors.clone_from(&self.app.view.anchors);
-            let revision = ed.scene.as_ref().map(|s| &s.revision);
-            if p.links.as_ref().map(|(r, _)| r) != revision {
-                p.links = ed
-                    .scene
-                    .as_ref()
-                    .map(|s| (s.revision.clone(), links_probe(s)));
-            }
         });
     }
 }
