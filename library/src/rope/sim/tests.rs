@@ -664,3 +664,59 @@ fn a_rope_falling_across_itself_does_not_pass_through_itself() {
     // stale as kinked segments turn within a pass; see `docs/physics.md`).
     assert!(closest > 0.0015, "{closest} m apart, a 4 mm rope");
 }
+
+/// [`over_a_fixed_rope`]'s machine with the fixed rope a stretch of the same rope, far along
+/// it: the draped rope (points every `step`, `m1` and `m2` kg on its ends), then a slack
+/// connector (one segment 100 m long between points under a metre apart: rope does not
+/// push, so it pulls nothing), then the fixed stretch. Stepped for `seconds` (s) with eight
+/// passes; returns how far the heavier end moved down (m).
+fn over_itself(m1: f64, m2: f64, (seconds, step): (f64, f64)) -> f64 {
+    let radius = (0.004_f64.powi(2) + (step / 2.0).powi(2)).sqrt();
+    let drape = over_the_bar(radius, step);
+    let last = drape.len() - 1;
+    let mut points = drape.clone();
+    points.push(Vector3::new(1.0, 0.0, 1.5));
+    points.extend(straight(
+        Vector3::new(0.0, -0.5, 2.0),
+        Vector3::new(0.0, 0.5, 2.0),
+        50,
+    ));
+    let mut body = Body::new(&points, 0.012 / GRAVITY, false, 0.02);
+    body.rest[last] = 100.0;
+    // The drape's points weigh what their own segments give them, its ends their loads too;
+    // the rest is fixed.
+    let half = |i: usize| (drape[i + 1] - drape[i]).norm() / 2.0 * 0.012 / GRAVITY;
+    for (i, w) in body.w.iter_mut().enumerate() {
+        *w = match i {
+            0 => 1.0 / (m1 + half(0)),
+            i if i == last => 1.0 / (m2 + half(last - 1)),
+            i if i < last => 1.0 / (half(i - 1) + half(i)),
+            _ => 0.0,
+        };
+    }
+    let physics = Physics {
+        iterations: 8,
+        ..physics(0.004, 0.0, 0.0)
+    };
+    let mut world = World::new(Vec::new(), physics);
+    world.bodies.push(body);
+    let start = world.bodies[0].x[last].z;
+    for k in 0..(seconds * 1000.0).round() as usize {
+        world.substep(k as f64 * 1e-3);
+    }
+    start - world.bodies[0].x[last].z
+}
+
+/// Over a fixed stretch of itself, far along it (a knot's crossing), a rope without friction
+/// slides as Atwood's machine within 3 %, as it does over another rope: its contacts with
+/// itself are solved with its chain, each moving only the segments that can move.
+#[test]
+fn a_rope_over_itself_slides_as_atwoods_machine() {
+    let (m1, m2, seconds) = (0.010, 0.012, 0.6);
+    let want = atwood(m1, m2, 0.004, seconds);
+    let slide = over_itself(m1, m2, (seconds, 0.005));
+    assert!(
+        (slide - want).abs() < 0.03 * want,
+        "slid {slide} m, Atwood {want} m"
+    );
+}
