@@ -167,22 +167,27 @@ fn clove_hitch_learns_on_the_plant() {
     assert_learns(&clove(), "clove");
 }
 
+/// A step three times too large overshoots; the run halves it, learns again from its best
+/// trial, and converges, each trial saying the step it was learned with.
 #[test]
-fn too_large_a_step_diverges_and_is_reported() {
+fn too_large_a_step_is_halved_and_the_learning_converges() {
     let sim = simulate(&munter(), "k1", 8, 3.0, &Plant::default()).expect("runs");
-    let d = sim.diverged.expect("the divergence is reported");
-    assert!(d.reason.contains("too large"), "{}", d.reason);
-    let norm = |i: usize| {
-        sim.iterations[i]
-            .length_error
-            .hypot(sim.iterations[i].lateral_error)
+    assert!(sim.diverged.is_none(), "{:?}", sim.diverged);
+    let norm = |i: &learning::Iteration| i.length_error.hypot(i.lateral_error);
+    let it = &sim.iterations;
+    // Where the error grew, the next trial was learned with half the step.
+    let grew = (1..it.len())
+        .find(|&i| norm(&it[i]) > norm(&it[i - 1]))
+        .expect("the step 3 overshoots");
+    let (Some(before), Some(after)) = (it[grew].step, it.get(grew + 1).and_then(|i| i.step)) else {
+        panic!("steps recorded: {it:?}");
     };
-    assert_eq!(
-        d.iteration + 1,
-        sim.iterations.len(),
-        "the run stops where it is detected"
+    assert_eq!(after, before / 2.0, "{it:?}");
+    let last = it.last().expect("trials");
+    assert!(
+        last.length_error.abs() < 0.02 && last.lateral_error.abs() < 0.01,
+        "{it:?}"
     );
-    assert!(norm(d.iteration) > norm(d.iteration - 1));
 }
 
 #[test]
@@ -313,5 +318,39 @@ fn bad_inputs_are_clear_errors() {
             .to_string()
             .contains("could not be laid out or flown"),
         "{grounded}"
+    );
+}
+
+/// The paper's §V-C experiment in silico: learning on the simulated rope brings the knot's
+/// error from 3 cm to a few millimetres. The rope responds to α0 about four times more than
+/// the knot model says, so the default step overshoots and is halved on the way.
+#[test]
+fn the_papers_experiment_learns_on_the_simulated_rope() {
+    let sim = learning::simulate_on_rope(
+        &munter(),
+        "k1",
+        6,
+        DEFAULT_STEP,
+        &flyknot::rope::sim::SimParams::default(),
+    )
+    .expect("runs");
+    assert!(sim.diverged.is_none(), "{:?}", sim.diverged);
+    let norm = |i: &learning::Iteration| i.length_error.hypot(i.lateral_error);
+    let (first, last) = (
+        &sim.iterations[0],
+        &sim.iterations[sim.iterations.len() - 1],
+    );
+    assert!(norm(first) > 0.02, "{first:?}");
+    assert!(
+        norm(last) < 0.01 && norm(last) < norm(first) / 3.0,
+        "{:?}",
+        sim.iterations
+    );
+    assert!(
+        sim.iterations
+            .iter()
+            .any(|i| i.step.is_some_and(|s| s < DEFAULT_STEP)),
+        "{:?}",
+        sim.iterations
     );
 }

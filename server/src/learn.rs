@@ -163,9 +163,16 @@ fn print_simulation(sim: &Simulation, json: bool) -> anyhow::Result<()> {
         emit!("{}", to_json(sim))?;
         return Ok(());
     }
+    let mut last_step = None;
     for (i, it) in sim.iterations.iter().enumerate() {
+        // A step smaller than the one before: the trial before overshot.
+        let halved = match (last_step, it.step) {
+            (Some(before), Some(now)) if now < before => format!(" (step halved to {now})"),
+            _ => String::new(),
+        };
+        last_step = it.step.or(last_step);
         emit!(
-            "iteration {i}: {}: length error {:+.4} m, lateral error {:+.4} m",
+            "iteration {i}{halved}: {}: length error {:+.4} m, lateral error {:+.4} m",
             alpha_text(&it.alpha),
             it.length_error,
             it.lateral_error

@@ -474,7 +474,16 @@ pub struct Iteration {
     pub length_error: f64,
     /// Measured lateral error (m).
     pub lateral_error: f64,
+    /// The step size σ its parameters were learned with (none for the first trial): smaller
+    /// than the run's after a trial whose error grew (see [`simulate`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step: Option<f64>,
 }
+
+/// How many times in a row a simulated learning run halves its step, going back to its best
+/// trial, before it reports a divergence: a step 8 times too large for the knot still
+/// converges.
+pub const MAX_HALVINGS: usize = 3;
 
 /// A simulated learning run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -497,10 +506,13 @@ pub struct Divergence {
 }
 
 /// Runs `iterations` trials of knot `knot_id` against `plant`, learning between them with step
-/// `step`. The run stops early, with [`Simulation::diverged`] set, when the error grows from
-/// one iteration to the next by more than the measurement noise can explain (a learning step
-/// never makes the error grow when it converges), or when the plant or the learner's model
-/// fails (a rope pulled beyond what the model can represent).
+/// `step`. A trial whose error is larger than the best so far by more than the measurement
+/// noise can explain (a learning step never makes the error grow when it converges) halves
+/// the step, and the next trial learns from the best one again: the model's Jacobian is the
+/// plant's only up to a factor, and a step too large by more than twice that factor
+/// overshoots. The run stops early, with [`Simulation::diverged`] set, after
+/// [`MAX_HALVINGS`] such trials in a row, or when the plant or the learner's model fails (a
+/// rope pulled beyond what the model can represent).
 ///
 /// Errors: those of [`step`] (a bad step, an uncovered knot, a rank-deficient Jacobian), and
 /// no iterations. Cost: about fifty model runs per iteration.
@@ -641,8 +653,9 @@ fn check_run(iterations: usize, step_size: f64) -> Result<(), LearningError> {
 
 /// The learning loop: `iterations` trials flown by `fly` (the α flown and the measured
 /// error, for the design with the parameters learned so far), a learning step of `step_size`
-/// between them, stopping at a divergence beyond measurements of resolution `resolution_m`
-/// (see [`simulate`]). The first trial's failure is an error; a later one ends the run.
+/// between them, halved where the error grows beyond measurements of resolution
+/// `resolution_m` (see [`simulate`]). The first trial's failure is an error; a later one
+/// ends the run.
 fn learn_on(
     design: &Design,
     knot_id: &str,
@@ -656,6 +669,12 @@ fn learn_on(
         iterations: Vec::new(),
         diverged: None,
     };
+    // Errors within this of each other are the same, measured.
+    let floor = 2.0 * resolution_m * std::f64::consts::SQRT_2;
+    let (mut step_size, mut learned_with) = (step_size, None);
+    // The trial with the smallest error so far: its design and what was measured on it.
+    let mut best: Option<(Design, Measurement)> = None;
+    let mut halvings = 0;
     for i in 0..iterations {
         let (alpha, measured) = match fly(&design) {
             Ok(m) => m,
@@ -672,16 +691,33 @@ fn learn_on(
             alpha,
             length_error: measured.length_error_m,
             lateral_error: measured.lateral_error_m,
+            step: learned_with,
         });
-        if let Some(reason) = divergence(&out.iterations, resolution_m) {
-            out.diverged = Some(Divergence {
-                iteration: i,
-                reason,
-            });
-            break;
-        }
+        let from = match best.take() {
+            Some((kept, least)) if measured.norm() > least.norm() + floor => {
+                halvings += 1;
+                if halvings > MAX_HALVINGS {
+                    out.diverged = Some(Divergence {
+                        iteration: i,
+                        reason: format!(
+                            "the error grew from {:.4} m to {:.4} m with the step halved {MAX_HALVINGS} times, to {step_size}: the model does not describe this knot",
+                            least.norm(),
+                            measured.norm()
+                        ),
+                    });
+                    break;
+                }
+                step_size /= 2.0;
+                design = kept.clone();
+                (kept, least)
+            }
+            _ => {
+                halvings = 0;
+                (design.clone(), measured)
+            }
+        };
         if i + 1 < iterations {
-            match step(&design, knot_id, measured, step_size) {
+            match step(&from.0, knot_id, from.1, step_size) {
                 Ok(outcome) => apply(&mut design, &outcome)?,
                 Err(LearningError::Model(
                     e @ (ModelError::NotFinite { .. } | ModelError::Catenary { .. }),
@@ -694,7 +730,9 @@ fn learn_on(
                 }
                 Err(e) => return Err(e),
             }
+            learned_with = Some(step_size);
         }
+        best = Some(from);
     }
     Ok(out)
 }
@@ -702,20 +740,6 @@ fn learn_on(
 /// A uniform number in [0, 1) from 64 random bits (the top 53, exactly representable).
 fn unit(bits: u64) -> f64 {
     (bits >> 11) as f64 / (1u64 << 53) as f64
-}
-
-/// Whether the errors so far show a divergence, and what: the last error larger than the one
-/// before by more than the noise can explain (twice the noise's half-width, on each error).
-fn divergence(history: &[Iteration], noise_m: f64) -> Option<String> {
-    let norm = |it: &Iteration| it.length_error.hypot(it.lateral_error);
-    let [.., before, last] = history else {
-        return None;
-    };
-    let (a, b) = (norm(before), norm(last));
-    let floor = 2.0 * noise_m * std::f64::consts::SQRT_2;
-    (b > a + floor).then(|| {
-        format!("the error grew from {a:.4} m to {b:.4} m: the step is too large for this knot")
-    })
 }
 
 #[cfg(test)]
@@ -755,25 +779,69 @@ mod tests {
         assert!(nan.correction().is_none());
     }
 
-    fn it(l: f64, y: f64) -> Iteration {
-        Iteration {
-            alpha: [0.0, 0.2, 0.2],
-            length_error: l,
-            lateral_error: y,
-        }
+    /// The paper's experiment, and a plant flying it that measures `errors` in turn (the
+    /// lateral error 0), recording the α of each trial.
+    fn scripted(errors: &[f64]) -> (Design, impl FnMut(&Design) -> FlownTrial + '_) {
+        let design = Design::from_json(include_str!(
+            "../../../designs/munter-hitch-experiment.json"
+        ))
+        .expect("the example design reads");
+        let mut next = errors.iter();
+        let fly = move |d: &Design| {
+            let alpha = Trial::plan(d, "k1", None)?.alpha;
+            let error = next.next().copied().unwrap_or(0.0);
+            Ok((
+                alpha,
+                Measurement {
+                    length_error_m: error,
+                    lateral_error_m: 0.0,
+                },
+            ))
+        };
+        (design, fly)
+    }
+
+    type FlownTrial = Result<([f64; 3], Measurement), LearningError>;
+
+    #[test]
+    fn a_trial_whose_error_grows_halves_the_step_and_learns_from_the_best_again() {
+        let (design, fly) = scripted(&[0.05, 0.08, 0.02, 0.01]);
+        let sim = learn_on(&design, "k1", 4, 1.0, 0.001, fly).expect("runs");
+        assert!(sim.diverged.is_none(), "{:?}", sim.diverged);
+        let steps: Vec<Option<f64>> = sim.iterations.iter().map(|i| i.step).collect();
+        assert_eq!(steps, [None, Some(1.0), Some(0.5), Some(0.5)]);
+        // The third trial was learned from the first (the best), with half the step.
+        let first = Measurement {
+            length_error_m: 0.05,
+            lateral_error_m: 0.0,
+        };
+        let halved = step(&design, "k1", first, 0.5).expect("a step");
+        assert_eq!(sim.iterations[2].alpha, halved.alpha_after);
+        assert_ne!(sim.iterations[2].alpha, sim.iterations[1].alpha);
     }
 
     #[test]
-    fn divergence_is_growth_beyond_the_noise() {
-        assert_eq!(divergence(&[it(0.18, 0.0)], 0.002), None);
-        assert_eq!(divergence(&[it(0.18, 0.0), it(0.01, 0.0)], 0.002), None);
-        // Growth within the noise is not a divergence.
+    fn an_error_that_keeps_growing_is_a_divergence_after_the_halvings() {
+        // Growth within the resolution is not growth: 0.050 to 0.051 m at 1 mm.
+        let (design, fly) = scripted(&[0.05, 0.051, 0.06, 0.07, 0.08, 0.09, 0.1]);
+        let sim = learn_on(&design, "k1", 7, 1.0, 0.001, fly).expect("runs");
+        let d = sim.diverged.expect("diverges");
+        // Trial 1 is the best (within the resolution, it did not grow); 2, 3 and 4 halve the
+        // step; 5 is the divergence.
+        assert_eq!(d.iteration, 2 + MAX_HALVINGS);
+        assert!(d.reason.contains("halved 3 times"), "{}", d.reason);
+        let steps: Vec<Option<f64>> = sim.iterations.iter().map(|i| i.step).collect();
         assert_eq!(
-            divergence(&[it(0.18, 0.0), it(0.001, 0.0), it(0.004, 0.003)], 0.002),
-            None
+            steps,
+            [
+                None,
+                Some(1.0),
+                Some(1.0),
+                Some(0.5),
+                Some(0.25),
+                Some(0.125)
+            ]
         );
-        let d = divergence(&[it(0.18, 0.0), it(0.05, 0.0), it(0.1, 0.0)], 0.002).expect("grew");
-        assert!(d.contains("0.0500") && d.contains("0.1000"), "{d}");
     }
 
     #[test]
