@@ -85,10 +85,13 @@ async function dragFigures(page, id) {
   await page.mouse.move(at[0], at[1]);
   await page.waitForTimeout(1000);
   await page.mouse.down();
-  const steps = 60;
+  // Back and forth along the bar for six seconds or more, ending at the far end: a framed
+  // thousand-knot design draws its bars a few pixels long, so one pass gives two edits, and
+  // a p95 of two is just the larger. Each pass crosses the pixels again.
+  const steps = 220;
   const reach = Math.min(40, 0.9 * len);
   for (let i = 1; i <= steps; i += 1) {
-    const d = (i * reach) / steps;
+    const d = (reach * (1 - Math.cos((Math.PI * i) / 20))) / 2;
     await page.mouse.move(at[0] + dir[0] * d, at[1] + dir[1] * d);
     await page.waitForTimeout(30);
   }
