@@ -307,6 +307,69 @@ fn a_design_is_an_object_not_a_positional_array() {
     );
 }
 
+/// Each knot's P-data read back from the settled rope of a `simulate` report (`points`, its
+/// first rope's) with the library's topology code, independently of the simulation's own
+/// reading: the stretch of rope within the knot's reach of its bar's axis (its S's distance,
+/// in the plan's knot plane) around the point nearest the knot, read in that plane. It equals
+/// the report's `pdata`, and a knot reported `formed` reads the design's P-data.
+fn assert_knots_read_back(design: &Path, report: &serde_json::Value, points: &[[f64; 3]]) {
+    use flyknot::knot::plane::KnotPlane;
+    use nalgebra::Point3;
+    let plan = run(&["plan", design.to_str().expect("utf-8"), "--json"]);
+    let plan: serde_json::Value = serde_json::from_slice(&plan.stdout).expect("plan JSON");
+    let rope: Vec<Point3<f64>> = points.iter().map(|p| Point3::from(*p)).collect();
+    for knot in report["knots"].as_array().expect("knots") {
+        let planned = plan["knots"]
+            .as_array()
+            .expect("planned knots")
+            .iter()
+            .find(|k| k["id"] == knot["id"])
+            .expect("the knot is planned");
+        if planned["pdata"].is_null() {
+            continue;
+        }
+        let plane: KnotPlane = serde_json::from_value(planned["plane"].clone()).expect("plane");
+        let s: [f64; 3] = serde_json::from_value(planned["points"]["S"].clone()).expect("S");
+        let reach = -(Point3::from(s) - plane.origin).dot(&plane.e_ad);
+        // Distance from the bar's axis (the plane's e_bar line through its origin).
+        let off_axis = |p: &Point3<f64>| {
+            let d = p - plane.origin;
+            (d - plane.e_bar * d.dot(&plane.e_bar)).norm()
+        };
+        let nearest = (0..rope.len())
+            .min_by(|&a, &b| {
+                (rope[a] - plane.origin)
+                    .norm()
+                    .total_cmp(&(rope[b] - plane.origin).norm())
+            })
+            .expect("points");
+        let (mut first, mut last) = (nearest, nearest);
+        while first > 0 && off_axis(&rope[first - 1]) < reach {
+            first -= 1;
+        }
+        while last + 1 < rope.len() && off_axis(&rope[last + 1]) < reach {
+            last += 1;
+        }
+        let read = flyknot::knot::topology::pdata_from_path(&rope[first..=last], &plane)
+            .map(|p| serde_json::to_value(p).expect("P-data JSON"))
+            .ok();
+        assert_eq!(
+            read.as_ref(),
+            Some(&knot["pdata"]),
+            "knot {}: read back from points {first}..={last}",
+            knot["id"]
+        );
+        if knot["formed"] == true {
+            assert_eq!(
+                read.as_ref(),
+                Some(&planned["pdata"]),
+                "knot {}",
+                knot["id"]
+            );
+        }
+    }
+}
+
 /// `simulate` on the paper's experiment: the verdict's exit code follows `feasibility`, each
 /// verdict follows the outcome it is about (a link's sag against its catenary, a knot's
 /// slip), the settled rope read back independently from `ropes[].points` is anchored on its
@@ -380,6 +443,7 @@ fn simulate_reports_the_settled_rope_and_follows_the_verdict() {
     }
     let bytes = std::fs::read(&rrd).expect("the recording");
     assert!(bytes.len() > 1000);
+    assert_knots_read_back(&design, &report, &points);
 
     let bad = dir.join("bad.json");
     std::fs::write(&bad, "{\"format\": ").expect("write");
