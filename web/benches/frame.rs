@@ -46,15 +46,20 @@ fn frames(c: &mut Criterion) {
             h.step();
         });
     });
-    let look = Look {
-        selection: None,
-        t: None,
-        simulated: None,
-        detail: Detail::Full,
-    };
-    group.bench_function(format!("scene-mesh/{KNOTS}"), |b| {
-        b.iter(|| geometry::mesh(&scene, &look));
-    });
+    for (detail, name) in [
+        (Detail::Full, "scene-mesh"),
+        (Detail::Coarse, "scene-mesh-coarse"),
+    ] {
+        let look = Look {
+            selection: None,
+            t: None,
+            simulated: None,
+            detail,
+        };
+        group.bench_function(format!("{name}/{KNOTS}"), |b| {
+            b.iter(|| geometry::mesh(&scene, &look));
+        });
+    }
     group.finish();
 }
 
