@@ -175,14 +175,24 @@ fn too_large_a_step_is_halved_and_the_learning_converges() {
     assert!(sim.diverged.is_none(), "{:?}", sim.diverged);
     let norm = |i: &learning::Iteration| i.length_error.hypot(i.lateral_error);
     let it = &sim.iterations;
-    // Where the error grew, the next trial was learned with half the step.
-    let grew = (1..it.len())
-        .find(|&i| norm(&it[i]) > norm(&it[i - 1]))
-        .expect("the step 3 overshoots");
-    let (Some(before), Some(after)) = (it[grew].step, it.get(grew + 1).and_then(|i| i.step)) else {
-        panic!("steps recorded: {it:?}");
-    };
-    assert_eq!(after, before / 2.0, "{it:?}");
+    // The step only ever halves, and only after a trial worse than every one before it.
+    let mut halvings = 0;
+    for i in 1..it.len() - 1 {
+        let (Some(before), Some(after)) = (it[i].step, it[i + 1].step) else {
+            panic!("steps recorded: {it:?}");
+        };
+        if after < before {
+            halvings += 1;
+            assert_eq!(after, before / 2.0, "{it:?}");
+            assert!(
+                (0..i).all(|j| norm(&it[i]) > norm(&it[j])),
+                "trial {i} halved the step: {it:?}"
+            );
+        } else {
+            assert_eq!(after, before, "{it:?}");
+        }
+    }
+    assert!(halvings > 0, "the step 3 overshoots: {it:?}");
     let last = it.last().expect("trials");
     assert!(
         last.length_error.abs() < 0.02 && last.lateral_error.abs() < 0.01,

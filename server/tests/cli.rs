@@ -311,13 +311,15 @@ fn a_design_is_an_object_not_a_positional_array() {
 /// first rope's) with the library's topology code, independently of the simulation's own
 /// reading: the stretch of rope within the knot's reach of its bar's axis (its S's distance,
 /// in the plan's knot plane) around the point nearest the knot, read in that plane. It equals
-/// the report's `pdata`, and a knot reported `formed` reads the design's P-data.
+/// the report's `pdata` (none where it reads none), and it is the design's P-data exactly when
+/// the knot is reported `formed`.
 fn assert_knots_read_back(design: &Path, report: &serde_json::Value, points: &[[f64; 3]]) {
     use flyknot::knot::plane::KnotPlane;
     use nalgebra::Point3;
     let plan = run(&["plan", design.to_str().expect("utf-8"), "--json"]);
     let plan: serde_json::Value = serde_json::from_slice(&plan.stdout).expect("plan JSON");
     let rope: Vec<Point3<f64>> = points.iter().map(|p| Point3::from(*p)).collect();
+    let mut read_back = 0;
     for knot in report["knots"].as_array().expect("knots") {
         let planned = plan["knots"]
             .as_array()
@@ -351,23 +353,23 @@ fn assert_knots_read_back(design: &Path, report: &serde_json::Value, points: &[[
             last += 1;
         }
         let read = flyknot::knot::topology::pdata_from_path(&rope[first..=last], &plane)
-            .map(|p| serde_json::to_value(p).expect("P-data JSON"))
-            .ok();
+            .map_or(serde_json::Value::Null, |p| {
+                serde_json::to_value(p).expect("P-data JSON")
+            });
         assert_eq!(
-            read.as_ref(),
-            Some(&knot["pdata"]),
+            read, knot["pdata"],
             "knot {}: read back from points {first}..={last}",
             knot["id"]
         );
-        if knot["formed"] == true {
-            assert_eq!(
-                read.as_ref(),
-                Some(&planned["pdata"]),
-                "knot {}",
-                knot["id"]
-            );
-        }
+        assert_eq!(
+            knot["formed"] == true,
+            read == planned["pdata"],
+            "knot {}",
+            knot["id"]
+        );
+        read_back += 1;
     }
+    assert!(read_back > 0, "no tied knot to read back");
 }
 
 /// `simulate` on the paper's experiment: the verdict's exit code follows `feasibility`, each

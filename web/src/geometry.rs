@@ -236,7 +236,8 @@ pub fn mesh(scene: &Scene, look: &Look<'_>) -> Mesh {
         knot_plane(&mut m, scene, id, &ext);
     }
     for (vi, v) in scene.vehicles.iter().enumerate() {
-        // Coarse, a path keeps the samples it needs to stay within a pixel.
+        // Coarse, a path keeps the samples it needs to stay within half a rope's drawn radius
+        // of itself: about a pixel at the camera target's distance.
         let tolerance = match look.detail {
             Detail::Full => 0.0,
             Detail::Coarse => size.rope / 2.0,

@@ -105,6 +105,20 @@ pub fn simplified(points: &[f32], tolerance: f32) -> Vec<usize> {
     (0..n).filter(|i| keep[*i]).collect()
 }
 
+/// The points of the polyline `points` (packed `x y z`) that [`simplified`] keeps within
+/// `tolerance` (m), and the colour of each (of `colors`, one per point, the last for the
+/// rest; none if `colors` is empty).
+fn thinned(points: &[f32], colors: &[[u8; 4]], tolerance: f32) -> (Vec<f32>, Vec<[u8; 4]>) {
+    let kept = simplified(points, tolerance);
+    let mut pts = Vec::with_capacity(3 * kept.len());
+    let mut cols = Vec::with_capacity(kept.len());
+    for i in kept {
+        pts.extend(points.get(3 * i..3 * i + 3).unwrap_or_default());
+        cols.extend(colors.get(i).or(colors.last()));
+    }
+    (pts, cols)
+}
+
 fn v3(p: [f32; 3]) -> Vector3<f32> {
     Vector3::new(p[0], p[1], p[2])
 }
@@ -164,11 +178,7 @@ impl Mesh {
     /// the line (all of them for 0). Cost: O(points · log points) typically.
     pub fn polyline_within(&mut self, points: &[f32], tolerance: f32, color: [u8; 4]) {
         if tolerance > 0.0 {
-            let kept = simplified(points, tolerance);
-            let mut pts = Vec::with_capacity(3 * kept.len());
-            for i in kept {
-                pts.extend(points.get(3 * i..3 * i + 3).unwrap_or_default());
-            }
+            let (pts, _) = thinned(points, &[], tolerance);
             return self.polyline_within(&pts, 0.0, color);
         }
         let n = points.len() / 3;
@@ -222,19 +232,13 @@ impl Mesh {
     }
 
     /// A tube of `radius` along `points` (packed `x y z`), one colour per point. Coarse,
-    /// it keeps only the points it needs to stay within half its radius of the line (under a
-    /// pixel at that size: a catenary of 33 points keeps about a third).
+    /// it keeps only the points it needs to stay within half its radius of the line (about a
+    /// pixel at that size, at the camera target's distance).
     pub fn tube(&mut self, points: &[f32], radius: f32, colors: &[[u8; 4]], detail: Detail) {
         match detail {
             Detail::Full => self.tube_of::<TUBE_SIDES>(points, radius, colors),
             Detail::Coarse => {
-                let kept = simplified(points, radius / 2.0);
-                let mut pts = Vec::with_capacity(3 * kept.len());
-                let mut cols = Vec::with_capacity(kept.len());
-                for i in kept {
-                    pts.extend(points.get(3 * i..3 * i + 3).unwrap_or_default());
-                    cols.extend(colors.get(i).or(colors.last()));
-                }
+                let (pts, cols) = thinned(points, colors, radius / 2.0);
                 self.tube_of::<COARSE_TUBE_SIDES>(&pts, radius, &cols);
             }
         }
@@ -443,6 +447,22 @@ mod tests {
         // Two points or fewer are kept as they are.
         assert_eq!(simplified(&[0.0, 0.0, 0.0, 1.0, 1.0, 1.0], 1.0), vec![0, 1]);
         assert!(simplified(&[], 1.0).is_empty());
+    }
+
+    #[test]
+    fn a_coarse_tube_keeps_the_colour_of_each_point_it_keeps() {
+        // A straight stretch (its middle point dropped), then a sharp bend (kept).
+        let points = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 2.0, 1.0, 0.0];
+        let colors = [[1; 4], [2; 4], [3; 4], [4; 4]];
+        let mut m = Mesh::default();
+        m.tube(&points, 0.01, &colors, Detail::Coarse);
+        let rings: Vec<[u8; 4]> = m
+            .tri_vertices
+            .chunks(COARSE_TUBE_SIDES)
+            .map(|ring| ring[0].color)
+            .collect();
+        assert_eq!(rings, [[1; 4], [3; 4], [4; 4]]);
+        assert!(m.tri_vertices.iter().all(|v| v.color != [2; 4]));
     }
 
     #[test]

@@ -37,9 +37,9 @@ use crate::rope::sim::SimParams;
 /// close to the knot's, so the error shrinks by an order of magnitude per iteration; a gain
 /// off by a factor r still converges while |1 − σ r| < 1.
 pub const DEFAULT_STEP: f64 = 1.0;
-/// Largest accepted step size σ. Steps above 2 overshoot even with an exact model and are
-/// accepted only so that a designer can see the learning diverge (it is detected and
-/// reported); the bound refuses absurd values.
+/// Largest accepted step size σ. Steps above 2 overshoot even with an exact model: a measured
+/// step ([`step`]) that large makes the error grow, which the next trial shows, and a
+/// simulated run halves it; the bound refuses absurd values.
 pub const MAX_STEP: f64 = 4.0;
 /// Smallest rope force α1, α2 the spool is asked for (N): a rope must stay in tension.
 pub const MIN_ROPE_FORCE_N: f64 = 0.01;
@@ -481,15 +481,16 @@ pub struct Iteration {
 }
 
 /// How many times in a row a simulated learning run halves its step, going back to its best
-/// trial, before it reports a divergence: a step 8 times too large for the knot still
-/// converges.
+/// trial; a trial whose error still grows after that is a divergence. A step 8 times too large
+/// for the knot still converges.
 pub const MAX_HALVINGS: usize = 3;
 
 /// A simulated learning run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Simulation {
     /// The trials in order: the first with the knot's parameters in use, each next one with
-    /// the parameters learned from the one before.
+    /// the parameters learned from the one before, or from the best so far after one whose
+    /// error grew.
     pub iterations: Vec<Iteration>,
     /// Why the run was stopped early, if the learning diverged.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -510,9 +511,9 @@ pub struct Divergence {
 /// noise can explain (a learning step never makes the error grow when it converges) halves
 /// the step, and the next trial learns from the best one again: the model's Jacobian is the
 /// plant's only up to a factor, and a step too large by more than twice that factor
-/// overshoots. The run stops early, with [`Simulation::diverged`] set, after
-/// [`MAX_HALVINGS`] such trials in a row, or when the plant or the learner's model fails (a
-/// rope pulled beyond what the model can represent).
+/// overshoots. The run stops early, with [`Simulation::diverged`] set, at a trial whose error
+/// still grows after [`MAX_HALVINGS`] halvings in a row, or when the plant or the learner's
+/// model fails (a rope pulled beyond what the model can represent).
 ///
 /// Errors: those of [`step`] (a bad step, an uncovered knot, a rank-deficient Jacobian), and
 /// no iterations. Cost: about fifty model runs per iteration.
@@ -541,7 +542,7 @@ pub fn simulate(
     learn_on(design, knot_id, iterations, step_size, plant.noise_m, fly)
 }
 
-/// Resolution of the measurements taken off the simulated rope (m): what the divergence test
+/// Resolution of the measurements taken off the simulated rope (m): what the growth test
 /// allows for (the simulation itself is deterministic).
 pub const ROPE_MEASUREMENT_M: f64 = 1e-3;
 
@@ -557,7 +558,8 @@ pub const ROPE_MEASUREMENT_M: f64 = 1e-3;
 ///   ([`crate::rope::sim::KnotOutcome::lateral_m`]).
 ///
 /// The learner's model (eq. 7-8) gives the Jacobian, as with measured trials ([`step`]).
-/// Stops early as [`simulate`] does; the divergence test allows [`ROPE_MEASUREMENT_M`].
+/// Halves its step and stops early as [`simulate`] does; the growth test allows
+/// [`ROPE_MEASUREMENT_M`].
 ///
 /// Errors: those of [`step`], no iterations, and [`LearningError::RopePlant`] when the first
 /// trial cannot be simulated or measured (later ones end the run as a divergence).
@@ -693,8 +695,13 @@ fn learn_on(
             lateral_error: measured.lateral_error_m,
             step: learned_with,
         });
-        let from = match best.take() {
-            Some((kept, least)) if measured.norm() > least.norm() + floor => {
+        // A trial that grew goes back to the best one with half the step; any other is
+        // learned from (within the resolution it did as well), and kept if it is the best.
+        let grew = best
+            .as_ref()
+            .filter(|(_, least)| measured.norm() > least.norm() + floor);
+        let from = match grew {
+            Some((kept, least)) => {
                 halvings += 1;
                 if halvings > MAX_HALVINGS {
                     out.diverged = Some(Divergence {
@@ -709,10 +716,16 @@ fn learn_on(
                 }
                 step_size /= 2.0;
                 design = kept.clone();
-                (kept, least)
+                (kept.clone(), *least)
             }
-            _ => {
+            None => {
                 halvings = 0;
+                if best
+                    .as_ref()
+                    .is_none_or(|(_, least)| measured.norm() < least.norm())
+                {
+                    best = Some((design.clone(), measured));
+                }
                 (design.clone(), measured)
             }
         };
@@ -732,7 +745,6 @@ fn learn_on(
             }
             learned_with = Some(step_size);
         }
-        best = Some(from);
     }
     Ok(out)
 }
@@ -821,13 +833,23 @@ mod tests {
     }
 
     #[test]
+    fn a_slow_creep_is_growth_against_the_best_trial() {
+        // Each within the resolution (2.8 mm) of the one before, but the third 4 mm over the
+        // best.
+        let (design, fly) = scripted(&[0.05, 0.052, 0.054, 0.01]);
+        let sim = learn_on(&design, "k1", 4, 1.0, 0.001, fly).expect("runs");
+        let steps: Vec<Option<f64>> = sim.iterations.iter().map(|i| i.step).collect();
+        assert_eq!(steps, [None, Some(1.0), Some(1.0), Some(0.5)]);
+    }
+
+    #[test]
     fn an_error_that_keeps_growing_is_a_divergence_after_the_halvings() {
         // Growth within the resolution is not growth: 0.050 to 0.051 m at 1 mm.
         let (design, fly) = scripted(&[0.05, 0.051, 0.06, 0.07, 0.08, 0.09, 0.1]);
         let sim = learn_on(&design, "k1", 7, 1.0, 0.001, fly).expect("runs");
         let d = sim.diverged.expect("diverges");
-        // Trial 1 is the best (within the resolution, it did not grow); 2, 3 and 4 halve the
-        // step; 5 is the divergence.
+        // Trial 1 did not grow (within the resolution) and is learned from, but trial 0 stays
+        // the best; 2, 3 and 4 grew and halve the step; 5 still grows: the divergence.
         assert_eq!(d.iteration, 2 + MAX_HALVINGS);
         assert!(d.reason.contains("halved 3 times"), "{}", d.reason);
         let steps: Vec<Option<f64>> = sim.iterations.iter().map(|i| i.step).collect();
