@@ -42,7 +42,8 @@ pub struct LearnArgs {
         required_unless_present = "simulate"
     )]
     lateral_error: Option<f64>,
-    /// Step size σ of the update, in (0, 4]; below 2 converges with an exact model.
+    /// Step size σ of the update, in (0, 4]; below 2 converges with an exact model. A
+    /// simulation (`--simulate`) halves it after a trial whose error grew.
     #[arg(long, value_name = "S", default_value_t = learning::DEFAULT_STEP)]
     step: f64,
     /// Save the new parameters and the iteration in the design file.
