@@ -273,6 +273,11 @@ try {
     figures.grid_wasm_ready_ms = Math.round(g.wasm_ready_ms);
     figures.grid_app_created_ms = Math.round(g.app_created_ms);
     figures.grid_first_scene_ms = Math.round(g.first_scene_ms);
+    // The frames that reached the page before the editor started ([ms, bytes]): the scene
+    // among them arrived before the wasm did.
+    figures.grid_early_frames = g.early_frames;
+    // The largest frame's decoding in the editor: [bytes, began_ms, took_ms].
+    figures.grid_largest_decode = g.largest_decode;
     // Orbit the camera with the mouse, from the empty sky above the structure, until the
     // probe's figures (medians of the last 30 frames) are all of orbiting frames: every frame
     // redraws the whole view.

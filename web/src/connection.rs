@@ -38,6 +38,9 @@ pub struct Connection {
     events: Rc<RefCell<Vec<Event>>>,
     attempts: u32,
     retry_at_s: Option<f64>,
+    /// The largest frame decoded so far: its size (bytes), when its decoding began and how
+    /// long it took (ms, page time), for the probe (a first scene's wait, split).
+    pub largest_decode: Option<(usize, f64, f64)>,
 }
 
 fn now_s() -> f64 {
@@ -65,6 +68,7 @@ impl Connection {
             events: Rc::default(),
             attempts: 0,
             retry_at_s: None,
+            largest_decode: None,
         };
         {
             let mut events = c.events.borrow_mut();
@@ -159,10 +163,23 @@ impl Connection {
         for ev in events {
             match ev {
                 Event::Open => self.attempts = 0,
-                Event::Frame(frame) => match wire::decode::<ServerMsg>(&frame) {
-                    Ok(msg) => ed.receive(msg),
-                    Err(e) => ed.notice = Some(format!("unreadable message from the server: {e}")),
-                },
+                Event::Frame(frame) => {
+                    let began = now_s();
+                    let decoded = wire::decode::<ServerMsg>(&frame);
+                    if self
+                        .largest_decode
+                        .is_none_or(|(bytes, ..)| frame.len() > bytes)
+                    {
+                        let ms = |s: f64| s * 1000.0;
+                        self.largest_decode = Some((frame.len(), ms(began), ms(now_s() - began)));
+                    }
+                    match decoded {
+                        Ok(msg) => ed.receive(msg),
+                        Err(e) => {
+                            ed.notice = Some(format!("unreadable message from the server: {e}"));
+                        }
+                    }
+                }
                 Event::Closed(reason) => {
                     self.detach();
                     let wait = (0.5 * 2f64.powi(self.attempts.min(5) as i32)).min(MAX_BACKOFF_S);

@@ -255,6 +255,8 @@ impl WebApp {
             "app_created_ms": self.created_ms,
             "first_scene_ms": self.first_scene_ms,
             "first_frames_ms": self.first_frames_ms,
+            // [bytes, began_ms, took_ms] of the largest frame decoded (the scene).
+            "largest_decode": self.connection.largest_decode,
             "frames": self.frames,
             "adapter": self.adapter,
             "mesh_vertices": self.app.view.mesh_vertices(),
