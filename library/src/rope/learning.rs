@@ -697,6 +697,7 @@ fn learn_on(
         });
         // A trial that grew goes back to the best one with half the step; any other is
         // learned from (within the resolution it did as well), and kept if it is the best.
+        // Either way `design` is then the trial learned from, and `from` its measurement.
         let grew = best
             .as_ref()
             .filter(|(_, least)| measured.norm() > least.norm() + floor);
@@ -716,7 +717,7 @@ fn learn_on(
                 }
                 step_size /= 2.0;
                 design = kept.clone();
-                (kept.clone(), *least)
+                *least
             }
             None => {
                 halvings = 0;
@@ -726,11 +727,11 @@ fn learn_on(
                 {
                     best = Some((design.clone(), measured));
                 }
-                (design.clone(), measured)
+                measured
             }
         };
         if i + 1 < iterations {
-            match step(&from.0, knot_id, from.1, step_size) {
+            match step(&design, knot_id, from, step_size) {
                 Ok(outcome) => apply(&mut design, &outcome)?,
                 Err(LearningError::Model(
                     e @ (ModelError::NotFinite { .. } | ModelError::Catenary { .. }),
