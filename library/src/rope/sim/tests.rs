@@ -683,17 +683,12 @@ fn over_itself(m1: f64, m2: f64, (seconds, step): (f64, f64)) -> f64 {
     ));
     let mut body = Body::new(&points, 0.012 / GRAVITY, false, 0.02);
     body.rest[last] = 100.0;
-    // The drape's points weigh what their own segments give them, its ends their loads too;
-    // the rest is fixed.
+    // The drape's inner points weigh what their segments give them (as built); its ends carry
+    // their loads and their own half segment (not the connector's), and the rest is fixed.
     let half = |i: usize| (drape[i + 1] - drape[i]).norm() / 2.0 * 0.012 / GRAVITY;
-    for (i, w) in body.w.iter_mut().enumerate() {
-        *w = match i {
-            0 => 1.0 / (m1 + half(0)),
-            i if i == last => 1.0 / (m2 + half(last - 1)),
-            i if i < last => 1.0 / (half(i - 1) + half(i)),
-            _ => 0.0,
-        };
-    }
+    body.w[0] = 1.0 / (m1 + half(0));
+    body.w[last] = 1.0 / (m2 + half(last - 1));
+    body.w[last + 1..].fill(0.0);
     let physics = Physics {
         iterations: 8,
         ..physics(0.004, 0.0, 0.0)
