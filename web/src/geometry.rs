@@ -236,13 +236,8 @@ pub fn mesh(scene: &Scene, look: &Look<'_>) -> Mesh {
         knot_plane(&mut m, scene, id, &ext);
     }
     for (vi, v) in scene.vehicles.iter().enumerate() {
-        // Coarse, a path keeps the samples it needs to stay within half a rope's drawn radius
-        // of itself: about a pixel at the camera target's distance.
-        let tolerance = match look.detail {
-            Detail::Full => 0.0,
-            Detail::Coarse => size.rope / 2.0,
-        };
-        path_lines(&mut m, v, tolerance);
+        // Coarse, a path keeps only the samples it needs to stay within about a pixel.
+        path_lines(&mut m, v, look.detail.tolerance(size.rope));
         if let Some(t) = look.t {
             let ctx = Ctx {
                 scene,

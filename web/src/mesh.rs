@@ -37,6 +37,16 @@ impl Detail {
             self
         }
     }
+
+    /// How far (m) a polyline drawn at this detail may stray from its points, beside ropes
+    /// drawn with radius `radius` (m): half of it coarse (about a pixel at the camera target's
+    /// distance), nothing at full detail.
+    pub fn tolerance(self, radius: f32) -> f32 {
+        match self {
+            Detail::Full => 0.0,
+            Detail::Coarse => radius / 2.0,
+        }
+    }
 }
 
 /// One vertex: position (m), normal (zero for unlit lines) and sRGB colour.
@@ -238,7 +248,7 @@ impl Mesh {
         match detail {
             Detail::Full => self.tube_of::<TUBE_SIDES>(points, radius, colors),
             Detail::Coarse => {
-                let (pts, cols) = thinned(points, colors, radius / 2.0);
+                let (pts, cols) = thinned(points, colors, detail.tolerance(radius));
                 self.tube_of::<COARSE_TUBE_SIDES>(&pts, radius, &cols);
             }
         }
