@@ -332,12 +332,9 @@ fn assert_knots_read_back(design: &Path, report: &serde_json::Value, points: &[[
         }
         let plane: KnotPlane = serde_json::from_value(planned["plane"].clone()).expect("plane");
         let s: [f64; 3] = serde_json::from_value(planned["points"]["S"].clone()).expect("S");
-        let reach = -(Point3::from(s) - plane.origin).dot(&plane.e_ad);
-        // Distance from the bar's axis (the plane's e_bar line through its origin).
-        let off_axis = |p: &Point3<f64>| {
-            let d = p - plane.origin;
-            (d - plane.e_bar * d.dot(&plane.e_bar)).norm()
-        };
+        let reach = -plane.to_local(&Point3::from(s)).y;
+        // Distance from the bar's axis (the plane's u axis).
+        let off_axis = |p: &Point3<f64>| plane.to_local(p).yz().norm();
         let nearest = (0..rope.len())
             .min_by(|&a, &b| {
                 (rope[a] - plane.origin)
