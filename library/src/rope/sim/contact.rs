@@ -156,7 +156,14 @@ impl Pairs {
         }
     }
 
-    /// The rope-on-rope contacts of body `b` closer than `diameter` (m): in `out`, where a
+    /// Whether any pair found joins two different ropes: if none does, each rope's solve reads
+    /// only itself. Cost: O(pairs).
+    pub(crate) fn join_bodies(&self) -> bool {
+        self.pairs.iter().any(|[p, q]| p.body != q.body)
+    }
+
+    /// The rope-on-rope contacts of body `b` closer than `diameter` (m), the bodies looked up
+    /// by index through `bodies` (one that is not there has no contacts): in `out`, where a
     /// segment of it is touched by another rope, that rope held where it is (a rope touched
     /// by one solved before it in the pass, a lower index, takes up all the overlap, by one
     /// solved after it half), each segment keeping its [`MAX_ROPE_CONTACTS`] deepest, sorted
@@ -167,9 +174,9 @@ impl Pairs {
     /// that has pushed stays in the substep's system while its multipliers' sum pushes (a
     /// contact met exactly would be listed or not by rounding, and the solve would rattle
     /// between the two). Cost: O(pairs · log kept).
-    pub(crate) fn contacts_of(
+    pub(crate) fn contacts_of<'b>(
         &self,
-        bodies: &[Body],
+        bodies: impl Fn(u32) -> Option<&'b Body>,
         (b, kept): (usize, &[([usize; 2], f64)]),
         diameter: f64,
         (out, own): (&mut Vec<RopeContact>, &mut Vec<SelfContact>),
@@ -182,7 +189,7 @@ impl Pairs {
                 if mine.body as usize != b || (one_rope && mine != p) {
                     continue;
                 }
-                let (Some(sa), Some(sb)) = (seg_state(bodies, mine), seg_state(bodies, other))
+                let (Some(sa), Some(sb)) = (seg_state(&bodies, mine), seg_state(&bodies, other))
                 else {
                     continue;
                 };
@@ -329,8 +336,8 @@ struct SegState {
     prev: [Vector3<f64>; 2],
 }
 
-fn seg_state(bodies: &[Body], r: SegRef) -> Option<SegState> {
-    let body = bodies.get(r.body as usize)?;
+fn seg_state<'b>(bodies: impl Fn(u32) -> Option<&'b Body>, r: SegRef) -> Option<SegState> {
+    let body = bodies(r.body)?;
     let i = r.seg as usize;
     Some(SegState {
         x: [*body.x.get(i)?, *body.x.get(i + 1)?],

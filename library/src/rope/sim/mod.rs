@@ -27,7 +27,9 @@
 //! knot verdicts say what this model does, not yet what a real rope does. `flyknot simulate`, the server's
 //! `…/simulation` and the editor's Simulate report them as this module finds them (issue 10).
 //!
-//! Pure and deterministic: no I/O, one thread, a fixed order of operations.
+//! Pure and deterministic: no I/O, a fixed order of operations. With the `parallel` feature
+//! (the server and CLI build it; wasm does not) ropes that do not touch one another are stepped
+//! on rayon's threads, with the same bits as on one.
 
 mod body;
 mod chain;

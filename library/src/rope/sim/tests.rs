@@ -191,6 +191,62 @@ fn each_rope_keeps_its_own_bar_contacts_between_passes() {
 }
 
 #[test]
+fn ropes_apart_move_as_each_would_alone() {
+    // A rope sliding over a bar and one falling onto a second bar 3 m away never touch: the
+    // world steps each alone (on rayon's threads with the `parallel` feature), and each must
+    // move bit for bit as it does in a world of its own.
+    let far = Vector3::new(3.0, 0.0, 0.0);
+    let sliding = over_the_bar(BAR_RADIUS + 0.002, 0.02);
+    let falling: Vec<_> = sliding
+        .iter()
+        .map(|x| x + far + Vector3::z() * 0.05)
+        .collect();
+    let second_bar = BarShape::new(
+        Vector3::new(0.0, -1.0, 2.0) + far,
+        Vector3::new(0.0, 1.0, 2.0) + far,
+        BAR_RADIUS,
+        0.002,
+    );
+    let p = physics(0.004, 0.1, 0.5);
+    let rope = |points: &[Vector3<f64>]| {
+        let mut body = Body::new(points, 0.012 / GRAVITY, false, 0.02);
+        if let Some(w) = body.w.first_mut() {
+            *w /= 50.0; // a heavy end: the rope slides
+        }
+        body
+    };
+    let bars = vec![the_bar(), second_bar];
+    let step = |bodies: Vec<Body>| {
+        let mut world = World::new(bars.clone(), p);
+        world.bodies = bodies;
+        for k in 0..400 {
+            world.substep(k as f64 * p.dt);
+        }
+        world.bodies
+    };
+    let together = step(vec![rope(&sliding), rope(&falling)]);
+    let alone = [step(vec![rope(&sliding)]), step(vec![rope(&falling)])];
+    for (b, (with, without)) in together.iter().zip(alone.iter().flatten()).enumerate() {
+        assert!(with.x.len() == without.x.len(), "rope {b} changed length");
+        for (i, (x, y)) in with.x.iter().zip(&without.x).enumerate() {
+            assert!(
+                x == y,
+                "rope {b} point {i} at {x:?} with the other rope, {y:?} alone"
+            );
+        }
+    }
+    // The two did move: one slid over its bar, the other fell onto its own.
+    let moved = |b: &Body, from: &[Vector3<f64>]| {
+        b.x.iter()
+            .zip(from)
+            .map(|(x, y)| (x - y).norm())
+            .fold(0.0, f64::max)
+    };
+    let (slid, fell) = (moved(&together[0], &sliding), moved(&together[1], &falling));
+    assert!(slid > 0.01 && fell > 0.01, "slid {slid} m, fell {fell} m");
+}
+
+#[test]
 fn a_rope_over_a_frictionless_bar_slides_as_atwoods_machine() {
     let (m1, m2) = (0.010, 0.012);
     let slide = capstan_slide(0.0, m1, m2, 1.0);

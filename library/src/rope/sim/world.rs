@@ -3,8 +3,11 @@
 //! A substep (Macklin et al., "Small steps in physics simulation", 2019): predict every point
 //! under gravity and the spool's pull, then passes of each rope's chain solve (lengths, bar
 //! contacts and contacts with rope, the other rope held where it is), then velocities from the
-//! positions moved, then the spools pay out or take back rope. Everything runs in a fixed order on one thread, so a
-//! world stepped the same way gives the same result bit for bit.
+//! positions moved, then the spools pay out or take back rope. Ropes that touch one another
+//! are solved pass by pass in body order; ropes that do not are each stepped alone, which reads
+//! nothing of the others, so with the `parallel` feature they run on rayon's threads and give
+//! the same bits as one after another. A world stepped the same way gives the same result bit
+//! for bit.
 
 use nalgebra::Vector3;
 
@@ -42,12 +45,27 @@ pub(crate) struct World {
     pub(crate) bars: Vec<BarShape>,
     pub(crate) physics: Physics,
     pairs: Pairs,
-    ropes: Vec<RopeContact>,
-    /// The solved rope's contacts with itself.
-    own: Vec<SelfContact>,
+    /// Each body's contacts found for its solve, by body.
+    scratch: Vec<Scratch>,
     /// Each body's solver state, by body: its contacts and their modes last from one pass to
     /// the next (shared, one rope's pass read the other's).
     chains: Vec<ChainWork>,
+}
+
+/// One body's contacts for a solve: with other ropes and with itself.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    ropes: Vec<RopeContact>,
+    own: Vec<SelfContact>,
+}
+
+/// What every body's part of a substep reads: its constants, the bars, the pairs found and
+/// the time it ends at (s).
+struct Step<'a> {
+    physics: Physics,
+    bars: &'a [BarShape],
+    pairs: &'a Pairs,
+    t: f64,
 }
 
 impl World {
@@ -58,8 +76,7 @@ impl World {
             bars,
             physics,
             pairs: Pairs::default(),
-            ropes: Vec::new(),
-            own: Vec::new(),
+            scratch: Vec::new(),
             chains: Vec::new(),
         }
     }
@@ -107,67 +124,48 @@ impl World {
         }
         // Boxes grown by the rope's radius plus its diameter of motion during the passes.
         self.pairs.find(&self.bodies, 3.0 * p.diameter);
-        self.chains
-            .resize_with(self.bodies.len(), ChainWork::default);
-        for pass in 0..p.iterations {
-            for b in 0..self.bodies.len() {
-                // Rope on rope: each body's contacts against the other rope where it is now.
-                // Its contacts with itself that pushed in this substep's earlier passes.
-                let kept = match self.chains.get(b) {
-                    Some(work) if pass > 0 => work.kept_contacts(),
-                    _ => &[],
-                };
-                self.pairs.contacts_of(
-                    &self.bodies,
-                    (b, kept),
-                    p.diameter,
-                    (&mut self.ropes, &mut self.own),
-                );
-                let (Some(body), Some(work)) = (self.bodies.get_mut(b), self.chains.get_mut(b))
-                else {
-                    continue;
-                };
-                let material = (p.friction, p.diameter);
-                let ropes = (self.ropes.as_slice(), self.own.as_slice());
-                chain::solve(
-                    body,
-                    &self.bars,
-                    ropes,
-                    material,
-                    (p.compliance, dt),
-                    pass == 0,
-                    work,
-                );
-            }
-        }
-        let reach = MAX_SPEED * dt;
-        let bars = &self.bars;
-        for body in &mut self.bodies {
-            for ((v, x), (prev, &w)) in body
-                .v
-                .iter_mut()
-                .zip(body.x.iter_mut())
-                .zip(body.prev.iter().zip(&body.w))
-            {
-                if w > 0.0 {
-                    // A solve that would move a point faster than any rope here moves is cut
-                    // short: it is a solver transient (the next substep takes up what is left).
-                    let step = *x - prev;
-                    let len = step.norm();
-                    if len > reach {
-                        *x = prev + step * (reach / len);
-                        // Cut short along a straight line, it may now cut a bar it was going
-                        // round: put it back on the bar's surface.
-                        if let Some((b, normal)) = deepest_bar(bars, x, 0.0)
-                            && let Some(bar) = bars.get(b)
-                        {
-                            *x += normal * (bar.reach - bar.radial(x).0);
-                        }
+        let n = self.bodies.len();
+        self.chains.resize_with(n, ChainWork::default);
+        self.scratch.resize_with(n, Scratch::default);
+        let step = Step {
+            physics: p,
+            bars: &self.bars,
+            pairs: &self.pairs,
+            t,
+        };
+        if self.pairs.join_bodies() {
+            // Ropes touching one another: pass by pass, each rope against the others where
+            // they are now.
+            for pass in 0..p.iterations {
+                for b in 0..n {
+                    let (Some(work), Some(scratch)) =
+                        (self.chains.get_mut(b), self.scratch.get_mut(b))
+                    else {
+                        continue;
+                    };
+                    scratch.find(&step, (&self.bodies, b), work, pass);
+                    if let Some(body) = self.bodies.get_mut(b) {
+                        step.solve(body, scratch, work, pass);
                     }
-                    *v = (*x - prev) / dt;
                 }
             }
-            spool(body, t);
+            for body in &mut self.bodies {
+                step.finish(body);
+            }
+        } else {
+            // No rope touches another: each is stepped alone, the same bits in any order, so
+            // on as many threads as there are ropes where the build allows.
+            let alone = |b: usize, body: &mut Body, work: &mut ChainWork, scratch: &mut Scratch| {
+                for pass in 0..p.iterations {
+                    scratch.find(&step, (std::slice::from_ref(&*body), b), work, pass);
+                    step.solve(body, scratch, work, pass);
+                }
+                step.finish(body);
+            };
+            each_body(
+                (&mut self.bodies, &mut self.chains, &mut self.scratch),
+                alone,
+            );
         }
     }
 
@@ -203,5 +201,96 @@ fn spool(body: &mut Body, t: f64) {
             }
             break;
         }
+    }
+}
+
+impl Scratch {
+    /// Finds body `b`'s contacts for pass `pass` among `bodies` (indexed as the world's, or
+    /// the body alone where no pair joins two ropes): against other ropes where they are now,
+    /// and with itself, keeping those that pushed in the substep's earlier passes.
+    fn find(&mut self, step: &Step, (bodies, b): (&[Body], usize), work: &ChainWork, pass: usize) {
+        let kept = if pass > 0 { work.kept_contacts() } else { &[] };
+        let lookup = |i: u32| match bodies {
+            [alone] => (i as usize == b).then_some(alone),
+            all => all.get(i as usize),
+        };
+        step.pairs.contacts_of(
+            lookup,
+            (b, kept),
+            step.physics.diameter,
+            (&mut self.ropes, &mut self.own),
+        );
+    }
+}
+
+impl Step<'_> {
+    /// One pass of `body`'s chain solve against the contacts in `scratch`.
+    fn solve(&self, body: &mut Body, scratch: &Scratch, work: &mut ChainWork, pass: usize) {
+        let p = self.physics;
+        chain::solve(
+            body,
+            self.bars,
+            (scratch.ropes.as_slice(), scratch.own.as_slice()),
+            (p.friction, p.diameter),
+            (p.compliance, p.dt),
+            pass == 0,
+            work,
+        );
+    }
+
+    /// After the passes: `body`'s velocities from the positions moved (a step faster than
+    /// [`MAX_SPEED`] cut short), then its spool pays out or takes back rope.
+    fn finish(&self, body: &mut Body) {
+        let dt = self.physics.dt;
+        let reach = MAX_SPEED * dt;
+        let bars = self.bars;
+        for ((v, x), (prev, &w)) in body
+            .v
+            .iter_mut()
+            .zip(body.x.iter_mut())
+            .zip(body.prev.iter().zip(&body.w))
+        {
+            if w > 0.0 {
+                // A solve that would move a point faster than any rope here moves is cut
+                // short: it is a solver transient (the next substep takes up what is left).
+                let step = *x - prev;
+                let len = step.norm();
+                if len > reach {
+                    *x = prev + step * (reach / len);
+                    // Cut short along a straight line, it may now cut a bar it was going
+                    // round: put it back on the bar's surface.
+                    if let Some((b, normal)) = deepest_bar(bars, x, 0.0)
+                        && let Some(bar) = bars.get(b)
+                    {
+                        *x += normal * (bar.reach - bar.radial(x).0);
+                    }
+                }
+                *v = (*x - prev) / dt;
+            }
+        }
+        spool(body, self.t);
+    }
+}
+
+/// Steps every body alone with `alone(index, body, its solver state, its scratch)`: on the
+/// threads of rayon's pool with the `parallel` feature, else one after another. Each body's
+/// step reads only itself and the world's constants, so both give the same bits.
+fn each_body(
+    (bodies, chains, scratch): (&mut [Body], &mut [ChainWork], &mut [Scratch]),
+    alone: impl Fn(usize, &mut Body, &mut ChainWork, &mut Scratch) + Sync,
+) {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        bodies
+            .par_iter_mut()
+            .zip(chains.par_iter_mut())
+            .zip(scratch.par_iter_mut())
+            .enumerate()
+            .for_each(|(b, ((body, work), s))| alone(b, body, work, s));
+    }
+    #[cfg(not(feature = "parallel"))]
+    for (b, ((body, work), s)) in bodies.iter_mut().zip(chains).zip(scratch).enumerate() {
+        alone(b, body, work, s);
     }
 }
