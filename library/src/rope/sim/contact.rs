@@ -105,15 +105,36 @@ pub(crate) struct Pairs {
 }
 
 impl Pairs {
-    /// Finds the segment pairs whose boxes, grown by `reach` (m), overlap; skips pairs on one
-    /// rope less than `2 reach` of rope apart (they are neighbours, not a crossing). Sweeps
-    /// along the axis the ropes spread furthest along: a link hanging across the sweep axis
-    /// has all its segments' intervals overlapping, every pair of them a candidate. Cost:
+    /// Finds the segment pairs of `bodies` whose boxes, grown by `reach` (m), overlap; skips
+    /// pairs on one rope less than `2 reach` of rope apart (they are neighbours, not a
+    /// crossing). Sweeps along `axis` (0, 1, 2 for x, y, z), best the one the ropes spread
+    /// furthest along ([`spread_axis`]): a link hanging across the sweep axis has all its
+    /// segments' intervals overlapping, every pair of them a candidate. Cost:
     /// O(n log n + candidates).
-    pub(crate) fn find(&mut self, bodies: &[Body], reach: f64) {
-        let axis = spread_axis(bodies);
+    pub(crate) fn find(&mut self, bodies: &[Body], axis: usize, reach: f64) {
+        self.sweep(
+            (|b| bodies.get(b as usize), 0..bodies.len() as u32),
+            axis,
+            reach,
+        );
+    }
+
+    /// [`Pairs::find`] for body `b` alone: the pairs of its segments with one another. They
+    /// are those `find` finds among all bodies, in the same order, when no other body's
+    /// segments come near it. Cost: as `find` over its segments.
+    pub(crate) fn find_alone(&mut self, (body, b): (&Body, u32), axis: usize, reach: f64) {
+        self.sweep((|i| (i == b).then_some(body), b..b + 1), axis, reach);
+    }
+
+    fn sweep<'b>(
+        &mut self,
+        (bodies, indices): (impl Fn(u32) -> Option<&'b Body>, std::ops::Range<u32>),
+        axis: usize,
+        reach: f64,
+    ) {
         self.order.clear();
-        for (b, body) in bodies.iter().enumerate() {
+        for b in indices {
+            let Some(body) = bodies(b) else { continue };
             for (i, w) in body.x.windows(2).enumerate() {
                 let (Some(p), Some(q)) = (w.first(), w.get(1)) else {
                     continue;
@@ -122,7 +143,7 @@ impl Pairs {
                     p[axis].min(q[axis]) - reach,
                     p[axis].max(q[axis]) + reach,
                     SegRef {
-                        body: b as u32,
+                        body: b,
                         seg: i as u32,
                     },
                 ));
@@ -132,8 +153,16 @@ impl Pairs {
         self.pairs.clear();
         self.boxes.clear();
         for &(_, _, r) in &self.order {
-            let body = &bodies[r.body as usize];
-            let (p, q) = (body.x[r.seg as usize], body.x[r.seg as usize + 1]);
+            let Some(s) = seg_state(&bodies, r) else {
+                // Not there (never, for the segments just listed): a box that meets none.
+                let (lo, hi) = (
+                    Vector3::repeat(f64::INFINITY),
+                    -Vector3::repeat(f64::INFINITY),
+                );
+                self.boxes.push([lo, hi]);
+                continue;
+            };
+            let [p, q] = s.x;
             let grow = Vector3::repeat(reach);
             self.boxes.push([p.inf(&q) - grow, p.sup(&q) + grow]);
         }
@@ -148,7 +177,7 @@ impl Pairs {
                 let [blo, bhi] = self.boxes[j];
                 if (0..3).all(|k| alo[k] <= bhi[k] && blo[k] <= ahi[k])
                     && !(a.body == b.body
-                        && near_along(&bodies[a.body as usize], a.seg, b.seg, reach))
+                        && bodies(a.body).is_some_and(|body| near_along(body, a.seg, b.seg, reach)))
                 {
                     self.pairs.push([a, b]);
                 }
@@ -307,13 +336,35 @@ pub(crate) struct SelfContact {
 
 /// The axis (0, 1, 2 for x, y, z) along which the points of `bodies` spread furthest.
 /// Cost: O(points).
-fn spread_axis(bodies: &[Body]) -> usize {
+pub(crate) fn spread_axis(bodies: &[Body]) -> usize {
     let mut points = bodies.iter().flat_map(|b| b.x.iter());
     let Some(first) = points.next() else {
         return 0;
     };
     let (lo, hi) = points.fold((*first, *first), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
     (hi - lo).imax()
+}
+
+/// Whether the boxes of `bodies`' points, grown by `reach` (m), are apart: no segment of one
+/// can then be found near another's by [`Pairs::find`]. Cost: O(points + bodies²).
+pub(crate) fn bodies_apart(bodies: &[Body], reach: f64) -> bool {
+    let boxes: Vec<_> = bodies
+        .iter()
+        .filter_map(|b| {
+            let (first, rest) = b.x.split_first()?;
+            let (lo, hi) = rest
+                .iter()
+                .fold((*first, *first), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
+            let grow = Vector3::repeat(reach);
+            Some([lo - grow, hi + grow])
+        })
+        .collect();
+    boxes.iter().enumerate().all(|(i, [alo, ahi])| {
+        boxes
+            .iter()
+            .skip(i + 1)
+            .all(|[blo, bhi]| (0..3).any(|k| alo[k] > bhi[k] || blo[k] > ahi[k]))
+    })
 }
 
 /// Whether segments `i` and `j` of `body` are less than `2 reach` of rope apart.
@@ -358,7 +409,7 @@ mod tests {
     /// The pairs found, as sorted (body, segment) pairs, each pair's lower segment first.
     fn found(bodies: &[Body]) -> Vec<[(u32, u32); 2]> {
         let mut pairs = Pairs::default();
-        pairs.find(bodies, 0.006);
+        pairs.find(bodies, spread_axis(bodies), 0.006);
         let mut out: Vec<[(u32, u32); 2]> = pairs
             .pairs
             .iter()
@@ -397,5 +448,48 @@ mod tests {
             let turned = |p: &[[f64; 3]]| rope(&p.iter().map(|p| turn(*p)).collect::<Vec<_>>());
             assert_eq!(found(&[turned(&loop_back), turned(&across)]), want);
         }
+    }
+
+    #[test]
+    fn a_rope_alone_has_the_pairs_found_among_all_in_the_same_order() {
+        // A rope looped back over itself and a bent one round its end: their boxes overlap,
+        // none of their segments meet. Each rope's pairs found alone are the ones found among
+        // both, in the same order (the order its contacts are listed in).
+        let looped = |x: f64| -> Body {
+            let points: Vec<[f64; 3]> = (0..=30)
+                .map(|k| {
+                    let s = k as f64 * 0.02;
+                    let (y, z) = if s < 0.3 { (s, 0.0) } else { (0.6 - s, 0.003) };
+                    [x + 0.001 * k as f64, y, z]
+                })
+                .collect();
+            rope(&points)
+        };
+        let bent: Vec<[f64; 3]> = (0..=10)
+            .map(|k| [0.1, 0.25 + 0.01 * k as f64, 0.0])
+            .chain((1..=10).map(|k| [0.1 - 0.02 * k as f64, 0.35, 0.0]))
+            .collect();
+        let bodies = [looped(0.0), rope(&bent)];
+        assert!(!bodies_apart(&bodies, 0.006));
+        let axis = spread_axis(&bodies);
+        let mut all = Pairs::default();
+        all.find(&bodies, axis, 0.006);
+        assert!(!all.join_bodies());
+        for (b, body) in bodies.iter().enumerate() {
+            let mut alone = Pairs::default();
+            alone.find_alone((body, b as u32), axis, 0.006);
+            let of = |p: &Pairs| -> Vec<[(u32, u32); 2]> {
+                p.pairs
+                    .iter()
+                    .filter(|[a, _]| a.body == b as u32)
+                    .map(|[a, c]| [(a.body, a.seg), (c.body, c.seg)])
+                    .collect()
+            };
+            assert_eq!(of(&alone), of(&all), "rope {b}");
+        }
+        assert!(all.pairs.len() > 10, "the loop's pairs: {:?}", all.pairs);
+        // Ropes far apart are apart; a rope moved onto the other is not.
+        assert!(bodies_apart(&[looped(0.0), looped(2.0)], 0.006));
+        assert!(!bodies_apart(&[looped(0.0), looped(0.0)], 0.006));
     }
 }

@@ -13,7 +13,9 @@ use nalgebra::Vector3;
 
 use super::body::{Body, End, PAYOUT_GAP, REEL_GAP, TENSION_SMOOTHING_S};
 use super::chain::{self, ChainWork};
-use super::contact::{BarShape, Friction, Pairs, RopeContact, SelfContact, deepest_bar};
+use super::contact::{
+    BarShape, Friction, Pairs, RopeContact, SelfContact, bodies_apart, deepest_bar, spread_axis,
+};
 
 /// Fastest a rope point moves in one substep (m/s): several times a vehicle's top speed.
 pub(crate) const MAX_SPEED: f64 = 10.0;
@@ -52,19 +54,22 @@ pub(crate) struct World {
     chains: Vec<ChainWork>,
 }
 
-/// One body's contacts for a solve: with other ropes and with itself.
+/// One body's contacts for a solve: with other ropes and with itself, and its pairs where it
+/// is stepped alone.
 #[derive(Debug, Clone, Default)]
 struct Scratch {
     ropes: Vec<RopeContact>,
     own: Vec<SelfContact>,
+    pairs: Pairs,
 }
 
-/// What every body's part of a substep reads: its constants, the bars, the pairs found and
-/// the time it ends at (s).
+/// What every body's part of a substep reads: its constants, the bars, the pairs found among
+/// all bodies (none where their boxes are apart: each body finds its own) and the time it
+/// ends at (s).
 struct Step<'a> {
     physics: Physics,
     bars: &'a [BarShape],
-    pairs: &'a Pairs,
+    pairs: Option<&'a Pairs>,
     t: f64,
 }
 
@@ -123,17 +128,22 @@ impl World {
             }
         }
         // Boxes grown by the rope's radius plus its diameter of motion during the passes.
-        self.pairs.find(&self.bodies, 3.0 * p.diameter);
+        let reach = 3.0 * p.diameter;
+        let axis = spread_axis(&self.bodies);
         let n = self.bodies.len();
         self.chains.resize_with(n, ChainWork::default);
         self.scratch.resize_with(n, Scratch::default);
+        let apart = bodies_apart(&self.bodies, reach);
+        if !apart {
+            self.pairs.find(&self.bodies, axis, reach);
+        }
         let step = Step {
             physics: p,
             bars: &self.bars,
-            pairs: &self.pairs,
+            pairs: (!apart).then_some(&self.pairs),
             t,
         };
-        if self.pairs.join_bodies() {
+        if !apart && self.pairs.join_bodies() {
             // Ropes touching one another: pass by pass, each rope against the others where
             // they are now.
             for pass in 0..p.iterations {
@@ -143,7 +153,7 @@ impl World {
                     else {
                         continue;
                     };
-                    scratch.find(&step, (&self.bodies, b), work, pass);
+                    scratch.contacts(&step, (&self.bodies, b), work, pass);
                     if let Some(body) = self.bodies.get_mut(b) {
                         step.solve(body, scratch, work, pass);
                     }
@@ -153,11 +163,15 @@ impl World {
                 step.finish(body);
             }
         } else {
-            // No rope touches another: each is stepped alone, the same bits in any order, so
-            // on as many threads as there are ropes where the build allows.
+            // No rope touches another: each is stepped alone (its pairs found alone where
+            // the ropes' boxes are apart), the same bits in any order, so on as many threads
+            // as there are ropes where the build allows.
             let alone = |b: usize, body: &mut Body, work: &mut ChainWork, scratch: &mut Scratch| {
+                if apart {
+                    scratch.pairs.find_alone((body, b as u32), axis, reach);
+                }
                 for pass in 0..p.iterations {
-                    scratch.find(&step, (std::slice::from_ref(&*body), b), work, pass);
+                    scratch.contacts(&step, (std::slice::from_ref(&*body), b), work, pass);
                     step.solve(body, scratch, work, pass);
                 }
                 step.finish(body);
@@ -206,15 +220,22 @@ fn spool(body: &mut Body, t: f64) {
 
 impl Scratch {
     /// Finds body `b`'s contacts for pass `pass` among `bodies` (indexed as the world's, or
-    /// the body alone where no pair joins two ropes): against other ropes where they are now,
-    /// and with itself, keeping those that pushed in the substep's earlier passes.
-    fn find(&mut self, step: &Step, (bodies, b): (&[Body], usize), work: &ChainWork, pass: usize) {
+    /// the body alone where no pair joins two ropes) from the world's pairs, or its own where
+    /// it found them alone: against other ropes where they are now, and with itself, keeping
+    /// those that pushed in the substep's earlier passes.
+    fn contacts(
+        &mut self,
+        step: &Step,
+        (bodies, b): (&[Body], usize),
+        work: &ChainWork,
+        pass: usize,
+    ) {
         let kept = if pass > 0 { work.kept_contacts() } else { &[] };
         let lookup = |i: u32| match bodies {
             [alone] => (i as usize == b).then_some(alone),
             all => all.get(i as usize),
         };
-        step.pairs.contacts_of(
+        step.pairs.unwrap_or(&self.pairs).contacts_of(
             lookup,
             (b, kept),
             step.physics.diameter,
