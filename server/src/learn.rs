@@ -46,8 +46,9 @@ pub struct LearnArgs {
     /// simulation (`--simulate`) halves it after a trial whose error grew.
     #[arg(long, value_name = "S", default_value_t = learning::DEFAULT_STEP)]
     step: f64,
-    /// Save the new parameters and the iteration in the design file.
-    #[arg(long, conflicts_with = "simulate")]
+    /// Save the new parameters and the iteration in the design file; with `--simulate N
+    /// --plant rope`, the parameters of the best trial (no history is recorded).
+    #[arg(long)]
     write: bool,
     /// Run N iterations against a simulated plant instead of using measured errors.
     #[arg(long, value_name = "N", conflicts_with_all = ["length_error", "lateral_error"])]
@@ -80,6 +81,11 @@ pub fn run(args: LearnArgs) -> anyhow::Result<Exit> {
             "--plant chooses what --simulate N flies its trials on: give --simulate N too"
         ));
     }
+    if args.write && args.simulate.is_some() && args.plant != Some(PlantKind::Rope) {
+        return Err(anyhow!(
+            "--write with --simulate N saves what the rope simulation learned: give --plant rope (the model plant's hidden parameters describe no real rope)"
+        ));
+    }
     if let Some(n) = args.simulate {
         let sim = match args.plant.unwrap_or(PlantKind::Model) {
             PlantKind::Model => {
@@ -91,6 +97,21 @@ pub fn run(args: LearnArgs) -> anyhow::Result<Exit> {
         }
         .map_err(|e| anyhow!("{path}: {e}"))?;
         print_simulation(&sim, args.json)?;
+        if args.write
+            && let Some((i, best)) = sim.best()
+        {
+            learning::adopt(&mut design, &args.knot, best.alpha)
+                .map_err(|e| anyhow!("{path}: {e}"))?;
+            let text = design.to_json_pretty() + "\n";
+            atomic::write(&args.design, text.as_bytes())?;
+            if !args.json {
+                emit!(
+                    "wrote {path}: knot {} flies with iteration {i}'s {}",
+                    args.knot,
+                    alpha_text(&best.alpha)
+                )?;
+            }
+        }
         return Ok(match &sim.diverged {
             Some(d) => {
                 eprintln!(

@@ -18,6 +18,17 @@ fn flyknot(args: &[&str]) -> Output {
         .expect("the binary runs")
 }
 
+/// What a successful run printed, read as JSON.
+fn json_of(args: &[&str]) -> serde_json::Value {
+    let out = flyknot(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
 /// A copy of the experiment design in a fresh folder.
 fn copy() -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().expect("a temporary folder");
@@ -29,21 +40,8 @@ fn copy() -> (tempfile::TempDir, PathBuf) {
 #[test]
 fn simulate_prints_the_iterations_as_json() {
     let design = experiment();
-    let out = flyknot(&[
-        "learn",
-        design.to_str().unwrap(),
-        "--knot",
-        "k1",
-        "--simulate",
-        "5",
-        "--json",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let d = design.to_str().unwrap();
+    let json = json_of(&["learn", d, "--knot", "k1", "--simulate", "5", "--json"]);
     let its = json["iterations"].as_array().expect("an iterations array");
     assert_eq!(its.len(), 5);
     for it in its {
@@ -278,4 +276,69 @@ fn the_rope_plant_measures_what_the_simulation_settles_to() {
     ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--simulate"));
+}
+
+/// `--simulate N --plant rope --write`: the parameters of the run's best trial go into the
+/// design, with no history (the history holds the trials flown and measured), and the design
+/// then lays as that trial did; the model plant, whose hidden parameters describe no real rope,
+/// writes nothing.
+#[test]
+fn the_rope_plants_best_trial_is_written_and_lays_as_it_did() {
+    let (_dir, path) = copy();
+    let p = path.to_str().unwrap();
+    let before = std::fs::read(&path).unwrap();
+    let out = flyknot(&["learn", p, "--knot", "k1", "--simulate", "2", "--write"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--plant rope"));
+    assert_eq!(
+        std::fs::read(&path).unwrap(),
+        before,
+        "the model plant wrote"
+    );
+
+    let learned = json_of(&[
+        "learn",
+        p,
+        "--knot",
+        "k1",
+        "--simulate",
+        "3",
+        "--step",
+        "0.25",
+        "--plant",
+        "rope",
+        "--write",
+        "--json",
+    ]);
+    let its = learned["iterations"].as_array().expect("iterations");
+    let size = |it: &serde_json::Value| {
+        let e = |k: &str| it[k].as_f64().unwrap();
+        e("length_error").hypot(e("lateral_error"))
+    };
+    let best = its
+        .iter()
+        .reduce(|b, it| if size(it) < size(b) { it } else { b })
+        .unwrap();
+    assert!(
+        size(best) < size(&its[0]),
+        "learning gained nothing: {its:?}"
+    );
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let knot = &saved["knots"][1];
+    assert_eq!(knot["alpha"], best["alpha"]);
+    assert!(
+        knot.get("learning").is_none(),
+        "a simulated history: {knot}"
+    );
+    // Laid with them, the knot sits where the best trial measured it, bit for bit.
+    let sim: serde_json::Value =
+        serde_json::from_slice(&flyknot(&["simulate", p, "--json"]).stdout).expect("JSON");
+    let k1 = sim["knots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|k| k["id"] == "k1")
+        .expect("k1 simulated");
+    assert_eq!(k1["lateral_m"], best["lateral_error"]);
 }

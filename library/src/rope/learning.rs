@@ -497,6 +497,33 @@ pub struct Simulation {
     pub diverged: Option<Divergence>,
 }
 
+impl Simulation {
+    /// The trial with the smallest error (the Euclidean size of its length and lateral errors;
+    /// the first of equals) and its index: the parameters the run found best. `None` for a
+    /// run without a trial. Cost: O(trials).
+    pub fn best(&self) -> Option<(usize, &Iteration)> {
+        let size = |it: &Iteration| it.length_error.hypot(it.lateral_error);
+        self.iterations
+            .iter()
+            .enumerate()
+            .reduce(|best, it| if size(it.1) < size(best.1) { it } else { best })
+    }
+}
+
+/// Sets knot `knot_id`'s parameters to `alpha` [α0 (m), α1 (N), α2 (N)], as found by a
+/// simulated learning run ([`Simulation::best`]), and records nothing in its learning history:
+/// the history holds the trials flown and measured, which the next real trial's error is
+/// compared with. Errors if the design has no such knot. Cost: O(knots).
+pub fn adopt(design: &mut Design, knot_id: &str, alpha: [f64; 3]) -> Result<(), LearningError> {
+    let knot = design
+        .knots
+        .iter_mut()
+        .find(|k| k.id == knot_id)
+        .ok_or_else(|| ModelError::UnknownKnot(knot_id.to_owned()))?;
+    knot.alpha = Some(alpha);
+    Ok(())
+}
+
 /// A detected divergence of the learning.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Divergence {
@@ -831,6 +858,42 @@ mod tests {
         let halved = step(&design, "k1", first, 0.5).expect("a step");
         assert_eq!(sim.iterations[2].alpha, halved.alpha_after);
         assert_ne!(sim.iterations[2].alpha, sim.iterations[1].alpha);
+    }
+
+    #[test]
+    fn the_best_trial_is_the_one_with_the_smallest_error() {
+        let trial = |length_error: f64, lateral_error: f64| Iteration {
+            alpha: [length_error, 0.2, 0.2],
+            length_error,
+            lateral_error,
+            step: None,
+        };
+        let run = |iterations: Vec<Iteration>| Simulation {
+            iterations,
+            diverged: None,
+        };
+        let sim = run(vec![
+            trial(0.03, 0.0),
+            trial(0.0, -0.02),
+            trial(0.01, 0.01),
+            trial(0.0, 0.02),
+        ]);
+        let (i, best) = sim.best().expect("a best trial");
+        assert_eq!((i, best.alpha[0]), (2, 0.01));
+        // Of equals, the first; none without a trial.
+        assert_eq!(
+            run(vec![trial(0.0, 0.02), trial(0.02, 0.0)])
+                .best()
+                .map(|b| b.0),
+            Some(0)
+        );
+        assert!(run(Vec::new()).best().is_none());
+        let mut design = crate::fixtures::munter();
+        adopt(&mut design, "k1", [0.01, 0.3, 0.25]).expect("adopted");
+        let k1 = design.knots.iter().find(|k| k.id == "k1").expect("k1");
+        assert_eq!(k1.alpha, Some([0.01, 0.3, 0.25]));
+        assert!(k1.learning.is_none());
+        assert!(adopt(&mut design, "k9", [0.0, 0.2, 0.2]).is_err());
     }
 
     #[test]
