@@ -17,11 +17,12 @@
 //! over a bar stays on it, a rope over a fixed rope slides as Atwood's machine within 3 % with
 //! points every 5 mm and 8 passes). Of the library knots laid by their plans on a bar square
 //! to the approach, the round turn and the half hitch settle with their whole P-data (at an
-//! oblique pose the half hitch loses its last crossing). The paper's munter hitch is laid with its first
-//! four columns but comes undone in its last cross move: the crossing over the standing part
-//! is drawn onto the bar, but that move's leg runs to the vehicle past the bar, not round it,
-//! and the spool drags the collar off the standing part's side, so `knot-not-formed`, `knot-slips` and
-//! the link's `sag-mismatch` fire for it (docs/physics.md traces it). Rope pulled harder than
+//! oblique pose the half hitch loses its last crossing: the skewed link and the tuck's tail
+//! together slide its wrap along the bar). The paper's munter hitch forms and slips 4 mm, but
+//! the tying draws rope into it over its first contact and its link settles 5.4 mm short, its
+//! sag 9.6 % under the catenary's (`sag-mismatch`) until learned on the rope plant
+//! ([`crate::rope::learning::simulate_on_rope`]); the clove and girth hitches reach 6 of their
+//! 8 columns (docs/physics.md traces each). Rope pulled harder than
 //! about 3 N at each end over a bar cuts through it: its segments, held at their ends, cut
 //! the bar. Rope on rope has no friction yet, so a knot's crossings do not pinch either: the
 //! knot verdicts say what this model does, not yet what a real rope does. `flyknot simulate`, the server's
