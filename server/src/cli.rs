@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, bail};
 use clap::{Parser, Subcommand};
-use flyknot::check::feasibility::Feasibility;
+use flyknot::check::feasibility::{Code, Feasibility};
 use flyknot::knot::library;
 use flyknot::output::export;
 use flyknot::rope::sim::{SimParams, Simulation, simulate};
@@ -184,6 +184,12 @@ pub fn run(cli: Cli) -> anyhow::Result<Exit> {
             } else {
                 emit!("{}", sim_summary(&sim))?;
                 print_verdict(&file, &sim.feasibility)?;
+                for knot in knots_to_learn(&sim) {
+                    emit!(
+                        "  the rope laid up to knot {knot} is off its length: learn it on the simulated rope and keep the result with `flyknot learn {} --knot {knot} --simulate 6 --plant rope --write`",
+                        file.display()
+                    )?;
+                }
             }
             Ok(verdict_exit(&sim.feasibility))
         }
@@ -291,6 +297,23 @@ fn print_verdict(design: &Path, feasibility: &Feasibility) -> anyhow::Result<()>
         )?;
     }
     Ok(())
+}
+
+/// The knots at the end of the links whose settled sag is off their catenary's
+/// (`sag-mismatch`), once each in link order: the knot's learning sets the rope laid before it
+/// (§IV), here on the simulated rope.
+fn knots_to_learn(sim: &Simulation) -> Vec<&str> {
+    let mut out: Vec<&str> = Vec::new();
+    for v in &sim.feasibility.violations {
+        let to = (v.code == Code::SagMismatch)
+            .then(|| sim.links.iter().find(|l| Some(&l.id) == v.link.as_ref()))
+            .flatten()
+            .map(|l| l.to.as_str());
+        if let Some(knot) = to.filter(|k| !out.contains(k)) {
+            out.push(knot);
+        }
+    }
+    out
 }
 
 /// The exit status of a verdict.

@@ -410,6 +410,18 @@ fn simulate_reports_the_settled_rope_and_follows_the_verdict() {
     for key in ["from", "to", "tension_from_n", "tension_to_n"] {
         assert!(!link[key].is_null(), "links[0].{key}");
     }
+    // The text says how to learn the length of a link that sags off its catenary, and only
+    // then.
+    let said = text(&run(&["simulate", design.to_str().expect("utf-8")]).stdout);
+    let hint = format!(
+        "--knot {} --simulate 6 --plant rope --write",
+        link["to"].as_str().expect("to")
+    );
+    assert_eq!(
+        said.contains(&hint),
+        verdict("sag-mismatch", "link", &link["id"]),
+        "{said}"
+    );
     for knot in report["knots"].as_array().expect("knots") {
         let slip = knot["slip_m"].as_f64().unwrap_or(0.0);
         assert_eq!(
