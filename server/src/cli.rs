@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 use flyknot::check::feasibility::{Code, Feasibility};
 use flyknot::knot::library;
 use flyknot::output::export;
+use flyknot::rope::model::Trial;
 use flyknot::rope::sim::{SimParams, Simulation, simulate};
 use flyknot::{Design, Plan};
 use flyknot_server::{atomic, record};
@@ -184,7 +185,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Exit> {
             } else {
                 emit!("{}", sim_summary(&sim))?;
                 print_verdict(&file, &sim.feasibility)?;
-                for knot in knots_to_learn(&sim) {
+                for knot in knots_to_learn(&design, &plan, &sim) {
                     emit!(
                         "  the rope laid up to knot {knot} is off its length: learn it on the simulated rope and keep the result with `flyknot learn {} --knot {knot} --simulate 6 --plant rope --write`",
                         file.display()
@@ -300,16 +301,24 @@ fn print_verdict(design: &Path, feasibility: &Feasibility) -> anyhow::Result<()>
 }
 
 /// The knots at the end of the links whose settled sag is off their catenary's
-/// (`sag-mismatch`), once each in link order: the knot's learning sets the rope laid before it
-/// (§IV), here on the simulated rope.
-fn knots_to_learn(sim: &Simulation) -> Vec<&str> {
+/// (`sag-mismatch`) that the knot model can learn (see [`Trial::from_plan`]), once each in
+/// verdict order: the knot's learning sets the rope laid before it (§IV), here on the
+/// simulated rope.
+fn knots_to_learn<'a>(design: &Design, plan: &Plan, sim: &'a Simulation) -> Vec<&'a str> {
     let mut out: Vec<&str> = Vec::new();
     for v in &sim.feasibility.violations {
         let to = (v.code == Code::SagMismatch)
             .then(|| sim.links.iter().find(|l| Some(&l.id) == v.link.as_ref()))
             .flatten()
             .map(|l| l.to.as_str());
-        if let Some(knot) = to.filter(|k| !out.contains(k)) {
+        let learnable = |k: &&str| {
+            design
+                .knots
+                .iter()
+                .position(|knot| knot.id == *k)
+                .is_some_and(|i| Trial::from_plan(design, plan, i).is_ok())
+        };
+        if let Some(knot) = to.filter(|k| !out.contains(k)).filter(learnable) {
             out.push(knot);
         }
     }

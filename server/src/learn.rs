@@ -97,20 +97,28 @@ pub fn run(args: LearnArgs) -> anyhow::Result<Exit> {
         }
         .map_err(|e| anyhow!("{path}: {e}"))?;
         print_simulation(&sim, args.json)?;
-        if args.write
-            && let Some((i, best)) = sim.best()
-        {
-            learning::adopt(&mut design, &args.knot, best.alpha)
-                .map_err(|e| anyhow!("{path}: {e}"))?;
-            let text = design.to_json_pretty() + "\n";
-            atomic::write(&args.design, text.as_bytes())?;
-            if !args.json {
+        // A run that diverged writes nothing (it exits 1), nor one whose best trial is the
+        // first: nothing learned beat the parameters in use.
+        match sim.best() {
+            Some((i, best)) if args.write && sim.diverged.is_none() && i > 0 => {
+                learning::adopt(&mut design, &args.knot, best.alpha)
+                    .map_err(|e| anyhow!("{path}: {e}"))?;
+                let text = design.to_json_pretty() + "\n";
+                atomic::write(&args.design, text.as_bytes())?;
+                if !args.json {
+                    emit!(
+                        "wrote {path}: knot {} flies with iteration {i}'s {}",
+                        args.knot,
+                        alpha_text(&best.alpha)
+                    )?;
+                }
+            }
+            _ if args.write && !args.json => {
                 emit!(
-                    "wrote {path}: knot {} flies with iteration {i}'s {}",
-                    args.knot,
-                    alpha_text(&best.alpha)
+                    "{path} is unchanged: no trial did better than the parameters in use, or the learning diverged"
                 )?;
             }
+            _ => {}
         }
         return Ok(match &sim.diverged {
             Some(d) => {

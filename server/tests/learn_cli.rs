@@ -18,15 +18,36 @@ fn flyknot(args: &[&str]) -> Output {
         .expect("the binary runs")
 }
 
-/// What a successful run printed, read as JSON.
-fn json_of(args: &[&str]) -> serde_json::Value {
+/// What a successful run printed.
+fn printed(args: &[&str]) -> Vec<u8> {
     let out = flyknot(args);
     assert!(
         out.status.success(),
         "{args:?}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_slice(&out.stdout).expect("JSON")
+    out.stdout
+}
+
+/// What one trial of knot k1 of `design` on the rope plant printed, with `flag`
+/// (`--json`, `--write`).
+fn one_rope_trial(design: &str, flag: &str) -> Vec<u8> {
+    printed(&[
+        "learn",
+        design,
+        "--knot",
+        "k1",
+        "--simulate",
+        "1",
+        "--plant",
+        "rope",
+        flag,
+    ])
+}
+
+/// What a successful run printed, read as JSON.
+fn json_of(args: &[&str]) -> serde_json::Value {
+    serde_json::from_slice(&printed(args)).expect("JSON")
 }
 
 /// A copy of the experiment design in a fresh folder.
@@ -208,23 +229,8 @@ fn bad_input_exits_2_and_leaves_the_file_byte_identical() {
 fn the_rope_plant_measures_what_the_simulation_settles_to() {
     let design = experiment();
     let d = design.to_str().unwrap();
-    let out = flyknot(&[
-        "learn",
-        d,
-        "--knot",
-        "k1",
-        "--simulate",
-        "1",
-        "--plant",
-        "rope",
-        "--json",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let learned: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let learned: serde_json::Value =
+        serde_json::from_slice(&one_rope_trial(d, "--json")).expect("JSON");
     let first = &learned["iterations"][0];
     let out = flyknot(&["simulate", d, "--json"]);
     let sim: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
@@ -295,6 +301,10 @@ fn the_rope_plants_best_trial_is_written_and_lays_as_it_did() {
         before,
         "the model plant wrote"
     );
+    // One trial learns nothing: the design stays as it was.
+    let said = one_rope_trial(p, "--write");
+    assert!(String::from_utf8_lossy(&said).contains("is unchanged"));
+    assert_eq!(std::fs::read(&path).unwrap(), before, "one trial wrote");
 
     let learned = json_of(&[
         "learn",

@@ -499,13 +499,15 @@ pub struct Simulation {
 
 impl Simulation {
     /// The trial with the smallest error (the Euclidean size of its length and lateral errors;
-    /// the first of equals) and its index: the parameters the run found best. `None` for a
-    /// run without a trial. Cost: O(trials).
+    /// the first of equals; a trial whose error is not a number is never best) and its index:
+    /// the parameters the run found best. `None` for a run without a measured trial. Cost:
+    /// O(trials).
     pub fn best(&self) -> Option<(usize, &Iteration)> {
         let size = |it: &Iteration| it.length_error.hypot(it.lateral_error);
         self.iterations
             .iter()
             .enumerate()
+            .filter(|(_, it)| size(it).is_finite())
             .reduce(|best, it| if size(it.1) < size(best.1) { it } else { best })
     }
 }
@@ -888,6 +890,13 @@ mod tests {
             Some(0)
         );
         assert!(run(Vec::new()).best().is_none());
+        // A trial whose error is not a number is never best.
+        assert_eq!(
+            run(vec![trial(f64::NAN, 0.0), trial(0.02, 0.0)])
+                .best()
+                .map(|b| b.0),
+            Some(1)
+        );
         let mut design = crate::fixtures::munter();
         adopt(&mut design, "k1", [0.01, 0.3, 0.25]).expect("adopted");
         let k1 = design.knots.iter().find(|k| k.id == "k1").expect("k1");

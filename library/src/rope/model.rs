@@ -215,7 +215,9 @@ impl Trial {
         Trial::from_plan(&design, &plan, index)
     }
 
-    fn from_plan(design: &Design, plan: &Plan, index: usize) -> Result<Trial, ModelError> {
+    /// The trial of knot `index` of `design` from its `plan`, already made: [`Trial::plan`]
+    /// without planning again. Errors as there, but for planning.
+    pub fn from_plan(design: &Design, plan: &Plan, index: usize) -> Result<Trial, ModelError> {
         let (knot, kp) = design
             .knots
             .get(index)

@@ -119,9 +119,10 @@ impl Pairs {
         );
     }
 
-    /// [`Pairs::find`] for body `b` alone: the pairs of its segments with one another. They
-    /// are those `find` finds among all bodies, in the same order, when no other body's
-    /// segments come near it. Cost: as `find` over its segments.
+    /// [`Pairs::find`] for body `b` alone: the pairs of its segments with one another, the
+    /// ones `find` finds for it among all bodies along the same `axis`, in the same order
+    /// (the sweep's order restricted to one body is the order of its own sweep). Cost: as
+    /// `find` over its segments.
     pub(crate) fn find_alone(&mut self, (body, b): (&Body, u32), axis: usize, reach: f64) {
         self.sweep((|i| (i == b).then_some(body), b..b + 1), axis, reach);
     }

@@ -153,7 +153,8 @@ impl World {
                     else {
                         continue;
                     };
-                    scratch.contacts(&step, (&self.bodies, b), work, pass);
+                    let bodies = &self.bodies;
+                    scratch.contacts(&step, (|i| bodies.get(i as usize), b), work, pass);
                     if let Some(body) = self.bodies.get_mut(b) {
                         step.solve(body, scratch, work, pass);
                     }
@@ -163,15 +164,18 @@ impl World {
                 step.finish(body);
             }
         } else {
-            // No rope touches another: each is stepped alone (its pairs found alone where
-            // the ropes' boxes are apart), the same bits in any order, so on as many threads
-            // as there are ropes where the build allows.
+            // No rope touches another: each is stepped alone, the same bits in any order, so
+            // on as many threads as there are ropes where the build allows. Where the ropes'
+            // boxes are apart each finds its own pairs, swept along the axis its own points
+            // spread furthest along: then a rope moves as it would in a world of its own.
             let alone = |b: usize, body: &mut Body, work: &mut ChainWork, scratch: &mut Scratch| {
                 if apart {
-                    scratch.pairs.find_alone((body, b as u32), axis, reach);
+                    let own_axis = spread_axis(std::slice::from_ref(&*body));
+                    scratch.pairs.find_alone((body, b as u32), own_axis, reach);
                 }
                 for pass in 0..p.iterations {
-                    scratch.contacts(&step, (std::slice::from_ref(&*body), b), work, pass);
+                    let alone = |i: u32| (i as usize == b).then_some(&*body);
+                    scratch.contacts(&step, (alone, b), work, pass);
                     step.solve(body, scratch, work, pass);
                 }
                 step.finish(body);
@@ -219,24 +223,20 @@ fn spool(body: &mut Body, t: f64) {
 }
 
 impl Scratch {
-    /// Finds body `b`'s contacts for pass `pass` among `bodies` (indexed as the world's, or
-    /// the body alone where no pair joins two ropes) from the world's pairs, or its own where
-    /// it found them alone: against other ropes where they are now, and with itself, keeping
-    /// those that pushed in the substep's earlier passes.
-    fn contacts(
+    /// Finds body `b`'s contacts for pass `pass` from the world's pairs, or its own where it
+    /// found them alone, the bodies looked up by world index through `bodies` (where no pair
+    /// joins two ropes, only `b` itself): against other ropes where they are now, and with
+    /// itself, keeping those that pushed in the substep's earlier passes.
+    fn contacts<'b>(
         &mut self,
         step: &Step,
-        (bodies, b): (&[Body], usize),
+        (bodies, b): (impl Fn(u32) -> Option<&'b Body>, usize),
         work: &ChainWork,
         pass: usize,
     ) {
         let kept = if pass > 0 { work.kept_contacts() } else { &[] };
-        let lookup = |i: u32| match bodies {
-            [alone] => (i as usize == b).then_some(alone),
-            all => all.get(i as usize),
-        };
         step.pairs.unwrap_or(&self.pairs).contacts_of(
-            lookup,
+            bodies,
             (b, kept),
             step.physics.diameter,
             (&mut self.ropes, &mut self.own),
