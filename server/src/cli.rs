@@ -305,19 +305,19 @@ fn print_verdict(design: &Path, feasibility: &Feasibility) -> anyhow::Result<()>
 /// verdict order: the knot's learning sets the rope laid before it (§IV), here on the
 /// simulated rope.
 fn knots_to_learn<'a>(design: &Design, plan: &Plan, sim: &'a Simulation) -> Vec<&'a str> {
+    let learnable = |k: &&str| {
+        design
+            .knots
+            .iter()
+            .position(|knot| knot.id == *k)
+            .is_some_and(|i| Trial::from_plan(design, plan, i).is_ok())
+    };
     let mut out: Vec<&str> = Vec::new();
     for v in &sim.feasibility.violations {
         let to = (v.code == Code::SagMismatch)
             .then(|| sim.links.iter().find(|l| Some(&l.id) == v.link.as_ref()))
             .flatten()
             .map(|l| l.to.as_str());
-        let learnable = |k: &&str| {
-            design
-                .knots
-                .iter()
-                .position(|knot| knot.id == *k)
-                .is_some_and(|i| Trial::from_plan(design, plan, i).is_ok())
-        };
         if let Some(knot) = to.filter(|k| !out.contains(k)).filter(learnable) {
             out.push(knot);
         }

@@ -108,7 +108,7 @@ impl Pairs {
     /// Finds the segment pairs of `bodies` whose boxes, grown by `reach` (m), overlap; skips
     /// pairs on one rope less than `2 reach` of rope apart (they are neighbours, not a
     /// crossing). Sweeps along `axis` (0, 1, 2 for x, y, z), best the one the ropes spread
-    /// furthest along ([`spread_axis`]): a link hanging across the sweep axis has all its
+    /// furthest along ([`spread_axis`] of their [`boxes_of`]): a link hanging across the sweep axis has all its
     /// segments' intervals overlapping, every pair of them a candidate. Cost:
     /// O(n log n + candidates).
     pub(crate) fn find(&mut self, bodies: &[Body], axis: usize, reach: f64) {
@@ -335,34 +335,45 @@ pub(crate) struct SelfContact {
     pub(crate) overlap: f64,
 }
 
-/// The axis (0, 1, 2 for x, y, z) along which the points of `bodies` spread furthest.
+/// The box `[lo, hi]` (m) of one body's points; `None` for a body without points.
+pub(crate) type PointsBox = Option<[Vector3<f64>; 2]>;
+
+/// The box of each of `bodies`' points, in body order, into `out` (its buffer reused).
 /// Cost: O(points).
-pub(crate) fn spread_axis(bodies: &[Body]) -> usize {
-    let mut points = bodies.iter().flat_map(|b| b.x.iter());
-    let Some(first) = points.next() else {
-        return 0;
-    };
-    let (lo, hi) = points.fold((*first, *first), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
-    (hi - lo).imax()
+pub(crate) fn boxes_of(bodies: &[Body], out: &mut Vec<PointsBox>) {
+    out.clear();
+    out.extend(bodies.iter().map(|b| {
+        let (first, rest) = b.x.split_first()?;
+        let (lo, hi) = rest
+            .iter()
+            .fold((*first, *first), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
+        Some([lo, hi])
+    }));
 }
 
-/// Whether the boxes of `bodies`' points, grown by `reach` (m), are apart: no segment of one
-/// can then be found near another's by [`Pairs::find`]. Cost: O(points + bodies²).
-pub(crate) fn bodies_apart(bodies: &[Body], reach: f64) -> bool {
-    let boxes: Vec<_> = bodies
+/// The axis (0, 1, 2 for x, y, z) along which the points in `boxes` ([`boxes_of`]) spread
+/// furthest: their union's longest side (0 without a point). Cost: O(boxes).
+pub(crate) fn spread_axis(boxes: &[PointsBox]) -> usize {
+    let union = boxes
         .iter()
-        .filter_map(|b| {
-            let (first, rest) = b.x.split_first()?;
-            let (lo, hi) = rest
-                .iter()
-                .fold((*first, *first), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
-            let grow = Vector3::repeat(reach);
-            Some([lo - grow, hi + grow])
-        })
-        .collect();
-    boxes.iter().enumerate().all(|(i, [alo, ahi])| {
+        .flatten()
+        .copied()
+        .reduce(|[alo, ahi], [blo, bhi]| [alo.inf(&blo), ahi.sup(&bhi)]);
+    union.map_or(0, |[lo, hi]| (hi - lo).imax())
+}
+
+/// Whether the bodies' point boxes ([`boxes_of`]), grown by `reach` (m), are apart: no
+/// segment of one can then be found near another's by [`Pairs::find`]. Cost: O(boxes²).
+pub(crate) fn boxes_apart(boxes: &[PointsBox], reach: f64) -> bool {
+    let grow = Vector3::repeat(reach);
+    let grown = || {
         boxes
             .iter()
+            .flatten()
+            .map(|[lo, hi]| [lo - grow, hi + grow])
+    };
+    grown().enumerate().all(|(i, [alo, ahi])| {
+        grown()
             .skip(i + 1)
             .all(|[blo, bhi]| (0..3).any(|k| alo[k] > bhi[k] || blo[k] > ahi[k]))
     })
@@ -407,10 +418,17 @@ mod tests {
         Body::new(&points, 0.012 / GRAVITY, false, 0.02)
     }
 
+    /// The boxes of `bodies`' points.
+    fn boxes(bodies: &[Body]) -> Vec<PointsBox> {
+        let mut out = Vec::new();
+        boxes_of(bodies, &mut out);
+        out
+    }
+
     /// The pairs found, as sorted (body, segment) pairs, each pair's lower segment first.
     fn found(bodies: &[Body]) -> Vec<[(u32, u32); 2]> {
         let mut pairs = Pairs::default();
-        pairs.find(bodies, spread_axis(bodies), 0.006);
+        pairs.find(bodies, spread_axis(&boxes(bodies)), 0.006);
         let mut out: Vec<[(u32, u32); 2]> = pairs
             .pairs
             .iter()
@@ -471,8 +489,8 @@ mod tests {
             .chain((1..=10).map(|k| [0.1 - 0.02 * k as f64, 0.35, 0.0]))
             .collect();
         let bodies = [looped(0.0), rope(&bent)];
-        assert!(!bodies_apart(&bodies, 0.006));
-        let axis = spread_axis(&bodies);
+        assert!(!boxes_apart(&boxes(&bodies), 0.006));
+        let axis = spread_axis(&boxes(&bodies));
         let mut all = Pairs::default();
         all.find(&bodies, axis, 0.006);
         assert!(!all.join_bodies());
@@ -490,7 +508,7 @@ mod tests {
         }
         assert!(all.pairs.len() > 10, "the loop's pairs: {:?}", all.pairs);
         // Ropes far apart are apart; a rope moved onto the other is not.
-        assert!(bodies_apart(&[looped(0.0), looped(2.0)], 0.006));
-        assert!(!bodies_apart(&[looped(0.0), looped(0.0)], 0.006));
+        assert!(boxes_apart(&boxes(&[looped(0.0), looped(2.0)]), 0.006));
+        assert!(!boxes_apart(&boxes(&[looped(0.0), looped(0.0)]), 0.006));
     }
 }

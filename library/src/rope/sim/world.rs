@@ -14,7 +14,8 @@ use nalgebra::Vector3;
 use super::body::{Body, End, PAYOUT_GAP, REEL_GAP, TENSION_SMOOTHING_S};
 use super::chain::{self, ChainWork};
 use super::contact::{
-    BarShape, Friction, Pairs, RopeContact, SelfContact, bodies_apart, deepest_bar, spread_axis,
+    BarShape, Friction, Pairs, PointsBox, RopeContact, SelfContact, boxes_apart, boxes_of,
+    deepest_bar, spread_axis,
 };
 
 /// Fastest a rope point moves in one substep (m/s): several times a vehicle's top speed.
@@ -47,6 +48,8 @@ pub(crate) struct World {
     pub(crate) bars: Vec<BarShape>,
     pub(crate) physics: Physics,
     pairs: Pairs,
+    /// The box of each body's points this substep, by body.
+    boxes: Vec<PointsBox>,
     /// Each body's contacts found for its solve, by body.
     scratch: Vec<Scratch>,
     /// Each body's solver state, by body: its contacts and their modes last from one pass to
@@ -81,6 +84,7 @@ impl World {
             bars,
             physics,
             pairs: Pairs::default(),
+            boxes: Vec::new(),
             scratch: Vec::new(),
             chains: Vec::new(),
         }
@@ -129,14 +133,16 @@ impl World {
         }
         // Boxes grown by the rope's radius plus its diameter of motion during the passes.
         let reach = 3.0 * p.diameter;
-        let axis = spread_axis(&self.bodies);
         let n = self.bodies.len();
         self.chains.resize_with(n, ChainWork::default);
         self.scratch.resize_with(n, Scratch::default);
-        let apart = bodies_apart(&self.bodies, reach);
+        boxes_of(&self.bodies, &mut self.boxes);
+        let apart = boxes_apart(&self.boxes, reach);
         if !apart {
-            self.pairs.find(&self.bodies, axis, reach);
+            self.pairs
+                .find(&self.bodies, spread_axis(&self.boxes), reach);
         }
+        let boxes = &self.boxes;
         let step = Step {
             physics: p,
             bars: &self.bars,
@@ -170,7 +176,7 @@ impl World {
             // spread furthest along: then a rope moves as it would in a world of its own.
             let alone = |b: usize, body: &mut Body, work: &mut ChainWork, scratch: &mut Scratch| {
                 if apart {
-                    let own_axis = spread_axis(std::slice::from_ref(&*body));
+                    let own_axis = spread_axis(boxes.get(b..=b).unwrap_or_default());
                     scratch.pairs.find_alone((body, b as u32), own_axis, reach);
                 }
                 for pass in 0..p.iterations {
