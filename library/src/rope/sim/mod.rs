@@ -296,9 +296,26 @@ pub fn simulate_until(
     design: &Design,
     plan: &Plan,
     params: &SimParams,
-    stop: &dyn Fn() -> bool,
+    stop: &(dyn Fn() -> bool + Sync),
 ) -> Result<Simulation, SimError> {
     params.check()?;
+    // With `parallel` the substeps run on one of rayon's threads, which then shares each
+    // substep's ropes with the pool's other threads directly. From a thread outside the pool,
+    // every substep handed its ropes over and waited to be woken: a tenth of the canopy's
+    // time went to the kernel, even with one thread.
+    #[cfg(feature = "parallel")]
+    return rayon::scope(|_| run(design, plan, params, stop));
+    #[cfg(not(feature = "parallel"))]
+    run(design, plan, params, stop)
+}
+
+/// [`simulate_until`] once its parameters are checked, on the calling thread.
+fn run(
+    design: &Design,
+    plan: &Plan,
+    params: &SimParams,
+    stop: &(dyn Fn() -> bool + Sync),
+) -> Result<Simulation, SimError> {
     let rope_radius = design.rope.diameter_m / 2.0;
     let bars: Vec<BarShape> = design
         .bars

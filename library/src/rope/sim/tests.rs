@@ -477,16 +477,13 @@ fn sweep_round(
 fn a_simulation_stops_when_asked() {
     let design = crate::fixtures::munter();
     let plan = crate::plan(&design).expect("plans");
-    let calls = std::cell::Cell::new(0);
-    let stop = || {
-        calls.set(calls.get() + 1);
-        calls.get() > 3
-    };
+    let calls = std::sync::atomic::AtomicUsize::new(0);
+    let stop = || calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1 > 3;
     match super::simulate_until(&design, &plan, &super::SimParams::default(), &stop) {
         Err(super::SimError::Stopped { t }) => assert!(t > 0.0, "{t}"),
         other => panic!("{other:?}"),
     }
-    assert_eq!(calls.get(), 4);
+    assert_eq!(calls.load(std::sync::atomic::Ordering::Relaxed), 4);
 }
 
 /// A rope falling across another at 8 m/s moves 8 mm (two diameters) a substep: it must meet
