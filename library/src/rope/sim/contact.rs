@@ -342,13 +342,16 @@ pub(crate) type PointsBox = Option<[Vector3<f64>; 2]>;
 /// Cost: O(points).
 pub(crate) fn boxes_of(bodies: &[Body], out: &mut Vec<PointsBox>) {
     out.clear();
-    out.extend(bodies.iter().map(|b| {
-        let (first, rest) = b.x.split_first()?;
-        let (lo, hi) = rest
-            .iter()
-            .fold((*first, *first), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
-        Some([lo, hi])
-    }));
+    out.extend(bodies.iter().map(box_of));
+}
+
+/// The box of `body`'s points (`None` without a point). Cost: O(points).
+pub(crate) fn box_of(body: &Body) -> PointsBox {
+    let (first, rest) = body.x.split_first()?;
+    let (lo, hi) = rest
+        .iter()
+        .fold((*first, *first), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
+    Some([lo, hi])
 }
 
 /// The axis (0, 1, 2 for x, y, z) along which the points in `boxes` ([`boxes_of`]) spread

@@ -264,6 +264,7 @@ impl SimParams {
 
 /// One knot being followed: its index, bar, the birth times of its rope, and where it gripped
 /// its bar when it was tied.
+#[derive(Debug, Clone)]
 struct Watch {
     knot: usize,
     bar: BarShape,
@@ -336,6 +337,7 @@ fn run(
     let mut world = World::new(bars.clone(), physics);
     let layings = drive::layings(design, plan, rope_radius);
     let mass_per_m = design.rope.weight_per_m / GRAVITY;
+    // The knots followed, by the body that lays them.
     let mut watches = watches(design, plan, &layings, &bars);
     let dt = params.substep_s;
     // The knots' ropes are read every PROGRESS_STEP_S, counted in substeps.
@@ -355,50 +357,29 @@ fn run(
         .iter()
         .map(|l| Body::new(&[l.anchor], mass_per_m, true, params.segment_m))
         .collect();
-    let (mut t, mut settled) = (t0, layings.is_empty());
-    let mut k: u64 = 0;
-    let mut last_check: Vec<Vector3<f64>> = Vec::new();
-    while t0.is_finite() && !settled {
-        t = t0 + k as f64 * dt;
-        k += 1;
-        let laying_done = t > t1;
-        if laying_done {
-            world.physics.damping_per_s = params.settle_damping_per_s;
-        }
-        for (laying, body) in layings.iter().zip(world.bodies.iter_mut()) {
-            if t < laying.attach {
-                continue;
+    // Readies body `b` for the substep ending at `t`: its end where its vehicle is. After
+    // its last move the vehicle holds the rope fast where it let go of the knot (its spool
+    // locked): the knot then holds its link against the tail.
+    let ready = |b: usize, body: &mut Body, t: f64| {
+        let Some(laying) = layings.get(b).filter(|l| t >= l.attach) else {
+            return;
+        };
+        match laying.spool(t.min(laying.release)) {
+            Some((at, vel, force)) if t <= laying.release => {
+                body.end = End::Spool { at, vel, force };
             }
-            // After its last move the vehicle holds the rope fast where it let go of the knot
-            // (its spool locked): the knot then holds its link against the tail.
-            match laying.spool(t.min(laying.release)) {
-                Some((at, vel, force)) if t <= laying.release => {
-                    body.end = End::Spool { at, vel, force };
+            Some(_) => {
+                if let Some(&end) = body.x.last() {
+                    body.hold_end(end);
                 }
-                Some(_) => {
-                    if let Some(&end) = body.x.last() {
-                        body.hold_end(end);
-                    }
-                }
-                None => body.end = End::Free,
             }
+            None => body.end = End::Free,
         }
-        world.substep(t);
-        if k.is_multiple_of(STOP_CHECK_STEPS) && stop() {
-            return Err(SimError::Stopped { t });
-        }
-        let points: usize = world.bodies.iter().map(Body::len).sum();
-        if points > MAX_POINTS {
-            return Err(SimError::TooLarge {
-                points,
-                limit: MAX_POINTS,
-            });
-        }
+    };
+    // Reads `body`'s knots `watches` after substep number `k`, ending at `t`.
+    let read = |body: &Body, watches: &mut Vec<Watch>, k: u64, t: f64| {
         let look = k.is_multiple_of(progress_steps);
-        for w in &mut watches {
-            let Some(body) = world.bodies.get(w.body) else {
-                continue;
-            };
+        for w in watches {
             if w.tied.is_none() && t >= w.tied_at {
                 w.tied = report::grip(body, &w.bar, w.born, physics.diameter);
             }
@@ -410,6 +391,81 @@ fn run(
                     .and_then(|g| report::read_pdata(body, &w.bar, &g, knot_reach(kp), kp));
                 tracker.look(t, reading.as_ref());
             }
+        }
+    };
+    let (mut t, mut settled) = (t0, layings.is_empty());
+    // Substeps done; substep `k` (from 1) ends at t0 + (k − 1) dt.
+    let mut k: u64 = 0;
+    let mut last_check: Vec<Vector3<f64>> = Vec::new();
+    let mut times: Vec<f64> = Vec::new();
+    while t0.is_finite() && !settled {
+        // The next block of substeps: up to the next check of the stop condition or of
+        // settling, the next frame, or the end of the laying, where the world is read whole.
+        let laying_done = t0 + k as f64 * dt > t1;
+        if laying_done {
+            world.physics.damping_per_s = params.settle_damping_per_s;
+        }
+        times.clear();
+        for next in k + 1.. {
+            let at = t0 + (next - 1) as f64 * dt;
+            if (at > t1) != laying_done {
+                break;
+            }
+            times.push(at);
+            if next.is_multiple_of(STOP_CHECK_STEPS)
+                || next.is_multiple_of(SETTLE_CHECK_STEPS)
+                || (params.frame_rate_hz > 0.0 && at >= next_frame)
+            {
+                break;
+            }
+        }
+        // Ropes apart through the last block likely stay apart through this one: each then
+        // runs through it on its own thread. Else, or where they came near, substep by
+        // substep.
+        let stepped = (times.len() > 1 && world.apart_for(times.len()))
+            .then(|| {
+                world.block(
+                    &times,
+                    &mut watches,
+                    |b, body, i| ready(b, body, times.get(i).copied().unwrap_or(t)),
+                    |body, watches, i| {
+                        read(
+                            body,
+                            watches,
+                            k + 1 + i as u64,
+                            times.get(i).copied().unwrap_or(t),
+                        )
+                    },
+                )
+            })
+            .flatten();
+        let points = match stepped {
+            Some(points) => points,
+            None => {
+                let mut points = Vec::with_capacity(times.len());
+                for (i, &at) in times.iter().enumerate() {
+                    for (b, body) in world.bodies.iter_mut().enumerate() {
+                        ready(b, body, at);
+                    }
+                    world.substep(at);
+                    for (body, watches) in world.bodies.iter().zip(watches.iter_mut()) {
+                        read(body, watches, k + 1 + i as u64, at);
+                    }
+                    points.push(world.bodies.iter().map(Body::len).sum());
+                }
+                points
+            }
+        };
+        k += times.len() as u64;
+        t = times.last().copied().unwrap_or(t);
+        if k.is_multiple_of(STOP_CHECK_STEPS) && stop() {
+            return Err(SimError::Stopped { t });
+        }
+        if let Some(&points) = points.iter().find(|p| **p > MAX_POINTS) {
+            return Err(SimError::TooLarge {
+                points,
+                limit: MAX_POINTS,
+            });
         }
         if params.frame_rate_hz > 0.0 && t >= next_frame {
             frames.push(frame(&world, t));
@@ -440,6 +496,7 @@ fn run(
             }
         }
     }
+    let watches: Vec<Watch> = watches.into_iter().flatten().collect();
     Ok(outcome(
         design,
         plan,
@@ -450,17 +507,18 @@ fn run(
     ))
 }
 
-/// The knots to follow: each tied knot of a laid rope, with the birth window of its rope
-/// (from the previous knot's last arc to the next one's first) and when it is tied.
+/// The knots to follow, by the body (laying) whose rope ties them: each tied knot of a laid
+/// rope, with the birth window of its rope (from the previous knot's last arc to the next
+/// one's first) and when it is tied.
 fn watches(
     design: &Design,
     plan: &Plan,
     layings: &[drive::Laying],
     bars: &[BarShape],
-) -> Vec<Watch> {
-    let mut out = Vec::new();
+) -> Vec<Vec<Watch>> {
+    let mut out: Vec<Vec<Watch>> = layings.iter().map(|_| Vec::new()).collect();
     // Body `body` lays `layings[body]`.
-    for (body, laying) in layings.iter().enumerate() {
+    for (body, (laying, out)) in layings.iter().zip(out.iter_mut()).enumerate() {
         let Some(rope) = design.ropes.get(laying.rope) else {
             continue;
         };

@@ -190,11 +190,9 @@ fn each_rope_keeps_its_own_bar_contacts_between_passes() {
     }
 }
 
-#[test]
-fn ropes_apart_move_as_each_would_alone() {
-    // A rope sliding over a bar and one falling onto a second bar 3 m away never touch: the
-    // world steps each alone (on rayon's threads with the `parallel` feature), and each must
-    // move bit for bit as it does in a world of its own.
+/// Two ropes that never touch, in a world of two bars: one sliding over [`the_bar`], one
+/// falling onto a second bar 3 m away; and the world's constants.
+fn two_ropes_apart() -> (Vec<BarShape>, Physics, [Body; 2]) {
     let far = Vector3::new(3.0, 0.0, 0.0);
     let sliding = over_the_bar(BAR_RADIUS + 0.002, 0.02);
     let falling: Vec<_> = sliding
@@ -207,7 +205,6 @@ fn ropes_apart_move_as_each_would_alone() {
         BAR_RADIUS,
         0.002,
     );
-    let p = physics(0.004, 0.1, 0.5);
     let rope = |points: &[Vector3<f64>]| {
         let mut body = Body::new(points, 0.012 / GRAVITY, false, 0.02);
         if let Some(w) = body.w.first_mut() {
@@ -215,7 +212,30 @@ fn ropes_apart_move_as_each_would_alone() {
         }
         body
     };
-    let bars = vec![the_bar(), second_bar];
+    (
+        vec![the_bar(), second_bar],
+        physics(0.004, 0.1, 0.5),
+        [rope(&sliding), rope(&falling)],
+    )
+}
+
+/// Asserts that `a` and `b` hold the same ropes, bit for bit.
+fn assert_same_bits(a: &[Body], b: &[Body]) {
+    assert_eq!(a.len(), b.len(), "rope count");
+    for (r, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!(x.x.len() == y.x.len(), "rope {r} changed length");
+        for (i, (p, q)) in x.x.iter().zip(&y.x).enumerate() {
+            assert!(p == q, "rope {r} point {i} at {p:?} and at {q:?}");
+        }
+    }
+}
+
+#[test]
+fn ropes_apart_move_as_each_would_alone() {
+    // The world steps each rope alone (on rayon's threads with the `parallel` feature), and
+    // each must move bit for bit as it does in a world of its own.
+    let (bars, p, [sliding, falling]) = two_ropes_apart();
+    let (from_sliding, from_falling) = (sliding.x.clone(), falling.x.clone());
     let step = |bodies: Vec<Body>| {
         let mut world = World::new(bars.clone(), p);
         world.bodies = bodies;
@@ -224,17 +244,12 @@ fn ropes_apart_move_as_each_would_alone() {
         }
         world.bodies
     };
-    let together = step(vec![rope(&sliding), rope(&falling)]);
-    let alone = [step(vec![rope(&sliding)]), step(vec![rope(&falling)])];
-    for (b, (with, without)) in together.iter().zip(alone.iter().flatten()).enumerate() {
-        assert!(with.x.len() == without.x.len(), "rope {b} changed length");
-        for (i, (x, y)) in with.x.iter().zip(&without.x).enumerate() {
-            assert!(
-                x == y,
-                "rope {b} point {i} at {x:?} with the other rope, {y:?} alone"
-            );
-        }
-    }
+    let together = step(vec![sliding.clone(), falling.clone()]);
+    let alone: Vec<Body> = [step(vec![sliding]), step(vec![falling])]
+        .into_iter()
+        .flatten()
+        .collect();
+    assert_same_bits(&together, &alone);
     // The two did move: one slid over its bar, the other fell onto its own.
     let moved = |b: &Body, from: &[Vector3<f64>]| {
         b.x.iter()
@@ -242,8 +257,74 @@ fn ropes_apart_move_as_each_would_alone() {
             .map(|(x, y)| (x - y).norm())
             .fold(0.0, f64::max)
     };
-    let (slid, fell) = (moved(&together[0], &sliding), moved(&together[1], &falling));
+    let (slid, fell) = (
+        moved(&together[0], &from_sliding),
+        moved(&together[1], &from_falling),
+    );
     assert!(slid > 0.01 && fell > 0.01, "slid {slid} m, fell {fell} m");
+}
+
+#[test]
+fn a_block_of_substeps_moves_ropes_apart_as_substeps_do() {
+    let (bars, p, ropes) = two_ropes_apart();
+    let times: Vec<f64> = (0..400).map(|k| k as f64 * p.dt).collect();
+    let mut by_substep = World::new(bars.clone(), p);
+    by_substep.bodies = ropes.to_vec();
+    for &t in &times {
+        by_substep.substep(t);
+    }
+    let mut by_block = World::new(bars, p);
+    by_block.bodies = ropes.to_vec();
+    // Each rope's lane counts the substeps it was readied for and read after.
+    let mut lanes = vec![(0_usize, 0_usize); 2];
+    for block in times.chunks(100) {
+        let points = by_block.block(
+            block,
+            &mut lanes,
+            |_, _, _| {},
+            |_, lane, i| *lane = (lane.0 + 1, i + 1),
+        );
+        let want = by_block.bodies.iter().map(Body::len).sum::<usize>();
+        assert_eq!(points.as_deref().and_then(<[_]>::last), Some(&want));
+    }
+    assert_same_bits(&by_block.bodies, &by_substep.bodies);
+    assert_eq!(lanes, vec![(400, 100); 2]);
+}
+
+#[test]
+fn a_block_where_ropes_come_near_leaves_the_world_as_it_was() {
+    // A rope falling towards one hanging over the bar below it: their boxes are apart at
+    // first, then meet within the block, which is then undone whole.
+    let sliding = Body::new(
+        &over_the_bar(BAR_RADIUS + 0.002, 0.02),
+        0.012 / GRAVITY,
+        false,
+        0.02,
+    );
+    let above = straight(
+        Vector3::new(-0.4, 0.0, 2.15),
+        Vector3::new(0.4, 0.0, 2.15),
+        40,
+    );
+    let falling = Body::new(&above, 0.012 / GRAVITY, false, 0.02);
+    let p = physics(0.004, 0.1, 0.5);
+    let mut world = World::new(vec![the_bar()], p);
+    world.bodies = vec![sliding, falling];
+    let before = world.bodies.clone();
+    let mut lanes = vec![0_usize; 2];
+    let times: Vec<f64> = (0..300).map(|k| k as f64 * p.dt).collect();
+    let points = world.block(&times, &mut lanes, |_, _, _| {}, |_, lane, _| *lane += 1);
+    assert!(points.is_none(), "the falling rope reached the other's box");
+    assert_eq!(lanes, vec![0; 2]);
+    assert_same_bits(&world.bodies, &before);
+    // Stepped substep by substep from there, it moves as a world that never tried the block.
+    let mut fresh = World::new(vec![the_bar()], p);
+    fresh.bodies = before;
+    for &t in &times {
+        world.substep(t);
+        fresh.substep(t);
+    }
+    assert_same_bits(&world.bodies, &fresh.bodies);
 }
 
 #[test]

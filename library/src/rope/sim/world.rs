@@ -14,7 +14,7 @@ use nalgebra::Vector3;
 use super::body::{Body, End, PAYOUT_GAP, REEL_GAP, TENSION_SMOOTHING_S};
 use super::chain::{self, ChainWork};
 use super::contact::{
-    BarShape, Friction, Pairs, PointsBox, RopeContact, SelfContact, boxes_apart, boxes_of,
+    BarShape, Friction, Pairs, PointsBox, RopeContact, SelfContact, box_of, boxes_apart, boxes_of,
     deepest_bar, spread_axis,
 };
 
@@ -50,11 +50,23 @@ pub(crate) struct World {
     pairs: Pairs,
     /// The box of each body's points this substep, by body.
     boxes: Vec<PointsBox>,
-    /// Each body's contacts found for its solve, by body.
-    scratch: Vec<Scratch>,
-    /// Each body's solver state, by body: its contacts and their modes last from one pass to
-    /// the next (shared, one rope's pass read the other's).
-    chains: Vec<ChainWork>,
+    /// Each body's solver state, by body.
+    solvers: Vec<Solver>,
+    /// How many substeps in a row, up to the last, found every body's box apart.
+    apart_for: usize,
+}
+
+/// One body's solver state: its chain's (its contacts and their modes last from one pass to
+/// the next), its contacts found for a solve, and what it recorded through a block
+/// ([`World::block`]).
+#[derive(Debug, Clone, Default)]
+struct Solver {
+    work: ChainWork,
+    scratch: Scratch,
+    /// Its box after each substep's prediction, through the block.
+    boxes: Vec<PointsBox>,
+    /// How many points it had after each substep, through the block.
+    lens: Vec<usize>,
 }
 
 /// One body's contacts for a solve: with other ropes and with itself, and its pairs where it
@@ -85,8 +97,8 @@ impl World {
             physics,
             pairs: Pairs::default(),
             boxes: Vec::new(),
-            scratch: Vec::new(),
-            chains: Vec::new(),
+            solvers: Vec::new(),
+            apart_for: 0,
         }
     }
 
@@ -94,50 +106,15 @@ impl World {
     /// born at `t`. Cost: O(points + contact pairs) per solver pass.
     pub(crate) fn substep(&mut self, t: f64) {
         let p = self.physics;
-        let dt = p.dt;
-        let keep = (-p.damping_per_s * dt).exp();
-        let g = Vector3::new(0.0, 0.0, -GRAVITY);
         for body in &mut self.bodies {
-            if let (End::Spool { at, force, .. }, Some(&x), Some(&w)) =
-                (body.end, body.x.last(), body.w.last())
-                && let Some(dir) = (at - x).try_normalize(1e-12)
-                && let Some(v) = body.v.last_mut()
-            {
-                *v += dir * (force * w * dt);
-            }
-            for ((x, prev), (v, &w)) in body
-                .x
-                .iter_mut()
-                .zip(body.prev.iter_mut())
-                .zip(body.v.iter_mut().zip(&body.w))
-            {
-                *prev = *x;
-                if w > 0.0 {
-                    *v = (*v + g * dt) * keep;
-                    *x += *v * dt;
-                } else {
-                    *v = Vector3::zeros();
-                }
-            }
-            let blend = (dt / TENSION_SMOOTHING_S).min(1.0);
-            for ((t, s), l) in body
-                .tension
-                .iter_mut()
-                .zip(body.smooth.iter_mut())
-                .zip(body.lambda.iter_mut())
-            {
-                *t = (-*l).max(0.0);
-                *s += (*t - *s) * blend;
-                *l = 0.0;
-            }
+            predict(body, &p);
         }
-        // Boxes grown by the rope's radius plus its diameter of motion during the passes.
-        let reach = 3.0 * p.diameter;
+        let reach = reach(&p);
         let n = self.bodies.len();
-        self.chains.resize_with(n, ChainWork::default);
-        self.scratch.resize_with(n, Scratch::default);
+        self.solvers.resize_with(n, Solver::default);
         boxes_of(&self.bodies, &mut self.boxes);
         let apart = boxes_apart(&self.boxes, reach);
+        self.apart_for = if apart { self.apart_for + 1 } else { 0 };
         if !apart {
             self.pairs
                 .find(&self.bodies, spread_axis(&self.boxes), reach);
@@ -154,12 +131,12 @@ impl World {
             // they are now.
             for pass in 0..p.iterations {
                 for b in 0..n {
-                    let (Some(work), Some(scratch)) =
-                        (self.chains.get_mut(b), self.scratch.get_mut(b))
-                    else {
+                    let Some(solver) = self.solvers.get_mut(b) else {
                         continue;
                     };
                     let bodies = &self.bodies;
+                    let work = &mut solver.work;
+                    let scratch = &mut solver.scratch;
                     scratch.contacts(&step, (|i| bodies.get(i as usize), b), work, pass);
                     if let Some(body) = self.bodies.get_mut(b) {
                         step.solve(body, scratch, work, pass);
@@ -171,38 +148,150 @@ impl World {
             }
         } else {
             // No rope touches another: each is stepped alone, the same bits in any order, so
-            // on as many threads as there are ropes where the build allows. Where the ropes'
-            // boxes are apart each finds its own pairs, swept along the axis its own points
-            // spread furthest along: then a rope moves as it would in a world of its own.
-            let alone = |b: usize, body: &mut Body, work: &mut ChainWork, scratch: &mut Scratch| {
-                if apart {
-                    let own_axis = spread_axis(boxes.get(b..=b).unwrap_or_default());
-                    scratch.pairs.find_alone((body, b as u32), own_axis, reach);
-                }
-                for pass in 0..p.iterations {
-                    let alone = |i: u32| (i as usize == b).then_some(&*body);
-                    scratch.contacts(&step, (alone, b), work, pass);
-                    step.solve(body, scratch, work, pass);
-                }
-                step.finish(body);
-            };
+            // on as many threads as there are ropes where the build allows.
+            let own = |b: usize| apart.then(|| boxes.get(b..=b).unwrap_or_default());
             each_body(
-                (&mut self.bodies, &mut self.chains, &mut self.scratch),
-                alone,
+                (&mut self.bodies, &mut self.solvers, &mut vec![(); n]),
+                |b, body, solver, _| step.alone(b, body, solver, own(b)),
             );
         }
+    }
+
+    /// Whether the last `steps` substeps, at least, found every body's box apart: then the
+    /// next ones likely will too, and a [`World::block`] of them is worth trying.
+    pub(crate) fn apart_for(&self, steps: usize) -> bool {
+        self.apart_for >= steps
+    }
+
+    /// Steps the world through the substeps ending at `times` (s), as many
+    /// [`World::substep`]s would bit for bit, where at each of them every body's box stays
+    /// apart from the others': then no body reads another, and each runs through the whole
+    /// block on its own (on rayon's threads with the `parallel` feature) instead of all
+    /// meeting at every substep, the slowest rope's substep holding the others up.
+    ///
+    /// Arguments: the times; each body's `lanes` entry, what it carries through the block;
+    /// `before(b, body, i)`, which readies body `b` for substep `i` of the block (its end),
+    /// and `after(body, lane, i)`, which reads it after. Returns how many points the world had
+    /// after each substep, or `None` where at some substep two boxes were not apart: then the
+    /// world and the lanes are as they were, for the caller to step substep by substep (also
+    /// when there is not one lane per body).
+    /// Cost: what the substeps cost, plus a copy of every body and its solver state.
+    pub(crate) fn block<L: Clone + Send>(
+        &mut self,
+        times: &[f64],
+        lanes: &mut [L],
+        before: impl Fn(usize, &mut Body, usize) + Sync,
+        after: impl Fn(&Body, &mut L, usize) + Sync,
+    ) -> Option<Vec<usize>> {
+        let p = self.physics;
+        let n = self.bodies.len();
+        if lanes.len() != n {
+            return None;
+        }
+        self.solvers.resize_with(n, Solver::default);
+        let saved = (self.bodies.clone(), self.solvers.clone(), lanes.to_vec());
+        let bars = &self.bars;
+        each_body(
+            (&mut self.bodies, &mut self.solvers, lanes),
+            |b, body, solver, lane| {
+                solver.boxes.clear();
+                solver.lens.clear();
+                for (i, &t) in times.iter().enumerate() {
+                    before(b, body, i);
+                    predict(body, &p);
+                    let own = box_of(body);
+                    let step = Step {
+                        physics: p,
+                        bars,
+                        pairs: None,
+                        t,
+                    };
+                    step.alone(b, body, solver, Some(std::slice::from_ref(&own)));
+                    solver.boxes.push(own);
+                    solver.lens.push(body.len());
+                    after(body, lane, i);
+                }
+            },
+        );
+        let reach = reach(&p);
+        let mut points = Vec::with_capacity(times.len());
+        for i in 0..times.len() {
+            self.boxes.clear();
+            self.boxes.extend(
+                self.solvers
+                    .iter()
+                    .map(|s| s.boxes.get(i).copied().flatten()),
+            );
+            if !boxes_apart(&self.boxes, reach) {
+                let (bodies, solvers, kept) = saved;
+                (self.bodies, self.solvers) = (bodies, solvers);
+                lanes.clone_from_slice(&kept);
+                self.apart_for = 0;
+                return None;
+            }
+            points.push(self.solvers.iter().filter_map(|s| s.lens.get(i)).sum());
+        }
+        self.apart_for += times.len();
+        Some(points)
     }
 
     /// How many times the chain has been solved, over every body and pass.
     #[cfg(test)]
     pub(crate) fn solves(&self) -> u64 {
-        self.chains.iter().map(|c| c.solves).sum()
+        self.solvers.iter().map(|s| s.work.solves).sum()
     }
 
     /// Kinetic energy of every rope (J).
     #[cfg(test)]
     pub(crate) fn kinetic_energy(&self) -> f64 {
         self.bodies.iter().map(Body::kinetic_energy).sum()
+    }
+}
+
+/// How far apart (m) two points' boxes are grown to find their segments' contacts: the
+/// rope's radius plus its diameter of motion during the passes.
+fn reach(p: &Physics) -> f64 {
+    3.0 * p.diameter
+}
+
+/// Predicts `body`'s points for a substep under `p`: the spool's pull on its last point,
+/// gravity and damping on every free point; keeps where they were and takes the segments'
+/// tensions from the last substep's multipliers.
+fn predict(body: &mut Body, p: &Physics) {
+    let dt = p.dt;
+    let keep = (-p.damping_per_s * dt).exp();
+    let g = Vector3::new(0.0, 0.0, -GRAVITY);
+    if let (End::Spool { at, force, .. }, Some(&x), Some(&w)) =
+        (body.end, body.x.last(), body.w.last())
+        && let Some(dir) = (at - x).try_normalize(1e-12)
+        && let Some(v) = body.v.last_mut()
+    {
+        *v += dir * (force * w * dt);
+    }
+    for ((x, prev), (v, &w)) in body
+        .x
+        .iter_mut()
+        .zip(body.prev.iter_mut())
+        .zip(body.v.iter_mut().zip(&body.w))
+    {
+        *prev = *x;
+        if w > 0.0 {
+            *v = (*v + g * dt) * keep;
+            *x += *v * dt;
+        } else {
+            *v = Vector3::zeros();
+        }
+    }
+    let blend = (dt / TENSION_SMOOTHING_S).min(1.0);
+    for ((t, s), l) in body
+        .tension
+        .iter_mut()
+        .zip(body.smooth.iter_mut())
+        .zip(body.lambda.iter_mut())
+    {
+        *t = (-*l).max(0.0);
+        *s += (*t - *s) * blend;
+        *l = 0.0;
     }
 }
 
@@ -251,6 +340,26 @@ impl Scratch {
 }
 
 impl Step<'_> {
+    /// Steps `body` (world index `b`) through the substep's passes alone, reading no other
+    /// body: with the pairs it finds itself, swept along the axis its own points spread
+    /// furthest along (its box `own`) where every box is apart, so that it moves as it would
+    /// in a world of its own, else with the world's.
+    fn alone(&self, b: usize, body: &mut Body, solver: &mut Solver, own: Option<&[PointsBox]>) {
+        let (work, scratch) = (&mut solver.work, &mut solver.scratch);
+        if let Some(own) = own {
+            let reach = reach(&self.physics);
+            scratch
+                .pairs
+                .find_alone((body, b as u32), spread_axis(own), reach);
+        }
+        for pass in 0..self.physics.iterations {
+            let alone = |i: u32| (i as usize == b).then_some(&*body);
+            scratch.contacts(self, (alone, b), work, pass);
+            self.solve(body, scratch, work, pass);
+        }
+        self.finish(body);
+    }
+
     /// One pass of `body`'s chain solve against the contacts in `scratch`.
     fn solve(&self, body: &mut Body, scratch: &Scratch, work: &mut ChainWork, pass: usize) {
         let p = self.physics;
@@ -299,25 +408,25 @@ impl Step<'_> {
     }
 }
 
-/// Steps every body alone with `alone(index, body, its solver state, its scratch)`: on the
-/// threads of rayon's pool with the `parallel` feature, else one after another. Each body's
-/// step reads only itself and the world's constants, so both give the same bits.
-fn each_body(
-    (bodies, chains, scratch): (&mut [Body], &mut [ChainWork], &mut [Scratch]),
-    alone: impl Fn(usize, &mut Body, &mut ChainWork, &mut Scratch) + Sync,
+/// Steps every body alone with `alone(index, body, its solver, its lane)`: on the threads of
+/// rayon's pool with the `parallel` feature, else one after another. Each body's step reads
+/// only itself, its lane and the world's constants, so both give the same bits.
+fn each_body<L: Send>(
+    (bodies, solvers, lanes): (&mut [Body], &mut [Solver], &mut [L]),
+    alone: impl Fn(usize, &mut Body, &mut Solver, &mut L) + Sync,
 ) {
     #[cfg(feature = "parallel")]
     {
         use rayon::prelude::*;
         bodies
             .par_iter_mut()
-            .zip(chains.par_iter_mut())
-            .zip(scratch.par_iter_mut())
+            .zip(solvers.par_iter_mut())
+            .zip(lanes.par_iter_mut())
             .enumerate()
-            .for_each(|(b, ((body, work), s))| alone(b, body, work, s));
+            .for_each(|(b, ((body, solver), lane))| alone(b, body, solver, lane));
     }
     #[cfg(not(feature = "parallel"))]
-    for (b, ((body, work), s)) in bodies.iter_mut().zip(chains).zip(scratch).enumerate() {
-        alone(b, body, work, s);
+    for (b, ((body, solver), lane)) in bodies.iter_mut().zip(solvers).zip(lanes).enumerate() {
+        alone(b, body, solver, lane);
     }
 }
