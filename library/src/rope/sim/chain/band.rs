@@ -206,8 +206,12 @@ fn lu_factor(lower: &mut [BandRow], upper: &mut [BandRow], lo: &[usize]) {
 /// O(n) for the chain's one or two rows of coupling, O(n · BAND²) at most.
 fn ldlt_factor(band: &mut [BandRow], lo: &[usize]) {
     let n = band.len().min(lo.len());
+    // The row before's pivot D_{k−1} and this row's L_{k, k−1}, kept in registers: read back
+    // from `band` just after they were written, they held up every row (see [`forward`]).
+    let mut pivot_before = 0.0;
     for k in 0..n {
         let width = k - lo[k];
+        let mut next_to = 0.0;
         for d in (1..width + 1).rev() {
             let j = k - d;
             // L_kj = (A_kj − Σ_{i<j} L_ki L_ji D_i) / D_j over both rows' profiles.
@@ -217,20 +221,26 @@ fn ldlt_factor(band: &mut [BandRow], lo: &[usize]) {
                 let i = k - e;
                 sum -= band[k][BAND - e] * band[j][BAND - (j - i)] * band[i][BAND];
             }
-            let dj = band[j][BAND];
-            band[k][BAND - d] = if dj > 0.0 { sum / dj } else { 0.0 };
+            let dj = if d == 1 { pivot_before } else { band[j][BAND] };
+            next_to = if dj > 0.0 { sum / dj } else { 0.0 };
+            band[k][BAND - d] = next_to;
         }
         let mut dk = band[k][BAND];
         for d in 1..width + 1 {
-            let l = band[k][BAND - d];
-            dk -= l * l * band[k - d][BAND];
+            let (l, before) = if d == 1 {
+                (next_to, pivot_before)
+            } else {
+                (band[k][BAND - d], band[k - d][BAND])
+            };
+            dk -= l * l * before;
         }
         // A removed row keeps a zero pivot: its L entries are zero and its step is zero.
-        band[k][BAND] = if dk > PIVOT * band[k][BAND].abs() {
+        pivot_before = if dk > PIVOT * band[k][BAND].abs() {
             dk
         } else {
             0.0
         };
+        band[k][BAND] = pivot_before;
     }
 }
 
@@ -246,15 +256,24 @@ fn forward(
 ) {
     let len = v.len();
     let (lower, lo) = (block_of(lower, start, len), block_of(lo, start, len));
+    // The row before's result, kept in a register: read back from `v` just after it was
+    // written, it held up every row (the rows are solved one after another).
+    let mut before = 0.0;
     for k in 0..lower.len().min(lo.len()).min(len) {
         let mut x = v[k];
-        for d in 1..k + start - lo[k].max(start) + 1 {
+        // How far back row k reaches within the block (so `k − reach` ≥ 0).
+        let reach = k + start - lo[k].max(start);
+        if reach >= 1 {
+            x -= lower[k][BAND - 1] * before;
+        }
+        for d in 2..reach + 1 {
             x -= lower[k][BAND - d] * v[k - d];
         }
-        v[k] = match pivot(k) {
+        before = match pivot(k) {
             Some(p) if p != 0.0 => x / p,
             _ => 0.0,
         };
+        v[k] = before;
     }
 }
 
@@ -275,18 +294,27 @@ fn backward(
     pivot: impl Fn(usize) -> Option<f64>,
 ) {
     let n = upper.len().min(lo.len()).min(v.len());
+    // The row after's result, kept in a register (see [`forward`]).
+    let mut after = 0.0;
     for k in (0..n).rev() {
         let mut x = v[k];
-        for d in 1..BAND.min(n - 1 - k) + 1 {
-            if lo[k + d] > k + start {
-                break;
+        // Column k's entries below the diagonal, nearest first, up to the first row whose
+        // profile does not reach back to it.
+        let below = BAND.min(n - 1 - k);
+        if below >= 1 && lo[k + 1] <= k + start {
+            x -= upper[k + 1][BAND - 1] * after;
+            for d in 2..below + 1 {
+                if lo[k + d] > k + start {
+                    break;
+                }
+                x -= upper[k + d][BAND - d] * v[k + d];
             }
-            x -= upper[k + d][BAND - d] * v[k + d];
         }
-        v[k] = match pivot(k) {
+        after = match pivot(k) {
             Some(p) if p != 0.0 => x / p,
             _ => 0.0,
         };
+        v[k] = after;
     }
 }
 

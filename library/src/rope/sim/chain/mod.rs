@@ -844,11 +844,26 @@ fn factor_and_solve(
         // Within the band by its width's count (see [`BAND`]); the bound only guards it.
         debug_assert!(first + BAND >= k, "row {k} reaches back to {first}");
         let lo = first.max(k.saturating_sub(BAND));
-        work.system.lo.push(lo);
-        let (mut lower, mut upper) = ([0.0; BAND + 1], [0.0; BAND + 1]);
+        // The row is filled where it is kept: one built on the stack entry by entry and
+        // copied in whole stalled on reading back what was just written (a tenth of the
+        // rows' cost).
+        let system = &mut work.system;
+        system.lo.push(lo);
+        system.lower.push([0.0; BAND + 1]);
+        if tilted {
+            system.upper.push([0.0; BAND + 1]);
+        }
+        let (Some(lower), mut upper) = (
+            system.lower.last_mut(),
+            system.upper.last_mut().filter(|_| tilted),
+        ) else {
+            continue;
+        };
         for (d, (rj, ej)) in rows[lo..=k].iter().zip(&eqs[lo..=k]).rev().enumerate() {
             lower[BAND - d] = ek.coupling(ej, tilted);
-            if tilted && d > 0 {
+            if d > 0
+                && let Some(upper) = upper.as_deref_mut()
+            {
                 let normal = matches!(row, Row::Normal) || matches!(rj, Row::Normal);
                 upper[BAND - d] = if normal {
                     ej.coupling(ek, true)
@@ -859,10 +874,6 @@ fn factor_and_solve(
         }
         // A segment's compliance on its diagonal (0 for the other rows).
         lower[BAND] += ek.soft;
-        work.system.lower.push(lower);
-        if tilted {
-            work.system.upper.push(upper);
-        }
     }
     far_rows(body, (own, diameter), work);
     if !work.far.is_empty() {
