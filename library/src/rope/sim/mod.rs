@@ -291,8 +291,11 @@ pub fn simulate(design: &Design, plan: &Plan, params: &SimParams) -> Result<Simu
 
 /// [`simulate`], stopping with [`SimError::Stopped`] as soon as `stop` returns true (asked every
 /// 100 substeps, 0.1 s at the default substep): for a caller whose design changed while it was
-/// simulated.
-/// Cost: as [`simulate`], plus one call of `stop` per check.
+/// simulated. With the `parallel` feature the simulation runs on a pool of threads of its
+/// own (as many as rayon gives by default, `RAYON_NUM_THREADS` or the cores), and `stop` is
+/// asked from one of them: hence `Sync`.
+/// Cost: as [`simulate`], plus one call of `stop` per check, and with `parallel` the start of
+/// the pool's threads.
 pub fn simulate_until(
     design: &Design,
     plan: &Plan,
@@ -300,13 +303,17 @@ pub fn simulate_until(
     stop: &(dyn Fn() -> bool + Sync),
 ) -> Result<Simulation, SimError> {
     params.check()?;
-    // With `parallel` the substeps run on one of rayon's threads, which then shares each
-    // substep's ropes with the pool's other threads directly. From a thread outside the pool,
-    // every substep handed its ropes over and waited to be woken: a tenth of the canopy's
-    // time went to the kernel, even with one thread.
+    // With `parallel` the substeps run on one of the pool's threads, which then shares the
+    // ropes with the pool's other threads directly: from a thread outside the pool, every
+    // substep handed its ropes over and waited to be woken (a tenth of the canopy's time went
+    // to the kernel, even with one thread). The pool is the simulation's own: in rayon's
+    // global pool, a thread waiting for one simulation's ropes could take up a concurrent
+    // simulation whole, and hold the first (and its stop condition) until that one ended.
+    // Where no thread can be started, it runs on the calling thread.
     #[cfg(feature = "parallel")]
-    return rayon::scope(|_| run(design, plan, params, stop));
-    #[cfg(not(feature = "parallel"))]
+    if let Ok(pool) = rayon::ThreadPoolBuilder::new().build() {
+        return pool.install(|| run(design, plan, params, stop));
+    }
     run(design, plan, params, stop)
 }
 
@@ -458,14 +465,21 @@ fn run(
         };
         k += times.len() as u64;
         t = times.last().copied().unwrap_or(t);
+        // As substep by substep: too much rope at a substep before the block's last ends it
+        // there; at the last, the stop condition is asked first.
+        let too_large = |points: usize| SimError::TooLarge {
+            points,
+            limit: MAX_POINTS,
+        };
+        let (last, earlier) = points.split_last().unwrap_or((&0, &[]));
+        if let Some(&points) = earlier.iter().find(|p| **p > MAX_POINTS) {
+            return Err(too_large(points));
+        }
         if k.is_multiple_of(STOP_CHECK_STEPS) && stop() {
             return Err(SimError::Stopped { t });
         }
-        if let Some(&points) = points.iter().find(|p| **p > MAX_POINTS) {
-            return Err(SimError::TooLarge {
-                points,
-                limit: MAX_POINTS,
-            });
+        if *last > MAX_POINTS {
+            return Err(too_large(*last));
         }
         if params.frame_rate_hz > 0.0 && t >= next_frame {
             frames.push(frame(&world, t));
