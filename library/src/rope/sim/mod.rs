@@ -431,19 +431,9 @@ fn run(
         // substep.
         let stepped = (times.len() > 1 && world.apart_for(times.len()))
             .then(|| {
-                world.block(
-                    &times,
-                    &mut watches,
-                    |b, body, i| ready(b, body, times.get(i).copied().unwrap_or(t)),
-                    |body, watches, i| {
-                        read(
-                            body,
-                            watches,
-                            k + 1 + i as u64,
-                            times.get(i).copied().unwrap_or(t),
-                        )
-                    },
-                )
+                world.block(&times, &mut watches, ready, |body, watches, i, at| {
+                    read(body, watches, k + 1 + i as u64, at)
+                })
             })
             .flatten();
         let points = match stepped {

@@ -282,7 +282,7 @@ fn a_block_of_substeps_moves_ropes_apart_as_substeps_do() {
             block,
             &mut lanes,
             |_, _, _| {},
-            |_, lane, i| *lane = (lane.0 + 1, i + 1),
+            |_, lane, i, _| *lane = (lane.0 + 1, i + 1),
         );
         let want = by_block.bodies.iter().map(Body::len).sum::<usize>();
         assert_eq!(points.as_deref().and_then(<[_]>::last), Some(&want));
@@ -313,7 +313,7 @@ fn a_block_where_ropes_come_near_leaves_the_world_as_it_was() {
     let before = world.bodies.clone();
     let mut lanes = vec![0_usize; 2];
     let times: Vec<f64> = (0..300).map(|k| k as f64 * p.dt).collect();
-    let points = world.block(&times, &mut lanes, |_, _, _| {}, |_, lane, _| *lane += 1);
+    let points = world.block(&times, &mut lanes, |_, _, _| {}, |_, lane, _, _| *lane += 1);
     assert!(points.is_none(), "the falling rope reached the other's box");
     assert_eq!(lanes, vec![0; 2]);
     assert_same_bits(&world.bodies, &before);

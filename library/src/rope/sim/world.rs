@@ -170,8 +170,8 @@ impl World {
     /// meeting at every substep, the slowest rope's substep holding the others up.
     ///
     /// Arguments: the times; each body's `lanes` entry, what it carries through the block;
-    /// `before(b, body, i)`, which readies body `b` for substep `i` of the block (its end),
-    /// and `after(body, lane, i)`, which reads it after. Returns how many points the world had
+    /// `before(b, body, t)`, which readies body `b` for the substep ending at `t` (its end),
+    /// and `after(body, lane, i, t)`, which reads it after substep `i` of the block. Returns how many points the world had
     /// after each substep, or `None` where at some substep two boxes were not apart: then the
     /// world and the lanes are as they were, for the caller to step substep by substep (also
     /// when there is not one lane per body).
@@ -180,8 +180,8 @@ impl World {
         &mut self,
         times: &[f64],
         lanes: &mut [L],
-        before: impl Fn(usize, &mut Body, usize) + Sync,
-        after: impl Fn(&Body, &mut L, usize) + Sync,
+        before: impl Fn(usize, &mut Body, f64) + Sync,
+        after: impl Fn(&Body, &mut L, usize, f64) + Sync,
     ) -> Option<Vec<usize>> {
         let p = self.physics;
         let n = self.bodies.len();
@@ -197,7 +197,7 @@ impl World {
                 solver.boxes.clear();
                 solver.lens.clear();
                 for (i, &t) in times.iter().enumerate() {
-                    before(b, body, i);
+                    before(b, body, t);
                     predict(body, &p);
                     let own = box_of(body);
                     let step = Step {
@@ -209,7 +209,7 @@ impl World {
                     step.alone(b, body, solver, Some(std::slice::from_ref(&own)));
                     solver.boxes.push(own);
                     solver.lens.push(body.len());
-                    after(body, lane, i);
+                    after(body, lane, i, t);
                 }
             },
         );
