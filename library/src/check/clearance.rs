@@ -7,7 +7,6 @@
 //! not counted as obstacles within [`KNOT_ZONE`] clearances of it.
 
 use std::cell::RefCell;
-use std::collections::HashMap;
 
 use rustc_hash::{FxHashMap, FxHashSet};
 
@@ -500,7 +499,7 @@ impl<'a> TrackCheck<'a> {
             .iter()
             .map(|k| k.clearance_m)
             .fold(DEFAULT_CLEARANCE_M, f64::max);
-        let knot_ids: HashMap<&str, usize> = knots
+        let knot_ids: FxHashMap<&str, usize> = knots
             .iter()
             .enumerate()
             .map(|(i, k)| (k.id.as_str(), i))
@@ -656,7 +655,7 @@ pub(crate) fn violations(
 
 /// Pairs of vehicles closer than the larger of their separations, at the closest approach.
 fn separation(tracks: &[Track], vehicles: &[VehiclePlan], design: &Design) -> Vec<Violation> {
-    let sep: HashMap<&str, f64> = design
+    let sep: FxHashMap<&str, f64> = design
         .vehicles
         .iter()
         .map(|v| (v.id.as_str(), v.separation_m))

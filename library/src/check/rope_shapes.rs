@@ -6,9 +6,10 @@
 //! `h` (the catenary's curvature is at most `1/a`, at its vertex); the ground test uses the
 //! exact lowest point instead.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 use nalgebra::{Point3, Vector3};
+use rustc_hash::FxHashMap;
 
 use crate::check::clearance::KNOT_ZONE;
 use crate::check::feasibility::{Code, Violation};
@@ -34,13 +35,13 @@ struct Ends {
 /// within each overlap of two boxes, tested pairwise.
 pub fn check(design: &Design, knots: &[KnotPlan], links: &[LinkPlan]) -> Vec<Violation> {
     let rope_radius = 0.5 * design.rope.diameter_m;
-    let bar_index: HashMap<&str, usize> = design
+    let bar_index: FxHashMap<&str, usize> = design
         .bars
         .iter()
         .enumerate()
         .map(|(i, b)| (b.id.as_str(), i))
         .collect();
-    let knot_index: HashMap<&str, usize> = knots
+    let knot_index: FxHashMap<&str, usize> = knots
         .iter()
         .enumerate()
         .map(|(i, k)| (k.id.as_str(), i))

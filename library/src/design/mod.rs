@@ -10,7 +10,7 @@
 
 pub mod edit;
 
-use std::collections::{HashMap, HashSet};
+use rustc_hash::{FxHashMap, FxHashSet};
 use std::fmt;
 
 use nalgebra::{Point3, Vector3};
@@ -346,7 +346,7 @@ impl Design {
     }
 
     fn validate_vehicles(&self, v: &mut Validator) {
-        let mut seen = HashSet::new();
+        let mut seen = FxHashSet::default();
         for (i, q) in self.vehicles.iter().enumerate() {
             let p = At("vehicles", i);
             v.id(&format_args!("{p}.id"), &q.id, &mut seen, "vehicle");
@@ -376,7 +376,7 @@ impl Design {
     }
 
     fn validate_bars(&self, v: &mut Validator) {
-        let mut seen = HashSet::new();
+        let mut seen = FxHashSet::default();
         for (i, b) in self.bars.iter().enumerate() {
             let p = At("bars", i);
             v.id(&format_args!("{p}.id"), &b.id, &mut seen, "bar");
@@ -393,8 +393,8 @@ impl Design {
     }
 
     fn validate_knots(&self, v: &mut Validator) {
-        let bars: HashMap<&str, &Bar> = self.bars.iter().map(|b| (b.id.as_str(), b)).collect();
-        let mut seen = HashSet::new();
+        let bars: FxHashMap<&str, &Bar> = self.bars.iter().map(|b| (b.id.as_str(), b)).collect();
+        let mut seen = FxHashSet::default();
         for (i, k) in self.knots.iter().enumerate() {
             let p = At("knots", i);
             v.id(&format_args!("{p}.id"), &k.id, &mut seen, "knot");
@@ -491,11 +491,11 @@ impl Design {
     }
 
     fn validate_ropes(&self, v: &mut Validator) {
-        let knots: HashMap<&str, &Knot> = self.knots.iter().map(|k| (k.id.as_str(), k)).collect();
-        let vehicles: HashSet<&str> = self.vehicles.iter().map(|q| q.id.as_str()).collect();
-        let mut seen = HashSet::new();
+        let knots: FxHashMap<&str, &Knot> = self.knots.iter().map(|k| (k.id.as_str(), k)).collect();
+        let vehicles: FxHashSet<&str> = self.vehicles.iter().map(|q| q.id.as_str()).collect();
+        let mut seen = FxHashSet::default();
         // Where each knot is tied first.
-        let mut tied: HashMap<&str, Tie> = HashMap::new();
+        let mut tied: FxHashMap<&str, Tie> = FxHashMap::default();
         for (i, r) in self.ropes.iter().enumerate() {
             let p = At("ropes", i);
             v.id(&format_args!("{p}.id"), &r.id, &mut seen, "rope");
@@ -732,7 +732,7 @@ impl Validator {
         &mut self,
         path: &dyn fmt::Display,
         id: &'a str,
-        seen: &mut HashSet<&'a str>,
+        seen: &mut FxHashSet<&'a str>,
         what: &str,
     ) {
         let well_formed = !id.is_empty()

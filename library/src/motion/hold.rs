@@ -1,7 +1,7 @@
 //! Holds: the hovers a vehicle makes at rest points of its flight to give way to another
 //! vehicle (see [`crate::plan::schedule`], which decides them).
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use schemars::JsonSchema;
 use serde::Serialize;
@@ -24,7 +24,7 @@ pub struct Delay {
 
 /// The holds of every vehicle, by vehicle id.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct Holds(HashMap<String, Vec<Delay>>);
+pub struct Holds(FxHashMap<String, Vec<Delay>>);
 
 impl Holds {
     /// The holds of vehicle `id`, in no particular order (empty if it has none).

@@ -6,7 +6,7 @@
 //! path with its timing and a verdict per piece. The viewer never computes physics: it draws
 //! the scene and sends [`Edit`](crate::design::edit::Edit)s back.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use serde::{Deserialize, Serialize};
 
@@ -346,7 +346,7 @@ impl Scene {
             violations.iter().any(|v| pick(v).is_some_and(|x| x == id))
         };
         let knot_ids: Vec<&str> = plan.knots.iter().map(|k| k.id.as_str()).collect();
-        let designed: HashMap<&str, &Knot> =
+        let designed: FxHashMap<&str, &Knot> =
             design.knots.iter().map(|d| (d.id.as_str(), d)).collect();
         // Paths name knots by their index in the plan: reusable only with the same knot ids.
         let reusable = previous.filter(|(old_plan, _)| {

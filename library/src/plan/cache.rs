@@ -1,7 +1,7 @@
 //! What [`crate::plan::replan`] keeps from one plan of a design for the next: vehicle
 //! flights with what they depended on, knot layouts and joins, the obstacle grids.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use nalgebra::Vector3;
 
@@ -16,9 +16,9 @@ use super::output::*;
 /// What [`crate::plan::replan`] keeps from one plan of a design for the next.
 #[derive(Debug, Default)]
 pub struct PlanCache {
-    pub(super) joins: HashMap<JoinKey, Joins>,
+    pub(super) joins: FxHashMap<JoinKey, Joins>,
     pub(super) layouts: Layouts,
-    pub(super) flights: HashMap<String, Flight>,
+    pub(super) flights: FxHashMap<String, Flight>,
     /// The bars and the links' ropes as the last plan's obstacles indexed them.
     pub(super) obstacles: Option<KeptObstacles>,
     /// The last plan's link shapes, by link index.
@@ -35,7 +35,7 @@ impl PlanCache {
 }
 
 /// Knot layouts by P-data rows (see [`policy::realize`]).
-pub(super) type Layouts = HashMap<[Vec<i64>; 3], Result<Layout, RealizeError>>;
+pub(super) type Layouts = FxHashMap<[Vec<i64>; 3], Result<Layout, RealizeError>>;
 
 /// Join geometries (and knot layouts) kept at most; beyond, the cache starts again.
 pub(super) const JOINS_KEPT: usize = 4096;

@@ -1,7 +1,7 @@
 //! Flying a vehicle: its knots' cross arcs and joins, the routes between them, or the flight
 //! of the previous plan when nothing it depends on changed.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 use std::f64::consts::PI;
 
 use nalgebra::{Point3, Vector3};
@@ -58,7 +58,7 @@ impl Planner<'_> {
         knots: &mut [KnotPlan],
         links: &[LinkPlan],
         link_done: &mut [Option<f64>],
-        flights: &mut HashMap<String, Flight>,
+        flights: &mut FxHashMap<String, Flight>,
     ) -> VehiclePlan {
         if self.cache.is_none() {
             return self.fly_vehicle(v, knots, link_done);

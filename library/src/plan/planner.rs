@@ -1,6 +1,6 @@
 //! The planner: a design's knots laid out, its links solved and its vehicles flown in order.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use nalgebra::{Point3, Vector3};
 
@@ -55,19 +55,19 @@ pub(super) struct Planner<'a> {
     pub(super) design: &'a Design,
     /// Where the flights are kept for the next plan, and the previous ones (see [`replan`]).
     pub(super) cache: Option<&'a mut PlanCache>,
-    pub(super) previous: HashMap<String, Flight>,
+    pub(super) previous: FxHashMap<String, Flight>,
     /// The holds each vehicle makes (from [`schedule::separate`]).
     pub(super) holds: &'a Holds,
     /// Joins chosen for knots flown so far, per knot geometry.
-    pub(super) joins: HashMap<JoinKey, Joins>,
+    pub(super) joins: FxHashMap<JoinKey, Joins>,
     /// The geometry of each knot flown with a complete set of joins (by knot index): knots of
     /// one geometry fly the same path relative to their origin, so one topology proof serves
     /// them all.
-    pub(super) geometries: HashMap<usize, JoinKey>,
+    pub(super) geometries: FxHashMap<usize, JoinKey>,
     /// Knot layouts found so far.
     pub(super) layouts: Layouts,
-    pub(super) knot_index: HashMap<&'a str, usize>,
-    pub(super) bar_index: HashMap<&'a str, &'a Bar>,
+    pub(super) knot_index: FxHashMap<&'a str, usize>,
+    pub(super) bar_index: FxHashMap<&'a str, &'a Bar>,
     pub(super) places: Vec<Option<Place>>,
     /// Tension at the end knot of each link (N), where its catenary exists.
     pub(super) tensions: Vec<Option<f64>>,
@@ -86,7 +86,7 @@ impl<'a> Planner<'a> {
         holds: &'a Holds,
         mut cache: Option<&'a mut PlanCache>,
     ) -> Planner<'a> {
-        let knot_index: HashMap<&str, usize> = design
+        let knot_index: FxHashMap<&str, usize> = design
             .knots
             .iter()
             .enumerate()
@@ -140,7 +140,7 @@ impl<'a> Planner<'a> {
             previous,
             holds,
             joins,
-            geometries: HashMap::new(),
+            geometries: FxHashMap::default(),
             layouts,
             knot_index,
             bar_index: design.bars.iter().map(|b| (b.id.as_str(), b)).collect(),
@@ -177,7 +177,7 @@ impl<'a> Planner<'a> {
         ));
         let mut vehicles = Vec::new();
         let mut link_done = vec![None; links.len()];
-        let mut flights = HashMap::new();
+        let mut flights = FxHashMap::default();
         for v in &self.design.vehicles {
             vehicles.push(self.fly_or_reuse(v, &mut knots, &links, &mut link_done, &mut flights));
         }
@@ -239,7 +239,7 @@ impl<'a> Planner<'a> {
         links: &[LinkPlan],
         vehicles: &[VehiclePlan],
         tracks: &[Track],
-        flights: &mut HashMap<String, Flight>,
+        flights: &mut FxHashMap<String, Flight>,
     ) -> Vec<Approaches> {
         let check = TrackCheck::new(knots, links, &self.obstacles);
         let obstacles = &self.obstacles;

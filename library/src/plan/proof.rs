@@ -1,6 +1,6 @@
 //! The topology proof: the P-data of every flown knot path, read back in its knot plane.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use nalgebra::{Point3, Vector3};
 
@@ -26,13 +26,13 @@ impl Planner<'_> {
         knots: &[KnotPlan],
         links: &[LinkPlan],
         vehicles: &[VehiclePlan],
-        flights: &mut HashMap<String, Flight>,
+        flights: &mut FxHashMap<String, Flight>,
     ) {
-        let by_id: HashMap<&str, &VehiclePlan> =
+        let by_id: FxHashMap<&str, &VehiclePlan> =
             vehicles.iter().map(|v| (v.id.as_str(), v)).collect();
-        let mut fresh: HashMap<&str, Vec<(usize, Violation)>> = HashMap::new();
+        let mut fresh: FxHashMap<&str, Vec<(usize, Violation)>> = FxHashMap::default();
         // What the flown path of each knot geometry gives the checks.
-        let mut shapes: HashMap<&JoinKey, FlownShape> = HashMap::new();
+        let mut shapes: FxHashMap<&JoinKey, FlownShape> = FxHashMap::default();
         for (k, plan) in knots.iter().enumerate() {
             let (Some(pdata), Some(plane), Some(vid)) = (&plan.pdata, plan.plane, &plan.vehicle)
             else {

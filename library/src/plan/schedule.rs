@@ -12,7 +12,7 @@
 //! [`track::SAMPLE_DT`] seconds against the separation plus the distance the pair can close
 //! in half a sample at both vehicles' top speeds.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use nalgebra::Vector3;
 
@@ -34,7 +34,7 @@ const MAX_REPLANS: usize = 200;
 pub fn separate(design: &Design, mut plan_with: impl FnMut(&Holds) -> Plan) -> Plan {
     let mut holds = Holds::default();
     let mut plan = plan_with(&holds);
-    let mut floors: HashMap<usize, Floor> = HashMap::new();
+    let mut floors: FxHashMap<usize, Floor> = FxHashMap::default();
     let mut replans = 0;
     while replans < MAX_REPLANS {
         match next_step(design, &plan, &floors) {
@@ -165,8 +165,8 @@ fn first_conflict(
 }
 
 /// The next hold to add, or the next conflict to give up on, or nothing left to do.
-fn next_step(design: &Design, plan: &Plan, floors: &HashMap<usize, Floor>) -> Step {
-    let limits: HashMap<&str, (f64, f64)> = design
+fn next_step(design: &Design, plan: &Plan, floors: &FxHashMap<usize, Floor>) -> Step {
+    let limits: FxHashMap<&str, (f64, f64)> = design
         .vehicles
         .iter()
         .map(|v| (v.id.as_str(), (v.separation_m, v.speed_max)))
