@@ -92,7 +92,15 @@ fn an_askew_link_arrives_along_the_standing_part_and_every_knot_is_tied() {
             .iter()
             .filter(|k| k.pdata().is_some())
         {
-            let mut design = single_knot(kind.name, Vector3::new(0.0, 1.0, 0.0), approach, 6.0);
+            // The over-bar lies on the +e_n side of its bar, and on a bar along +y, the rope
+            // arriving along +x, +e_n faces down: its rope would hang off the bar's underside
+            // (`knot-lifts-off`). The bar reversed puts it on top.
+            let bar = if kind.name == "over-bar" {
+                Vector3::new(0.0, -1.0, 0.0)
+            } else {
+                Vector3::new(0.0, 1.0, 0.0)
+            };
+            let mut design = single_knot(kind.name, bar, approach, 6.0);
             design.ropes[0].links[0].length_m = 6.0 * 1.1;
             let plan = flyknot::plan(&design).unwrap();
             assert!(
@@ -113,7 +121,8 @@ fn an_askew_link_arrives_along_the_standing_part_and_every_knot_is_tied() {
                 "{}: S {s:?} vs {t:?}",
                 kind.name
             );
-            assert!((k.skew - t.y / t.dot(&k.plane.unwrap().e_ad)).abs() < 1e-9);
+            let plane = k.plane.unwrap();
+            assert!((k.skew - t.dot(&plane.e_bar) / t.dot(&plane.e_ad)).abs() < 1e-9);
         }
     }
 }

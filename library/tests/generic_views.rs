@@ -9,6 +9,7 @@
 mod common;
 
 use common::single_knot;
+use flyknot::check::feasibility::Code;
 use flyknot::knot::plane::KnotPlane;
 use flyknot::knot::topology::pdata_from_path;
 use flyknot::output::export::{Frame, csv};
@@ -66,7 +67,14 @@ fn every_library_knot_flies_a_generic_diagram_in_its_exported_setpoints() {
         for (bar, approach) in poses() {
             let design = single_knot(kind.name, bar, approach, 2.5);
             let plan = flyknot::plan(&design).expect("plans");
-            if !plan.feasibility.ok {
+            // An over-bar whose +e_n faces down lies under its bar and hangs off it
+            // (`knot-lifts-off`): a verdict on the rope, not on the flown path read here.
+            let refused = plan
+                .feasibility
+                .violations
+                .iter()
+                .any(|v| v.code != Code::KnotLiftsOff);
+            if refused {
                 // The clove hitch's tuck (two arcs under the plane, meeting at a visited point
                 // and going on the same way) has no generic join that keeps d at some poses;
                 // the plan says so rather than fly a curl. Every other knot is tied.

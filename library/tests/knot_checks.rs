@@ -1,6 +1,7 @@
 //! The checks of each tied knot against its bar, its link and its vehicle: a knot must stay its
 //! clearance inside its bar's ends, its wrap must hold its link by friction (capstan, eq. 7),
-//! and its cross arcs must be within the vehicle's limits.
+//! a knot that does not go around its bar must be pressed onto it by its ropes, and its cross
+//! arcs must be within the vehicle's limits.
 
 // A test: a failed assumption is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -126,6 +127,64 @@ fn a_single_wrap_does_not_hold_a_much_tighter_link() {
         "{}",
         slips[0].message
     );
+}
+
+/// The knots' `knot-lifts-off` verdicts: the knot plane's normal e_n at knot `k`, whether the
+/// plan says the knot lifts off, and the verdict's message.
+fn lifts_off(design: &Design, k: usize) -> (Vector3<f64>, Option<String>) {
+    let plan = flyknot::plan(design).expect("valid design");
+    let knot = &plan.knots[k];
+    let lifted = plan
+        .feasibility
+        .violations
+        .iter()
+        .find(|v| v.code == Code::KnotLiftsOff && v.knot.as_deref() == Some(knot.id.as_str()));
+    (
+        knot.plane.expect("a plane").e_n,
+        lifted.map(|v| v.message.clone()),
+    )
+}
+
+/// An over-bar lies on the +e_n side of its bar, and e_n = e_bar × e_ad turns over with the
+/// bar's direction. As a rope's last knot, the rope arriving along +x: on a bar along +y, +e_n
+/// faces down, and the tail's weight pulls the rope off the bar's underside (the rope
+/// simulation lets it hang 2-3 cm below the bar there); on the same bar reversed it lies on
+/// top, pressed onto it.
+#[test]
+fn an_over_bar_under_its_bar_lifts_off_and_on_top_it_does_not() {
+    for (bar, under) in [(Vector3::y(), true), (-Vector3::y(), false)] {
+        let design = single_knot("over-bar", bar, Vector3::new(1.0, 0.0, -0.2), 2.5);
+        let (e_n, lifted) = lifts_off(&design, 1);
+        assert_eq!(e_n.z < -0.9, under, "{e_n:?}");
+        assert_eq!(lifted.is_some(), under, "{lifted:?}");
+        if let Some(message) = lifted {
+            assert!(
+                message.contains("knot k1 lies on the over side of bar b1")
+                    && message.contains("faces down")
+                    && message.contains("reverse the bar"),
+                "{message}"
+            );
+        }
+    }
+}
+
+/// Between two links, an over-bar is pressed onto its bar by both links' tensions, which pull
+/// it down and outwards: on top of its bar it holds (the slack first link arrives rising, so
+/// e_n leans back, but faces up); on the bar reversed, under it, their pull takes it off. A knot that goes around its bar (the half hitch, the same bar reversed) is
+/// never judged so: its wrap holds it either way.
+#[test]
+fn between_two_links_an_over_bar_rests_only_on_top_of_its_bar() {
+    let on_top = two_links(1.2);
+    let (e_n, lifted) = lifts_off(&on_top, 1);
+    assert!(e_n.z > 0.5 && lifted.is_none(), "{e_n:?} {lifted:?}");
+    let mut under = on_top.clone();
+    let bar = &mut under.bars[1];
+    std::mem::swap(&mut bar.from, &mut bar.to);
+    let (e_n, lifted) = lifts_off(&under, 1);
+    assert!(e_n.z < -0.5 && lifted.is_some(), "{e_n:?} {lifted:?}");
+    let mut wrapped = under;
+    wrapped.knots[1].kind = "half-hitch".into();
+    assert_eq!(lifts_off(&wrapped, 1).1, None);
 }
 
 /// A knot's cross arcs are checked against its vehicle's limits in a plan from scratch, as in

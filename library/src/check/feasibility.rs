@@ -55,6 +55,10 @@ pub enum Code {
     /// A knot's wrap around its bar does not hold its link's tension by friction (eq. 7), or
     /// the simulated knot moves or lets rope through after it is tied.
     KnotSlips,
+    /// A knot that does not go around its bar (all its bar passages on one side: the
+    /// over-bar) is pulled away from the bar by its ropes on that side: the rope would not
+    /// rest on the bar.
+    KnotLiftsOff,
     /// The simulated rope, settled, does not have the knot's P-data.
     KnotNotFormed,
     /// A link's simulated sag is off its catenary's by more than 5 %.

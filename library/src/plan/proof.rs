@@ -70,7 +70,8 @@ impl Planner<'_> {
                     shape
                 }
             };
-            let mut violations = self.knot_checks(k, plan, &shape, links);
+            let trajectory = by_id.get(vid.as_str()).map(|v| &v.trajectory);
+            let mut violations = self.knot_checks(k, plan, &shape, links, trajectory);
             violations.extend(shape.problem.map(|m| {
                 Violation::new(Code::KnotTopology, format!("knot {}: {m}", plan.id))
                     .with_knot(&plan.id)
