@@ -3,7 +3,8 @@
 //
 // It checks what a person sees and does: the editor loads, the rope and the bars are drawn in
 // their colours (screenshot pixels), a link length typed into the inspector reaches the
-// server's saved design, a second page sees the new sag, and dragging a knot moves it in the
+// server's saved design, a second page sees the new sag, dragging a bar by its end moves that
+// end in the server's design, and dragging a knot moves it in the
 // server's design. It also measures the figures the issue asks for: wasm size gzipped, time to
 // first frame, the time to first frame and CPU per frame (layout alone, and layout and
 // painting) of a generated design while orbiting, and the drag-to-frame latency of generated
@@ -259,6 +260,41 @@ try {
   p = await waitFor(page, "presence of the second page", (p) => p.viewers >= 2);
   check(p.viewers === 2, "presence shows two viewers");
   await second.close();
+
+  // Drag a bar by its `to` end, outwards along the bar on the screen: the end goes to the
+  // server as it moves (MoveBar, a live preview), the server's design ends with that end
+  // moved, and the other end exactly as it was (sent back as the design's own decimals).
+  {
+    p = await probe(page);
+    const was = await (await fetch(`${base}/api/designs/${DESIGN}`)).json();
+    const w = page.viewportSize();
+    const inView = (q) => q && q[0] > 60 && q[0] < w.width - 320 && q[1] > 60 && q[1] < w.height - 60;
+    const bar = was.bars.find((b) => inView(p.bar_end[b.id]) && inView(p.bar_mid[b.id]));
+    check(bar !== undefined, `a bar's end to drag in view (${JSON.stringify(p.bar_end)})`);
+    if (bar) {
+      const [end, mid] = [p.bar_end[bar.id], p.bar_mid[bar.id]];
+      const len = Math.hypot(end[0] - mid[0], end[1] - mid[1]);
+      const dir = [(end[0] - mid[0]) / len, (end[1] - mid[1]) / len];
+      await page.mouse.move(end[0], end[1]);
+      await page.waitForTimeout(500);
+      await page.mouse.down();
+      for (let i = 1; i <= 20; i += 1) {
+        await page.mouse.move(end[0] + dir[0] * 2 * i, end[1] + dir[1] * 2 * i);
+        await page.waitForTimeout(30);
+      }
+      await page.mouse.up();
+      const same = (a, b) => a.every((x, k) => x === b[k]);
+      let now = was.bars.find((b) => b.id === bar.id);
+      for (let i = 0; i < 100 && same(now.to, bar.to); i += 1) {
+        await page.waitForTimeout(200);
+        now = (await (await fetch(`${base}/api/designs/${DESIGN}`)).json()).bars.find((b) => b.id === bar.id);
+      }
+      check(!same(now.to, bar.to), `dragging bar ${bar.id} by its end moved it: ${bar.to} -> ${now.to}`);
+      check(same(now.from, bar.from), `its other end stayed at ${bar.from} (${now.from})`);
+      const grow = Math.hypot(...now.to.map((x, k) => x - now.from[k])) - Math.hypot(...bar.to.map((x, k) => x - bar.from[k]));
+      check(grow > 0, `dragged outwards, the bar got longer by ${grow.toFixed(3)} m`);
+    }
+  }
 
   // Figures: wasm size, and the frame time of the generated design while orbiting the camera.
   const gz = path.join(root, "web/dist/flyknot_web_bg.wasm.gz");

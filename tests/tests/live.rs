@@ -298,30 +298,58 @@ async fn undo_redo_and_hand_edits_reach_every_viewer() {
 /// part of it.
 #[tokio::test]
 async fn the_moves_of_a_drag_are_one_undo_step() {
+    let moves = [0.9, 0.85, 0.8].map(|at_m| Edit::MoveKnot {
+        id: "k1".into(),
+        bar: "b1".into(),
+        at_m,
+    });
+    let other = Edit::MoveKnot {
+        id: "k0".into(),
+        bar: "b0".into(),
+        at_m: 0.9,
+    };
+    one_undo_step(moves, other).await;
+}
+
+/// A bar dragged by its `to` end sends its ends as they move; the moves of one drag are one
+/// undo step, as a knot's are, and the knot on that bar moved next is a step of its own.
+#[tokio::test]
+async fn the_moves_of_a_bar_drag_are_one_undo_step() {
+    let moves = [-1.1, -1.2, -1.3].map(|y| Edit::MoveBar {
+        id: "b1".into(),
+        from: [6.03, 1.0, 2.0],
+        to: [6.03, y, 2.0],
+    });
+    let knot = Edit::MoveKnot {
+        id: "k1".into(),
+        bar: "b1".into(),
+        at_m: 0.9,
+    };
+    one_undo_step(moves, knot).await;
+}
+
+/// On the paper's design: `moves` sent one at a time (seq 1-3, each against the revision the
+/// last one made, as the editor's drag does) are undone by one undo and redone by one redo;
+/// `next`, sent after them, is undone alone.
+async fn one_undo_step(moves: [Edit; 3], next: Edit) {
     let dir = folder(&[("m", MUNTER)]).unwrap();
     let server = Server::start(options(dir.path())).await.unwrap();
     let mut a = Live::connect(server.addr(), "m", "").await.unwrap();
     let rev0 = a.first_scene().await.unwrap().revision;
     let mut latest = None;
-    let mut base = rev0.clone();
-    for (seq, at_m) in [(1, 0.9), (2, 0.85), (3, 0.8)] {
-        let to = Edit::MoveKnot {
-            id: "k1".into(),
-            bar: "b1".into(),
-            at_m,
-        };
-        a.send(&edit(seq, &base, to)).await.unwrap();
+    let mut dragged = rev0.clone();
+    for (seq, to) in (1..).zip(moves) {
+        a.send(&edit(seq, &dragged, to)).await.unwrap();
         let ServerMsg::Applied { revision, .. } = answer(&mut a, seq, &mut latest).await else {
             panic!("move {seq} refused");
         };
-        base = revision;
+        dragged = revision;
     }
-    let dragged = base.clone();
-    a.send(&edit(4, &base, Edit::Undo)).await.unwrap();
+    a.send(&edit(4, &dragged, Edit::Undo)).await.unwrap();
     let undone = answer(&mut a, 4, &mut latest).await;
     assert!(
         matches!(&undone, ServerMsg::Applied { revision, .. } if *revision == rev0),
-        "one undo puts the knot back where the drag started: {undone:?}"
+        "one undo puts it back where the drag started: {undone:?}"
     );
     a.send(&edit(5, &rev0, Edit::Redo)).await.unwrap();
     let redone = answer(&mut a, 5, &mut latest).await;
@@ -329,18 +357,12 @@ async fn the_moves_of_a_drag_are_one_undo_step() {
         matches!(&redone, ServerMsg::Applied { revision, .. } if *revision == dragged),
         "{redone:?}"
     );
-    // Another knot moved next is an undo step of its own.
-    let other = Edit::MoveKnot {
-        id: "k0".into(),
-        bar: "b0".into(),
-        at_m: 0.9,
-    };
-    a.send(&edit(6, &dragged, other)).await.unwrap();
+    a.send(&edit(6, &dragged, next)).await.unwrap();
     let ServerMsg::Applied {
         revision: moved, ..
     } = answer(&mut a, 6, &mut latest).await
     else {
-        panic!("the other move was refused");
+        panic!("the next edit was refused");
     };
     assert_ne!(moved, dragged);
     a.send(&edit(7, &moved, Edit::Undo)).await.unwrap();

@@ -49,6 +49,19 @@ pub fn along_bar(ray: &Ray, from: [f32; 3], to: [f32; 3]) -> f32 {
     s.clamp(0.0, len)
 }
 
+/// Where `ray` meets the plane through `point` with normal `normal` (not necessarily unit);
+/// `None` where the ray runs along the plane or meets it behind its origin. A bar's end is
+/// dragged in the plane through it facing the camera: the pointer moves it on the screen
+/// without changing its depth.
+pub fn on_plane(ray: &Ray, point: [f32; 3], normal: Vector3<f32>) -> Option<[f32; 3]> {
+    let denom = normal.dot(&ray.dir);
+    if denom.abs() < 1e-9 * normal.norm() {
+        return None;
+    }
+    let s = normal.dot(&(Vector3::from(point) - ray.origin)) / denom;
+    (s >= 0.0).then(|| (ray.origin + ray.dir * s).into())
+}
+
 /// The point at distance `at_m` along the bar `from -> to`.
 pub fn bar_point(from: [f32; 3], to: [f32; 3], at_m: f32) -> [f32; 3] {
     let a = Vector3::from(from);
@@ -63,6 +76,30 @@ pub fn bar_point(from: [f32; 3], to: [f32; 3], at_m: f32) -> [f32; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_ray_meets_a_plane_where_it_crosses_it_and_not_behind_or_along_it() {
+        let ray = Ray {
+            origin: Vector3::new(0.0, 0.0, 10.0),
+            dir: Vector3::new(0.6, 0.0, -0.8),
+        };
+        let normal = Vector3::new(0.0, 0.0, 2.0);
+        let hit = on_plane(&ray, [5.0, 7.0, 2.0], normal).expect("crosses z = 2");
+        // 8 m down at 0.8 a metre: 10 m along the ray, 6 m across.
+        for (got, want) in hit.iter().zip([6.0, 0.0, 2.0]) {
+            assert!((got - want).abs() < 1e-5, "{hit:?}");
+        }
+        assert_eq!(
+            on_plane(&ray, [0.0, 0.0, 12.0], normal),
+            None,
+            "behind the eye"
+        );
+        assert_eq!(
+            on_plane(&ray, [0.0, 0.0, 2.0], Vector3::new(0.8, 0.0, 0.6)),
+            None,
+            "along it"
+        );
+    }
 
     #[test]
     fn distances_to_segments() {

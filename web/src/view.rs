@@ -1,5 +1,6 @@
 //! The 3D view widget: camera input, the paint callback, labels, the tension legend, hover
-//! values, selection, placing knots from the palette and dragging knots along their bars.
+//! values, selection, placing knots from the palette, dragging knots along their bars and
+//! bars by their ends.
 
 use std::sync::Arc;
 
@@ -42,7 +43,7 @@ pub struct View {
     ghost: Option<[u32; 3]>,
     overlay: Arc<Mesh>,
     overlay_version: u64,
-    drag: Option<KnotDrag>,
+    drag: Option<Drag>,
     /// The radius ropes are drawn with (m), by the revision it was worked out for.
     rope_radius: Option<(String, f32)>,
     /// How finely the mesh draws ropes.
@@ -51,16 +52,113 @@ pub struct View {
     pub anchors: Anchors,
 }
 
-/// A knot being dragged along its bar.
+/// A drag in the view: its place goes to the server while dragging (a live preview), one
+/// edit at a time.
 #[derive(Debug, Clone, PartialEq)]
-struct KnotDrag {
-    knot: String,
-    bar: String,
-    at_m: f32,
-    /// The last position sent as an edit during the drag (m, rounded to the millimetre).
-    sent: Option<f64>,
-    /// The pointer was released: the last position waits to be sent.
+struct Drag {
+    what: Dragged,
+    /// The last edit sent during the drag.
+    sent: Option<Edit>,
+    /// The pointer was released: the last place waits to be sent.
     released: bool,
+}
+
+/// What is dragged, and where to.
+#[derive(Debug, Clone, PartialEq)]
+enum Dragged {
+    /// A knot along its bar, at `at_m` (m from the bar's `from` end).
+    Knot {
+        knot: String,
+        bar: String,
+        at_m: f32,
+    },
+    /// One end of a bar (`to` or `from`), in the plane through where it was grabbed facing
+    /// the pointer's ray then (`normal`), now at `at`; the other end stays at `fixed`.
+    BarEnd {
+        bar: String,
+        to: bool,
+        fixed: [f64; 3],
+        grabbed: [f32; 3],
+        normal: Vector3<f32>,
+        at: [f32; 3],
+    },
+}
+
+impl Dragged {
+    /// Follows the pointer's `ray` (the knot's bar in `scene`); whether the place moved by a
+    /// millimetre or more.
+    fn follow(&mut self, ray: &camera::Ray, scene: &Scene) -> bool {
+        match self {
+            Dragged::Knot { bar, at_m, .. } => {
+                let Some(b) = scene.bars.iter().find(|b| &b.id == bar) else {
+                    return false;
+                };
+                let next = pick::along_bar(ray, b.from, b.to);
+                let moved = round_mm(next) != round_mm(*at_m);
+                *at_m = next;
+                moved
+            }
+            Dragged::BarEnd {
+                grabbed,
+                normal,
+                at,
+                ..
+            } => {
+                let Some(next) = pick::on_plane(ray, *grabbed, *normal) else {
+                    return false;
+                };
+                let moved = next.map(round_mm) != at.map(round_mm);
+                *at = next;
+                moved
+            }
+        }
+    }
+
+    /// Where its marker is drawn.
+    fn marker(&self, scene: &Scene) -> Option<[f32; 3]> {
+        match self {
+            Dragged::Knot { bar, at_m, .. } => {
+                let b = scene.bars.iter().find(|b| &b.id == bar)?;
+                Some(pick::bar_point(b.from, b.to, *at_m))
+            }
+            Dragged::BarEnd { at, .. } => Some(*at),
+        }
+    }
+
+    /// The edit that puts it where it is now (rounded to the millimetre), the field it edits,
+    /// and what is selected once the drag ends.
+    fn edit(&self) -> (Edit, Field, Selection) {
+        match self {
+            Dragged::Knot { knot, bar, at_m } => (
+                Edit::MoveKnot {
+                    id: knot.clone(),
+                    bar: bar.clone(),
+                    at_m: round_mm(*at_m),
+                },
+                Field::Knot(knot.clone()),
+                Selection::Knot(knot.clone()),
+            ),
+            Dragged::BarEnd {
+                bar, to, fixed, at, ..
+            } => {
+                let moved = at.map(round_mm);
+                let (from, to) = if *to {
+                    (*fixed, moved)
+                } else {
+                    (moved, *fixed)
+                };
+                (
+                    Edit::MoveBar {
+                        id: bar.clone(),
+                        from,
+                        to,
+                    },
+                    Field::BarEnds(bar.clone()),
+                    Selection::Bar(bar.clone()),
+                )
+            }
+        }
+    }
 }
 
 /// Where some elements were drawn in the last frame (screen points).
@@ -79,7 +177,15 @@ pub struct Anchors {
 /// An element under the pointer.
 #[derive(Debug, Clone, PartialEq)]
 enum Hit {
-    Bar { id: String, at_m: f32 },
+    Bar {
+        id: String,
+        at_m: f32,
+    },
+    /// A bar's end: its `to` end, or its `from` end.
+    BarEnd {
+        id: String,
+        to: bool,
+    },
     Knot(String),
     Link(String),
 }
@@ -187,10 +293,7 @@ impl View {
             .and_then(|p| hit(&scene, &proj, &ed.camera, p));
         self.edit_input(&response, ed, &scene, &proj, hover.as_ref(), now_ms);
 
-        let ghost = self.drag.as_ref().and_then(|d| {
-            let bar = scene.bars.iter().find(|b| b.id == d.bar)?;
-            Some(pick::bar_point(bar.from, bar.to, d.at_m))
-        });
+        let ghost = self.drag.as_ref().and_then(|d| d.what.marker(&scene));
         let simulated = ed
             .shown_simulation()
             .and_then(|s| Some((s.revision.as_str(), s.frame_at(ed.timeline.t)?)));
@@ -304,51 +407,63 @@ impl View {
         hover: Option<&Hit>,
         now_ms: f64,
     ) {
-        if response.drag_started()
-            && let Some(Hit::Knot(id)) = hover
-            && let Some(k) = scene.knots.iter().find(|k| &k.id == id)
-            && k.plane.is_some()
-        {
-            self.drag = Some(KnotDrag {
-                knot: k.id.clone(),
-                bar: k.bar.clone(),
-                at_m: 0.0,
-                sent: None,
-                released: false,
-            });
+        if response.drag_started() {
+            let what = match hover {
+                Some(Hit::Knot(id)) => scene
+                    .knots
+                    .iter()
+                    .find(|k| &k.id == id && k.plane.is_some())
+                    .map(|k| Dragged::Knot {
+                        knot: k.id.clone(),
+                        bar: k.bar.clone(),
+                        at_m: 0.0,
+                    }),
+                Some(Hit::BarEnd { id, to }) => scene
+                    .bars
+                    .iter()
+                    .find(|b| &b.id == id)
+                    .zip(response.interact_pointer_pos())
+                    .map(|(b, p)| {
+                        let (grabbed, fixed) = if *to { (b.to, b.from) } else { (b.from, b.to) };
+                        Dragged::BarEnd {
+                            bar: b.id.clone(),
+                            to: *to,
+                            fixed: fixed.map(decimal),
+                            grabbed,
+                            normal: -ed.camera.ray(proj.aspect, proj.ndc(p)).dir,
+                            at: grabbed,
+                        }
+                    }),
+                _ => None,
+            };
+            if let Some(what) = what {
+                self.drag = Some(Drag {
+                    what,
+                    sent: None,
+                    released: false,
+                });
+            }
         }
         if let Some(drag) = &mut self.drag {
-            if let (false, Some(p), Some(bar)) = (
-                drag.released,
-                response.interact_pointer_pos(),
-                scene.bars.iter().find(|b| b.id == drag.bar),
-            ) {
+            if let (false, Some(p)) = (drag.released, response.interact_pointer_pos()) {
                 let ray = ed.camera.ray(proj.aspect, proj.ndc(p));
-                let at_m = pick::along_bar(&ray, bar.from, bar.to);
-                if round_mm(at_m) != round_mm(drag.at_m) {
+                if drag.what.follow(&ray, scene) {
                     ed.drag_latency.moved(now_ms);
                 }
-                drag.at_m = at_m;
             }
-            // Live preview: the knot's new place goes to the server while dragging, one edit
-            // at a time (the next once the scene of the last is shown), and the scene follows.
-            // After the release, the last position is sent the same way.
-            let field = Field::Knot(drag.knot.clone());
-            let at_m = round_mm(drag.at_m);
+            // Live preview: the new place goes to the server while dragging, one edit at a
+            // time (the next once the scene of the last is shown), and the scene follows.
+            // After the release, the last place is sent the same way.
+            let (edit, field, selection) = drag.what.edit();
             drag.released |= response.drag_stopped();
             let ready = !ed.is_pending(&field) && ed.shows_last_applied();
-            if ready && drag.sent != Some(at_m) {
-                let edit = Edit::MoveKnot {
-                    id: drag.knot.clone(),
-                    bar: drag.bar.clone(),
-                    at_m,
-                };
-                drag.sent = Some(at_m);
+            if ready && drag.sent.as_ref() != Some(&edit) {
+                drag.sent = Some(edit.clone());
                 if let Some(seq) = ed.send(field, edit) {
                     ed.drag_latency.sent(seq, now_ms);
                 }
             } else if ready && drag.released {
-                ed.selection = Some(Selection::Knot(drag.knot.clone()));
+                ed.selection = Some(selection);
                 self.drag = None;
             }
             return;
@@ -366,7 +481,9 @@ impl View {
                 };
                 ed.send(Field::Place, edit);
             }
-            (_, Some(Hit::Bar { id, .. })) => ed.selection = Some(Selection::Bar(id.clone())),
+            (_, Some(Hit::Bar { id, .. } | Hit::BarEnd { id, .. })) => {
+                ed.selection = Some(Selection::Bar(id.clone()));
+            }
             (_, Some(Hit::Knot(id))) => ed.selection = Some(Selection::Knot(id.clone())),
             (_, Some(Hit::Link(id))) => ed.selection = Some(Selection::Link(id.clone())),
             (_, None) => ed.selection = None,
@@ -467,6 +584,13 @@ fn round_mm(x: f32) -> f64 {
     (f64::from(x) * 1000.0).round() / 1000.0
 }
 
+/// The design's value behind a scene's `f32` coordinate: the shortest decimal that reads back
+/// as that `f32`, so a bar end the drag keeps (typed as `1.1`, drawn as the nearest `f32`)
+/// is sent back as `1.1`, not `1.100000023841858`.
+fn decimal(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(f64::from(x))
+}
+
 /// The first knot id `k<n>` not yet used.
 fn fresh_knot_id(scene: &Scene) -> String {
     (scene.knots.len()..)
@@ -475,7 +599,8 @@ fn fresh_knot_id(scene: &Scene) -> String {
         .unwrap_or_else(|| "k-new".to_owned())
 }
 
-/// The element nearest the pointer within [`PICK_PX`]: knots first, then ropes and bars.
+/// The element nearest the pointer within [`PICK_PX`]: knots first, then bars' ends (to
+/// drag them), then ropes and bars.
 fn hit(scene: &Scene, proj: &Projector, cam: &Camera, p: Pos2) -> Option<Hit> {
     let knot = scene
         .knots
@@ -488,6 +613,19 @@ fn hit(scene: &Scene, proj: &Projector, cam: &Camera, p: Pos2) -> Option<Hit> {
         .min_by(|a, b| a.0.total_cmp(&b.0));
     if let Some((_, id)) = knot {
         return Some(Hit::Knot(id));
+    }
+    let end = scene
+        .bars
+        .iter()
+        .flat_map(|b| [(b, false, b.from), (b, true, b.to)])
+        .filter_map(|(b, to, at)| Some(((proj.to_screen(at)? - p).length(), b, to)))
+        .filter(|(d, _, _)| *d <= PICK_PX)
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    if let Some((_, b, to)) = end {
+        return Some(Hit::BarEnd {
+            id: b.id.clone(),
+            to,
+        });
     }
     let mut best: Option<(f32, Hit)> = None;
     let mut consider = |d: f32, h: Hit| {
@@ -532,6 +670,15 @@ fn describe(scene: &Scene, hit: &Hit) -> String {
                     "bar {id}\nlength {len:.3} m, radius {:.3} m\npointer at {at_m:.3} m",
                     b.radius_m
                 )
+            })
+            .unwrap_or_default(),
+        Hit::BarEnd { id, to } => scene
+            .bars
+            .iter()
+            .find(|b| &b.id == id)
+            .map(|b| {
+                let (name, [x, y, z]) = if *to { ("to", b.to) } else { ("from", b.from) };
+                format!("bar {id}, its `{name}` end\nat ({x:.3}, {y:.3}, {z:.3}) m\ndrag to move it")
             })
             .unwrap_or_default(),
         Hit::Knot(id) => scene

@@ -26,8 +26,15 @@ use super::store::{Change, DesignId, IfMatch, Store, StoreError, revision_of};
 
 /// Applied edits remembered for rebasing.
 const LOG_SIZE: usize = 256;
-/// A knot moved again by the same viewer within this is the same drag (one undo step).
+/// A knot or bar moved again by the same viewer within this is the same drag (one undo step).
 const DRAG_PAUSE: std::time::Duration = std::time::Duration::from_secs(2);
+/// What a drag moves: a knot (along its bar) or a bar (by its ends). Knots and bars have
+/// ids of their own, which may be the same.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Dragged {
+    Knot(String),
+    Bar(String),
+}
 /// Undo steps kept.
 const UNDO_SIZE: usize = 100;
 
@@ -278,8 +285,9 @@ struct Room {
     log: VecDeque<Logged>,
     undo: Vec<String>,
     redo: Vec<String>,
-    /// The last edit if it moved a knot: who moved which, and when (a drag in progress).
-    drag: Option<((u64, String), std::time::Instant)>,
+    /// The last edit if it moved a knot or a bar: who moved which, and when (a drag in
+    /// progress).
+    drag: Option<((u64, Dragged), std::time::Instant)>,
     scene: watch::Sender<Published>,
     /// The scene last published, to make the next one's patch from (none after an `Invalid`
     /// or `Deleted` frame).
@@ -532,10 +540,11 @@ impl Room {
             other => other.to_string(),
         })?;
         let old_text = self.current.text.clone();
-        // The moves of one drag (one viewer moving one knot, each within DRAG_PAUSE of the
-        // last) are one undo step: undo puts the knot back where it was.
+        // The moves of one drag (one viewer moving one knot or one bar, each within
+        // DRAG_PAUSE of the last) are one undo step: undo puts it back where it was.
         let dragging = match edit {
-            Edit::MoveKnot { id, .. } => Some((viewer, id.clone())),
+            Edit::MoveKnot { id, .. } => Some((viewer, Dragged::Knot(id.clone()))),
+            Edit::MoveBar { id, .. } => Some((viewer, Dragged::Bar(id.clone()))),
             _ => None,
         };
         match edit {
