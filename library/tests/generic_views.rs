@@ -69,11 +69,16 @@ fn every_library_knot_flies_a_generic_diagram_in_its_exported_setpoints() {
             let plan = flyknot::plan(&design).expect("plans");
             // An over-bar whose +e_n faces down lies under its bar and hangs off it
             // (`knot-lifts-off`): a verdict on the rope, not on the flown path read here.
-            let refused = plan
-                .feasibility
-                .violations
-                .iter()
-                .any(|v| v.code != Code::KnotLiftsOff);
+            let violations = &plan.feasibility.violations;
+            if violations.iter().any(|v| v.code == Code::KnotLiftsOff) {
+                let e_n = plan.knots[1].plane.expect("a plane").e_n;
+                assert!(
+                    kind.name == "over-bar" && e_n.z < 0.0,
+                    "{} at {bar:?} lifts off, e_n {e_n:?}",
+                    kind.name
+                );
+            }
+            let refused = violations.iter().any(|v| v.code != Code::KnotLiftsOff);
             if refused {
                 // The clove hitch's tuck (two arcs under the plane, meeting at a visited point
                 // and going on the same way) has no generic join that keeps d at some poses;

@@ -142,8 +142,9 @@ impl Planner<'_> {
     }
 
     /// Everything vehicle `v`'s flight reads but the obstacles: the vehicle and its holds, the
-    /// routing parameters, its knots (plans, places and bars) and its links (`own`); `None` if
-    /// they cannot be encoded (then the flight is never reused).
+    /// routing parameters, the rope (its weight, and its diameter and static friction, which
+    /// the knots' checks kept with the flight read), its knots (plans, places and bars) and its
+    /// links (`own`); `None` if they cannot be encoded (then the flight is never reused).
     pub(super) fn signature(
         &self,
         v: &crate::design::Vehicle,
@@ -168,7 +169,11 @@ impl Planner<'_> {
             self.holds.of(&v.id),
             self.obstacles.grid(),
             self.route_clearance,
-            self.design.rope.weight_per_m,
+            [
+                self.design.rope.weight_per_m,
+                self.design.rope.diameter_m,
+                self.design.rope.static_friction,
+            ],
             mine,
             laid,
         );

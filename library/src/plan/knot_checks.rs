@@ -8,9 +8,13 @@ use nalgebra::{Point3, Vector3};
 
 use crate::check::feasibility::{Code, Violation};
 use crate::knot::pdata::PData;
+use crate::knot::plane::KnotPlane;
 use crate::motion::trajectory::{RopeForce, Trajectory};
 use crate::plan::output::{KnotPlan, LinkPlan};
 use crate::rope::friction;
+
+use super::planner::Planner;
+use super::proof::FlownShape;
 
 /// A one-sided knot lifts off its bar when its ropes pull it away from the bar by more than
 /// this fraction of its link's tension at the knot: a margin for rounding, since any pull
@@ -18,9 +22,6 @@ use crate::rope::friction;
 /// 1.4-4.0 % of the link's tension away from the bar where the simulated rope hung off it,
 /// and 1.9-8.9 % into it where the simulated rope stayed on it.)
 const LIFT_MARGIN: f64 = 1e-3;
-
-use super::planner::Planner;
-use super::proof::FlownShape;
 
 impl Planner<'_> {
     /// The violations of tied knot `k` (`plan`), whose flown path (standing part, then its arcs
@@ -95,9 +96,9 @@ impl Planner<'_> {
         else {
             return out;
         };
-        let beyond = links
-            .get(link + 1)
-            .filter(|l| l.from == plan.id)
+        // The link after the knot, if the rope goes on (a rope's links are consecutive).
+        let next = links.get(link + 1).filter(|l| l.from == plan.id);
+        let beyond = next
             .and_then(|l| l.catenary.as_ref())
             .map_or(plan.alpha[1].min(plan.alpha[2]), |c| c.tension_from);
         let mu = self.design.rope.static_friction;
@@ -118,7 +119,9 @@ impl Planner<'_> {
             );
         }
         if let Some(side) = plan.pdata.as_ref().and_then(one_side)
-            && let Some((pull, tension)) = self.pull_at(k, plan, side, links, trajectory)
+            && let Some((pull, tension)) = links
+                .get(link)
+                .and_then(|l| self.pull_at(k, (l, next), (&plane, side), trajectory))
         {
             // The bar pushes the rope only outwards, so the rope stays on the side the P-data
             // puts it on (+e_n over, −e_n under) only while its ropes pull it into the bar.
@@ -133,7 +136,7 @@ impl Planner<'_> {
                     Violation::new(
                         Code::KnotLiftsOff,
                         format!(
-                            "knot {} lies on the {} side of bar {} (the knot plane's {}e_n{facing}), but its ropes pull it {away:.3} N ({:.1} % of its link's tension) away from the bar there, so the rope does not rest on it: reverse the bar (swap `from` and `to`, which turns e_n = e_bar × e_ad over) or tie a knot that goes around the bar",
+                            "knot {} lies on the {} side of bar {} (the knot plane's {}e_n{facing}), but its ropes pull it {away:.3} N ({:.1} % of its link's tension) away from the bar there, so the rope does not rest on it: reverse the bar (swap its `from` and `to`, which turns e_n = e_bar × e_ad over, and give each knot on it the `at_m` of its place from the new `from`: the bar's length less the old) or tie a knot that goes around the bar",
                             plan.id,
                             if side > 0.0 { "over" } else { "under" },
                             plan.bar,
@@ -149,33 +152,31 @@ impl Planner<'_> {
         out
     }
 
-    /// The net pull of knot `k`'s ropes on it (N), the bar's push aside: its link's tension
-    /// back along the link's end tangent, and the next link's along its start tangent or, for
-    /// a rope's last knot, the tail its vehicle keeps: from where the rope leaves the bar's
-    /// surface on its `side` (+1 over, −1 under) to where the vehicle's last piece laying the
-    /// knot ends, at that piece's rope force, plus half the tail's weight. Also returns the
-    /// link's tension at the knot (N). `None` without the link's catenary (or the tail's
-    /// piece).
+    /// The net pull of knot `k`'s ropes on it (N), the bar's push aside: its `link`'s
+    /// tension back along the link's end tangent, and the `next` link's along its start
+    /// tangent or, for a rope's last knot, the tail its vehicle keeps: from where the rope
+    /// leaves the bar's surface on its `side` (+1 over, −1 under, along the knot `plane`'s
+    /// e_n) to where the vehicle's last piece laying the knot ends on `trajectory`, at that
+    /// piece's rope force, plus half the tail's weight. Also returns the link's tension at the
+    /// knot (N). `None` without the links' catenaries (or the tail's piece).
+    /// Cost: O(1) with a next link, else O(pieces of `trajectory`).
     fn pull_at(
         &self,
         k: usize,
-        plan: &KnotPlan,
-        side: f64,
-        links: &[LinkPlan],
+        (link, next): (&LinkPlan, Option<&LinkPlan>),
+        (plane, side): (&KnotPlane, f64),
         trajectory: Option<&Trajectory>,
     ) -> Option<(Vector3<f64>, f64)> {
-        let link = self.places.get(k).copied().flatten()?.link?;
         let tangent = |t: [f64; 3]| Vector3::from(t);
-        let incoming = links.get(link)?.catenary.as_ref()?;
+        let incoming = link.catenary.as_ref()?;
         let back = -tangent(incoming.tangents[1]) * incoming.tension_to;
-        if let Some(next) = links.get(link + 1).filter(|l| l.from == plan.id) {
+        if let Some(next) = next {
             let out = next.catenary.as_ref()?;
             let pull = back + tangent(out.tangents[0]) * out.tension_from;
             return Some((pull, incoming.tension_to));
         }
         // The tail leaves the bar's surface on the rope's side, not its axis: the bar's radius
         // over the tail's length turns its direction by a few percent of its tension.
-        let plane = plan.plane?;
         let reach = self.bar_radius(k) + self.design.rope.diameter_m / 2.0;
         let leaves = plane.origin + plane.e_n * (side * reach);
         let last = trajectory?
