@@ -275,11 +275,15 @@ try {
       const [end, mid] = [p.bar_end[bar.id], p.bar_mid[bar.id]];
       const len = Math.hypot(end[0] - mid[0], end[1] - mid[1]);
       const dir = [(end[0] - mid[0]) / len, (end[1] - mid[1]) / len];
+      // The end is grabbed where the button goes down; the first moves are eased, as a hand
+      // starts a drag, then it runs 40 px outwards.
       await page.mouse.move(end[0], end[1]);
       await page.waitForTimeout(500);
       await page.mouse.down();
+      await page.waitForTimeout(300);
       for (let i = 1; i <= 20; i += 1) {
-        await page.mouse.move(end[0] + dir[0] * 2 * i, end[1] + dir[1] * 2 * i);
+        const d = (40 * (1 - Math.cos((Math.PI * i) / 20))) / 2;
+        await page.mouse.move(end[0] + dir[0] * d, end[1] + dir[1] * d);
         await page.waitForTimeout(30);
       }
       await page.mouse.up();

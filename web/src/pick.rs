@@ -50,12 +50,12 @@ pub fn along_bar(ray: &Ray, from: [f32; 3], to: [f32; 3]) -> f32 {
 }
 
 /// Where `ray` meets the plane through `point` with normal `normal` (not necessarily unit);
-/// `None` where the ray runs along the plane or meets it behind its origin. A bar's end is
+/// `None` where the ray runs along the plane (within 0.06°) or meets it behind its origin. A bar's end is
 /// dragged in the plane through it facing the camera: the pointer moves it on the screen
 /// without changing its depth.
 pub fn on_plane(ray: &Ray, point: [f32; 3], normal: Vector3<f32>) -> Option<[f32; 3]> {
     let denom = normal.dot(&ray.dir);
-    if denom.abs() < 1e-9 * normal.norm() {
+    if denom.abs() < 1e-3 * normal.norm() {
         return None;
     }
     let s = normal.dot(&(Vector3::from(point) - ray.origin)) / denom;

@@ -19,6 +19,8 @@ use crate::render::{Frame3d, SceneCallback};
 
 /// Pointer distance (px) within which an element is hovered.
 const PICK_PX: f32 = 10.0;
+/// A bar drawn shorter than this (px) offers no ends to drag: its ends would cover it.
+const END_BAR_PX: f32 = 3.0 * PICK_PX;
 /// Most labels drawn of one kind before only the selected one is labelled.
 const MAX_LABELS: usize = 40;
 
@@ -39,7 +41,8 @@ pub struct View {
     key: Option<MeshKey>,
     mesh: Arc<Mesh>,
     version: u64,
-    /// Where the dragged knot's marker was drawn (bits of its point), and its mesh.
+    /// Where the dragged knot's or bar end's marker was drawn (bits of its point), and its
+    /// mesh.
     ghost: Option<[u32; 3]>,
     overlay: Arc<Mesh>,
     overlay_version: u64,
@@ -72,14 +75,16 @@ enum Dragged {
         bar: String,
         at_m: f32,
     },
-    /// One end of a bar (`to` or `from`), in the plane through where it was grabbed facing
-    /// the pointer's ray then (`normal`), now at `at`; the other end stays at `fixed`.
+    /// One end of a bar (`to` or `from`), grabbed at `end`, moved in the plane through it
+    /// facing the pointer's ray then (`normal`), `offset` from the pointer (as grabbed), now
+    /// at `at`; the other end stays at `fixed` (the design's decimals).
     BarEnd {
         bar: String,
         to: bool,
         fixed: [f64; 3],
-        grabbed: [f32; 3],
+        end: [f32; 3],
         normal: Vector3<f32>,
+        offset: Vector3<f32>,
         at: [f32; 3],
     },
 }
@@ -99,14 +104,16 @@ impl Dragged {
                 moved
             }
             Dragged::BarEnd {
-                grabbed,
+                end,
                 normal,
+                offset,
                 at,
                 ..
             } => {
-                let Some(next) = pick::on_plane(ray, *grabbed, *normal) else {
+                let Some(under) = pick::on_plane(ray, *end, *normal) else {
                     return false;
                 };
+                let next: [f32; 3] = (Vector3::from(under) + *offset).into();
                 let moved = next.map(round_mm) != at.map(round_mm);
                 *at = next;
                 moved
@@ -287,11 +294,26 @@ impl View {
         // While the camera turns under a drag nothing is hovered: the picking (every knot,
         // rope and bar projected) would cost a frame's worth at a thousand knots.
         let orbiting = self.drag.is_none() && response.dragged() && !response.drag_started();
+        // Bars' ends are grabbed to drag them, but not while placing knots on bars.
+        let ends = !matches!(ed.tool, Tool::Place(_));
         let hover = response
             .hover_pos()
             .filter(|_| !orbiting)
-            .and_then(|p| hit(&scene, &proj, &ed.camera, p));
-        self.edit_input(&response, ed, &scene, &proj, hover.as_ref(), now_ms);
+            .and_then(|p| hit(&scene, &proj, &ed.camera, p, ends));
+        // A drag (primary button, no Shift: that pans) grabs what was under the pointer where
+        // the button went down: egui starts it only once the pointer has moved a few pixels,
+        // frames later under a software renderer, by when it may be past a bar's end.
+        let (press, shift) = ui.input(|i| (i.pointer.press_origin(), i.modifiers.shift));
+        let grab = press
+            .filter(|_| response.drag_started_by(egui::PointerButton::Primary) && !shift)
+            .and_then(|p| Some((p, hit(&scene, &proj, &ed.camera, p, ends)?)));
+        self.edit_input(
+            &response,
+            ed,
+            (&scene, &proj),
+            (hover.as_ref(), grab),
+            now_ms,
+        );
 
         let ghost = self.drag.as_ref().and_then(|d| d.what.marker(&scene));
         let simulated = ed
@@ -398,18 +420,19 @@ impl View {
         }
     }
 
+    /// Handles drags and clicks: `grab` is what a drag just started grabbed, and where the
+    /// button went down; `hover` what is under the pointer.
     fn edit_input(
         &mut self,
         response: &egui::Response,
         ed: &mut Editor,
-        scene: &Scene,
-        proj: &Projector,
-        hover: Option<&Hit>,
+        (scene, proj): (&Scene, &Projector),
+        (hover, grab): (Option<&Hit>, Option<(Pos2, Hit)>),
         now_ms: f64,
     ) {
-        if response.drag_started() {
-            let what = match hover {
-                Some(Hit::Knot(id)) => scene
+        if let Some((press, grabbed)) = &grab {
+            let what = match grabbed {
+                Hit::Knot(id) => scene
                     .knots
                     .iter()
                     .find(|k| &k.id == id && k.plane.is_some())
@@ -418,22 +441,21 @@ impl View {
                         bar: k.bar.clone(),
                         at_m: 0.0,
                     }),
-                Some(Hit::BarEnd { id, to }) => scene
-                    .bars
-                    .iter()
-                    .find(|b| &b.id == id)
-                    .zip(response.interact_pointer_pos())
-                    .map(|(b, p)| {
-                        let (grabbed, fixed) = if *to { (b.to, b.from) } else { (b.from, b.to) };
-                        Dragged::BarEnd {
-                            bar: b.id.clone(),
-                            to: *to,
-                            fixed: fixed.map(decimal),
-                            grabbed,
-                            normal: -ed.camera.ray(proj.aspect, proj.ndc(p)).dir,
-                            at: grabbed,
-                        }
-                    }),
+                Hit::BarEnd { id, to } => scene.bars.iter().find(|b| &b.id == id).and_then(|b| {
+                    let (end, fixed) = if *to { (b.to, b.from) } else { (b.from, b.to) };
+                    let ray = ed.camera.ray(proj.aspect, proj.ndc(*press));
+                    let normal = -ray.dir;
+                    let under = pick::on_plane(&ray, end, normal)?;
+                    Some(Dragged::BarEnd {
+                        bar: b.id.clone(),
+                        to: *to,
+                        fixed: fixed.map(decimal),
+                        end,
+                        normal,
+                        offset: Vector3::from(end) - Vector3::from(under),
+                        at: end,
+                    })
+                }),
                 _ => None,
             };
             if let Some(what) = what {
@@ -579,14 +601,15 @@ impl View {
     }
 }
 
-/// Rounds a length to whole millimetres, as a designer would type it.
+/// Rounds a length or a coordinate (m) to whole millimetres, as a designer would type it.
 fn round_mm(x: f32) -> f64 {
     (f64::from(x) * 1000.0).round() / 1000.0
 }
 
 /// The design's value behind a scene's `f32` coordinate: the shortest decimal that reads back
 /// as that `f32`, so a bar end the drag keeps (typed as `1.1`, drawn as the nearest `f32`)
-/// is sent back as `1.1`, not `1.100000023841858`.
+/// is sent back as `1.1`, not `1.100000023841858` (exactly the design's value when it has at
+/// most 7 significant digits).
 fn decimal(x: f32) -> f64 {
     x.to_string().parse().unwrap_or(f64::from(x))
 }
@@ -599,9 +622,10 @@ fn fresh_knot_id(scene: &Scene) -> String {
         .unwrap_or_else(|| "k-new".to_owned())
 }
 
-/// The element nearest the pointer within [`PICK_PX`]: knots first, then bars' ends (to
-/// drag them), then ropes and bars.
-fn hit(scene: &Scene, proj: &Projector, cam: &Camera, p: Pos2) -> Option<Hit> {
+/// The element nearest the pointer within [`PICK_PX`]: knots first, then bars' ends (with
+/// `ends`, to drag them: only of bars drawn at least [`END_BAR_PX`] long, else the bar is
+/// all ends), then ropes and bars.
+fn hit(scene: &Scene, proj: &Projector, cam: &Camera, p: Pos2, ends: bool) -> Option<Hit> {
     let knot = scene
         .knots
         .iter()
@@ -617,8 +641,13 @@ fn hit(scene: &Scene, proj: &Projector, cam: &Camera, p: Pos2) -> Option<Hit> {
     let end = scene
         .bars
         .iter()
-        .flat_map(|b| [(b, false, b.from), (b, true, b.to)])
-        .filter_map(|(b, to, at)| Some(((proj.to_screen(at)? - p).length(), b, to)))
+        .filter(|_| ends)
+        .filter_map(|b| {
+            let (a, z) = (proj.to_screen(b.from)?, proj.to_screen(b.to)?);
+            ((z - a).length() >= END_BAR_PX).then_some([(b, false, a), (b, true, z)])
+        })
+        .flatten()
+        .map(|(b, to, at)| ((at - p).length(), b, to))
         .filter(|(d, _, _)| *d <= PICK_PX)
         .min_by(|a, b| a.0.total_cmp(&b.0));
     if let Some((_, b, to)) = end {
