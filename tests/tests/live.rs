@@ -308,31 +308,36 @@ async fn the_moves_of_a_drag_are_one_undo_step() {
         bar: "b0".into(),
         at_m: 0.9,
     };
-    one_undo_step(moves, other).await;
+    one_undo_step(MUNTER, moves, other).await;
 }
 
 /// A bar dragged by its `to` end sends its ends as they move; the moves of one drag are one
-/// undo step, as a knot's are, and the knot on that bar moved next is a step of its own.
+/// undo step, as a knot's are, and the knot on that bar moved next is a step of its own, even
+/// with the bar's id (knots and bars have ids of their own).
 #[tokio::test]
 async fn the_moves_of_a_bar_drag_are_one_undo_step() {
+    let design = MUNTER
+        .replace(r#""id": "k1""#, r#""id": "b1""#)
+        .replace(r#""to": "k1""#, r#""to": "b1""#);
+    assert_ne!(design, MUNTER);
     let moves = [-1.1, -1.2, -1.3].map(|y| Edit::MoveBar {
         id: "b1".into(),
         from: [6.03, 1.0, 2.0],
         to: [6.03, y, 2.0],
     });
     let knot = Edit::MoveKnot {
-        id: "k1".into(),
+        id: "b1".into(),
         bar: "b1".into(),
         at_m: 0.9,
     };
-    one_undo_step(moves, knot).await;
+    one_undo_step(&design, moves, knot).await;
 }
 
-/// On the paper's design: `moves` sent one at a time (seq 1-3, each against the revision the
-/// last one made, as the editor's drag does) are undone by one undo and redone by one redo;
-/// `next`, sent after them, is undone alone.
-async fn one_undo_step(moves: [Edit; 3], next: Edit) {
-    let dir = folder(&[("m", MUNTER)]).unwrap();
+/// On `design`: `moves` sent one at a time (seq 1-3, each against the revision the last one
+/// made, as the editor's drag does), then `next` right after them. One undo undoes `next`
+/// alone, the next undo the three moves at once, and a redo redoes them.
+async fn one_undo_step(design: &str, moves: [Edit; 3], next: Edit) {
+    let dir = folder(&[("m", design)]).unwrap();
     let server = Server::start(options(dir.path())).await.unwrap();
     let mut a = Live::connect(server.addr(), "m", "").await.unwrap();
     let rev0 = a.first_scene().await.unwrap().revision;
@@ -345,31 +350,32 @@ async fn one_undo_step(moves: [Edit; 3], next: Edit) {
         };
         dragged = revision;
     }
-    a.send(&edit(4, &dragged, Edit::Undo)).await.unwrap();
-    let undone = answer(&mut a, 4, &mut latest).await;
-    assert!(
-        matches!(&undone, ServerMsg::Applied { revision, .. } if *revision == rev0),
-        "one undo puts it back where the drag started: {undone:?}"
-    );
-    a.send(&edit(5, &rev0, Edit::Redo)).await.unwrap();
-    let redone = answer(&mut a, 5, &mut latest).await;
-    assert!(
-        matches!(&redone, ServerMsg::Applied { revision, .. } if *revision == dragged),
-        "{redone:?}"
-    );
-    a.send(&edit(6, &dragged, next)).await.unwrap();
+    a.send(&edit(4, &dragged, next)).await.unwrap();
     let ServerMsg::Applied {
         revision: moved, ..
-    } = answer(&mut a, 6, &mut latest).await
+    } = answer(&mut a, 4, &mut latest).await
     else {
         panic!("the next edit was refused");
     };
     assert_ne!(moved, dragged);
-    a.send(&edit(7, &moved, Edit::Undo)).await.unwrap();
-    let undone = answer(&mut a, 7, &mut latest).await;
+    let mut undo = async |seq: u64, base: &str, e: Edit| {
+        a.send(&edit(seq, base, e)).await.unwrap();
+        answer(&mut a, seq, &mut latest).await
+    };
+    let undone = undo(5, &moved, Edit::Undo).await;
     assert!(
         matches!(&undone, ServerMsg::Applied { revision, .. } if *revision == dragged),
-        "{undone:?}"
+        "one undo undoes the next edit alone: {undone:?}"
+    );
+    let undone = undo(6, &dragged, Edit::Undo).await;
+    assert!(
+        matches!(&undone, ServerMsg::Applied { revision, .. } if *revision == rev0),
+        "one undo puts the drag back where it started: {undone:?}"
+    );
+    let redone = undo(7, &rev0, Edit::Redo).await;
+    assert!(
+        matches!(&redone, ServerMsg::Applied { revision, .. } if *revision == dragged),
+        "{redone:?}"
     );
     server.stop().await.unwrap();
 }
