@@ -518,7 +518,7 @@ impl View {
         let sel = ed.selection.as_ref();
         let few_knots = scene.knots.len() <= MAX_LABELS;
         for k in &scene.knots {
-            let chosen = sel == Some(&Selection::Knot(k.id.clone()));
+            let chosen = matches!(sel, Some(Selection::Knot(id)) if *id == k.id);
             if !(few_knots || chosen) {
                 continue;
             }
@@ -555,7 +555,7 @@ impl View {
             }) {
                 self.anchors.rope_mid.push((li, mid));
             }
-            let chosen = sel == Some(&Selection::Link(l.id.clone()));
+            let chosen = matches!(sel, Some(Selection::Link(id)) if *id == l.id);
             if !(few_links || chosen) {
                 continue;
             }
