@@ -8,14 +8,12 @@
 
 use std::cell::RefCell;
 
+use nalgebra::{Point3, Vector3};
 use rustc_hash::{FxHashMap, FxHashSet};
 
+use crate::check::feasibility::{Code, Violation};
 use crate::check::grid::{Capsule, Cover, for_cells};
 use crate::check::kept_grid::KeptGrid;
-
-use nalgebra::{Point3, Vector3};
-
-use crate::check::feasibility::{Code, Violation};
 use crate::check::track::{CHUNK, bounds};
 use crate::check::track::{SAMPLE_DT, Track};
 use crate::design::Design;

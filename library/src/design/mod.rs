@@ -10,10 +10,10 @@
 
 pub mod edit;
 
-use rustc_hash::{FxHashMap, FxHashSet};
 use std::fmt;
 
 use nalgebra::{Point3, Vector3};
+use rustc_hash::{FxHashMap, FxHashSet};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 

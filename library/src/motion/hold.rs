@@ -2,7 +2,6 @@
 //! vehicle (see [`crate::plan::schedule`], which decides them).
 
 use rustc_hash::FxHashMap;
-
 use schemars::JsonSchema;
 use serde::Serialize;
 

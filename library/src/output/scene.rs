@@ -7,7 +7,6 @@
 //! the scene and sends [`Edit`](crate::design::edit::Edit)s back.
 
 use rustc_hash::FxHashMap;
-
 use serde::{Deserialize, Serialize};
 
 use crate::check::feasibility::Violation;

@@ -1,9 +1,8 @@
 //! What [`crate::plan::replan`] keeps from one plan of a design for the next: vehicle
 //! flights with what they depended on, knot layouts and joins, the obstacle grids.
 
-use rustc_hash::FxHashMap;
-
 use nalgebra::Vector3;
+use rustc_hash::FxHashMap;
 
 use crate::check::clearance::{Approaches, KeptObstacles, Looked};
 use crate::check::feasibility::Violation;

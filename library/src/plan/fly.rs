@@ -1,10 +1,10 @@
 //! Flying a vehicle: its knots' cross arcs and joins, the routes between them, or the flight
 //! of the previous plan when nothing it depends on changed.
 
-use rustc_hash::FxHashMap;
 use std::f64::consts::PI;
 
 use nalgebra::{Point3, Vector3};
+use rustc_hash::FxHashMap;
 
 use crate::check::clearance::{self, OwnWork};
 use crate::check::feasibility::{Code, Violation};

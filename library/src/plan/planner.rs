@@ -1,8 +1,7 @@
 //! The planner: a design's knots laid out, its links solved and its vehicles flown in order.
 
-use rustc_hash::FxHashMap;
-
 use nalgebra::{Point3, Vector3};
+use rustc_hash::FxHashMap;
 
 use crate::check::clearance::{self, Approaches, Obstacles, TrackCheck};
 use crate::check::feasibility::{Code, Feasibility, Violation};

@@ -1,8 +1,7 @@
 //! The topology proof: the P-data of every flown knot path, read back in its knot plane.
 
-use rustc_hash::FxHashMap;
-
 use nalgebra::{Point3, Vector3};
+use rustc_hash::FxHashMap;
 
 use crate::check::feasibility::{Code, Violation};
 use crate::design::Knot;

@@ -12,9 +12,8 @@
 //! [`track::SAMPLE_DT`] seconds against the separation plus the distance the pair can close
 //! in half a sample at both vehicles' top speeds.
 
-use rustc_hash::FxHashMap;
-
 use nalgebra::Vector3;
+use rustc_hash::FxHashMap;
 
 use crate::check::track::{self, Track};
 use crate::design::Design;
