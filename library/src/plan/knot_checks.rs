@@ -10,7 +10,7 @@ use crate::check::feasibility::{Code, Violation};
 use crate::knot::pdata::PData;
 use crate::knot::plane::KnotPlane;
 use crate::motion::trajectory::{RopeForce, Trajectory};
-use crate::plan::output::{KnotPlan, LinkPlan};
+use crate::plan::output::{CatenaryPlan, KnotPlan, LinkPlan};
 use crate::rope::friction;
 
 use super::planner::Planner;
@@ -89,13 +89,10 @@ impl Planner<'_> {
                 );
             }
         }
-        let Some(pull) = links
-            .get(link)
-            .and_then(|l| l.catenary.as_ref())
-            .map(|c| c.tension_to)
-        else {
+        let Some(incoming) = links.get(link).and_then(|l| l.catenary.as_ref()) else {
             return out;
         };
+        let pull = incoming.tension_to;
         // The link after the knot, if the rope goes on (a rope's links are consecutive).
         let next = links.get(link + 1).filter(|l| l.from == plan.id);
         let beyond = next
@@ -119,14 +116,12 @@ impl Planner<'_> {
             );
         }
         if let Some(side) = plan.pdata.as_ref().and_then(one_side)
-            && let Some((pull, tension)) = links
-                .get(link)
-                .and_then(|l| self.pull_at(k, (l, next), (&plane, side), trajectory))
+            && let Some(net) = self.pull_at(k, (incoming, next), (&plane, side), trajectory)
         {
             // The bar pushes the rope only outwards, so the rope stays on the side the P-data
             // puts it on (+e_n over, −e_n under) only while its ropes pull it into the bar.
-            let away = pull.dot(&(plane.e_n * side));
-            if away > LIFT_MARGIN * tension {
+            let away = net.dot(&(plane.e_n * side));
+            if away > LIFT_MARGIN * pull {
                 let facing = if (plane.e_n * side).z < 0.0 {
                     ", which faces down"
                 } else {
@@ -141,7 +136,7 @@ impl Planner<'_> {
                             if side > 0.0 { "over" } else { "under" },
                             plan.bar,
                             if side > 0.0 { "+" } else { "−" },
-                            100.0 * away / tension,
+                            100.0 * away / pull,
                         ),
                     )
                     .with_knot(&plan.id)
@@ -152,28 +147,26 @@ impl Planner<'_> {
         out
     }
 
-    /// The net pull of knot `k`'s ropes on it (N), the bar's push aside: its `link`'s
-    /// tension back along the link's end tangent, and the `next` link's along its start
-    /// tangent or, for a rope's last knot, the tail its vehicle keeps: from where the rope
-    /// leaves the bar's surface on its `side` (+1 over, −1 under, along the knot `plane`'s
-    /// e_n) to where the vehicle's last piece laying the knot ends on `trajectory`, at that
-    /// piece's rope force, plus half the tail's weight. Also returns the link's tension at the
-    /// knot (N). `None` without the links' catenaries (or the tail's piece).
+    /// The net pull of knot `k`'s ropes on it (N), the bar's push aside: its link's tension
+    /// back along the link's end tangent (`incoming`, its catenary), and the `next` link's
+    /// along its start tangent or, for a rope's last knot, the tail its vehicle keeps: from
+    /// where the rope leaves the bar's surface on its `side` (+1 over, −1 under, along the
+    /// knot `plane`'s e_n) to where the vehicle's last piece laying the knot ends on
+    /// `trajectory`, at that piece's rope force, plus half the tail's weight. `None` without
+    /// the next link's catenary (or the tail's piece).
     /// Cost: O(1) with a next link, else O(pieces of `trajectory`).
     fn pull_at(
         &self,
         k: usize,
-        (link, next): (&LinkPlan, Option<&LinkPlan>),
+        (incoming, next): (&CatenaryPlan, Option<&LinkPlan>),
         (plane, side): (&KnotPlane, f64),
         trajectory: Option<&Trajectory>,
-    ) -> Option<(Vector3<f64>, f64)> {
+    ) -> Option<Vector3<f64>> {
         let tangent = |t: [f64; 3]| Vector3::from(t);
-        let incoming = link.catenary.as_ref()?;
         let back = -tangent(incoming.tangents[1]) * incoming.tension_to;
         if let Some(next) = next {
             let out = next.catenary.as_ref()?;
-            let pull = back + tangent(out.tangents[0]) * out.tension_from;
-            return Some((pull, incoming.tension_to));
+            return Some(back + tangent(out.tangents[0]) * out.tension_from);
         }
         // The tail leaves the bar's surface on the rope's side, not its axis: the bar's radius
         // over the tail's length turns its direction by a few percent of its tension.
@@ -189,8 +182,7 @@ impl Planner<'_> {
         let length = tail.norm();
         let along = tail.try_normalize(1e-9)?;
         let weight = Vector3::new(0.0, 0.0, -self.design.rope.weight_per_m * length / 2.0);
-        let pull = back + along * last.rope_force.at(&end.coords) + weight;
-        Some((pull, incoming.tension_to))
+        Some(back + along * last.rope_force.at(&end.coords) + weight)
     }
 }
 

@@ -52,14 +52,12 @@ impl Planner<'_> {
                 continue;
             }
             let found = fresh.entry(vid.as_str()).or_default();
+            let trajectory = by_id.get(vid.as_str()).map(|v| &v.trajectory);
             let geometry = self.geometries.get(&k);
             let shape = match geometry.and_then(|g| shapes.get(g)) {
                 Some(known) => known.clone(),
                 None => {
-                    let Some(path) = by_id
-                        .get(vid.as_str())
-                        .and_then(|v| knot_path(&v.trajectory, plan))
-                    else {
+                    let Some(path) = trajectory.and_then(|t| knot_path(t, plan)) else {
                         continue;
                     };
                     let shape = FlownShape::of(&path, &plane, pdata);
@@ -69,7 +67,6 @@ impl Planner<'_> {
                     shape
                 }
             };
-            let trajectory = by_id.get(vid.as_str()).map(|v| &v.trajectory);
             let mut violations = self.knot_checks(k, plan, &shape, links, trajectory);
             violations.extend(shape.problem.map(|m| {
                 Violation::new(Code::KnotTopology, format!("knot {}: {m}", plan.id))
