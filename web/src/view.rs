@@ -638,49 +638,54 @@ fn hit(scene: &Scene, proj: &Projector, cam: &Camera, p: Pos2, ends: bool) -> Op
     if let Some((_, id)) = knot {
         return Some(Hit::Knot(id));
     }
-    let end = scene
-        .bars
-        .iter()
-        .filter(|_| ends)
-        .filter_map(|b| {
-            let (a, z) = (proj.to_screen(b.from)?, proj.to_screen(b.to)?);
-            ((z - a).length() >= END_BAR_PX).then_some([(b, false, a), (b, true, z)])
-        })
-        .flatten()
-        .map(|(b, to, at)| ((at - p).length(), b, to))
-        .filter(|(d, _, _)| *d <= PICK_PX)
-        .min_by(|a, b| a.0.total_cmp(&b.0));
-    if let Some((_, b, to)) = end {
+    // Each bar projected once, for its ends and for itself: the nearest end within reach
+    // (of a bar drawn long enough, where ends are offered), and the nearest bar.
+    let mut end: Option<(f32, usize, bool)> = None;
+    let mut bar: Option<(f32, usize)> = None;
+    for (i, b) in scene.bars.iter().enumerate() {
+        let (Some(a), Some(z)) = (proj.to_screen(b.from), proj.to_screen(b.to)) else {
+            continue;
+        };
+        if ends && (z - a).length() >= END_BAR_PX {
+            for (to, at) in [(false, a), (true, z)] {
+                let d = (at - p).length();
+                if d <= PICK_PX && end.is_none_or(|(bd, _, _)| d < bd) {
+                    end = Some((d, i, to));
+                }
+            }
+        }
+        let d = pick::segment_distance(p, a, z);
+        if bar.is_none_or(|(bd, _)| d < bd) {
+            bar = Some((d, i));
+        }
+    }
+    if let Some(b) = end.and_then(|(_, i, to)| Some((scene.bars.get(i)?, to))) {
         return Some(Hit::BarEnd {
-            id: b.id.clone(),
-            to,
+            id: b.0.id.clone(),
+            to: b.1,
         });
     }
+    // The nearest link within reach, then a bar only if nearer still (a link wins a tie).
     let mut best: Option<(f32, Hit)> = None;
-    let mut consider = |d: f32, h: Hit| {
+    let mut consider = |d: f32, h: &dyn Fn() -> Hit| {
         if d <= PICK_PX && best.as_ref().is_none_or(|(bd, _)| d < *bd) {
-            best = Some((d, h));
+            best = Some((d, h()));
         }
     };
     for l in &scene.links {
         if let Some(c) = &l.catenary {
             consider(
                 pick::polyline_distance(p, &proj.polyline(&c.points)),
-                Hit::Link(l.id.clone()),
+                &|| Hit::Link(l.id.clone()),
             );
         }
     }
-    let ray = cam.ray(proj.aspect, proj.ndc(p));
-    for b in &scene.bars {
-        if let (Some(a), Some(z)) = (proj.to_screen(b.from), proj.to_screen(b.to)) {
-            consider(
-                pick::segment_distance(p, a, z),
-                Hit::Bar {
-                    id: b.id.clone(),
-                    at_m: pick::along_bar(&ray, b.from, b.to),
-                },
-            );
-        }
+    if let Some((d, b)) = bar.and_then(|(d, i)| Some((d, scene.bars.get(i)?))) {
+        let ray = cam.ray(proj.aspect, proj.ndc(p));
+        consider(d, &|| Hit::Bar {
+            id: b.id.clone(),
+            at_m: pick::along_bar(&ray, b.from, b.to),
+        });
     }
     best.map(|(_, h)| h)
 }
