@@ -170,8 +170,9 @@ fn an_over_bar_under_its_bar_lifts_off_and_on_top_it_does_not() {
 
 /// Between two links, an over-bar is pressed onto its bar by both links' tensions, which pull
 /// it down and outwards: on top of its bar it holds (the slack first link arrives rising, so
-/// e_n leans back, but faces up); on the bar reversed, under it, their pull takes it off. A knot that goes around its bar (the half hitch, the same bar reversed) is
-/// never judged so: its wrap holds it either way.
+/// e_n leans back, but faces up); on the bar reversed, under it, their pull takes it off. A
+/// knot that goes around its bar (the half hitch, the same bar reversed) is never judged so:
+/// its wrap holds it either way.
 #[test]
 fn between_two_links_an_over_bar_rests_only_on_top_of_its_bar() {
     let on_top = two_links(1.2);

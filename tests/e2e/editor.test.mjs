@@ -4,11 +4,11 @@
 // It checks what a person sees and does: the editor loads, the rope and the bars are drawn in
 // their colours (screenshot pixels), a link length typed into the inspector reaches the
 // server's saved design, a second page sees the new sag, dragging a bar by its end moves that
-// end in the server's design, and dragging a knot moves it in the
-// server's design. It also measures the figures the issue asks for: wasm size gzipped, time to
-// first frame, the time to first frame and CPU per frame (layout alone, and layout and
-// painting) of a generated design while orbiting, and the drag-to-frame latency of generated
-// designs (p95, with its parts and the frame interval while dragging).
+// end in the server's design, and dragging a knot moves it in the server's design. It also
+// measures the figures the issue asks for: wasm size gzipped, time to first frame, the time
+// to first frame and CPU per frame (layout alone, and layout and painting) of a generated
+// design while orbiting, and the drag-to-frame latency of generated designs (p95, with its
+// parts and the frame interval while dragging).
 //
 // Environment: FLYKNOT_BIN (the flyknot binary), GRID_DESIGN and SMALL_GRID_DESIGN (generated
 // design JSON files, to measure; scripts/test makes them of 1 000 and 200 knots), CHROMIUM
